@@ -1,0 +1,3 @@
+from graspdata.cli import main
+
+raise SystemExit(main())

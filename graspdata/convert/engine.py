@@ -1,0 +1,203 @@
+"""The conversion engine every converter shares: parallel loading, resampling, labels, logging, writing.
+
+A converter lists its samples as picklable tasks and supplies a `load(task) -> Loaded` function; the engine
+runs it in worker processes, keeps the source order, skips (and logs) bad samples, and streams the rest into
+a `GraspWriter`.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+from tqdm import tqdm
+
+from graspdata.errors import GraspDataError, SampleError
+from graspdata.format import GraspWriter
+from graspdata.sample import Grasps, Sample
+
+
+@dataclass
+class Loaded:
+    """What a converter's loader returns for one task: the sample and the warnings about dropped parts."""
+
+    sample: Sample
+    warnings: list[str] = field(default_factory=list)
+
+
+@dataclass
+class ConvertOptions:
+    """Options common to every converter (the command-line flags of `graspdata convert KIND`)."""
+
+    workers: int | None = None
+    limit: int | None = None
+    size: tuple[int, int] | None = None
+    strict: bool = False
+    quality_mode: str = "full"
+    compression: str = "gzip"
+    progress: bool = True
+
+
+@dataclass
+class Report:
+    """Counts of a finished conversion."""
+
+    path: Path
+    samples: int = 0
+    skipped: int = 0
+    grasps: int = 0
+    warnings: list[str] = field(default_factory=list)
+
+    def summary(self) -> str:
+        return (
+            f"wrote {self.path}: {self.samples} samples, {self.grasps} grasps, "
+            f"{self.skipped} samples skipped, {len(self.warnings)} warnings"
+        )
+
+
+@dataclass
+class Target:
+    """How the output file is described: everything the writer needs besides the samples."""
+
+    depth_kind: str
+    sources: list[dict[str, Any]]
+    instance_mask_method: str = "none"
+    attrs: dict[str, Any] = field(default_factory=dict)
+
+
+def resample(sample: Sample, size: tuple[int, int]) -> Sample:
+    """Resize a raw sample to (H, W); corners and intrinsics follow (pixel centres at integers)."""
+    h, w = sample.size
+    if (h, w) == tuple(size):
+        return sample
+    sy, sx = size[0] / h, size[1] / w
+    dsize = (size[1], size[0])
+    scale = np.array([sx, sy])
+    corners = (sample.grasps.corners.astype(np.float64) + 0.5) * scale - 0.5
+    g = sample.grasps
+    sample.grasps = Grasps.from_corners(corners, g.positive, g.instance, g.score)
+    sample.rgb = cv2.resize(sample.rgb, dsize, interpolation=cv2.INTER_AREA)
+    sample.depth = cv2.resize(sample.depth, dsize, interpolation=cv2.INTER_NEAREST)
+    if sample.instance_mask is not None:
+        sample.instance_mask = cv2.resize(sample.instance_mask, dsize, interpolation=cv2.INTER_NEAREST)
+    if sample.camera_K is not None:
+        k = np.array(sample.camera_K, np.float64)
+        k[0, :] *= sx
+        k[1, :] *= sy
+        k[0, 2] += 0.5 * sx - 0.5
+        k[1, 2] += 0.5 * sy - 0.5
+        sample.camera_K = k.astype(np.float32)
+    return sample
+
+
+def _process(
+    load: Callable[[Any], Loaded], options: ConvertOptions, task: Any
+) -> tuple[Sample | None, list[str]]:
+    try:
+        loaded = load(task)
+    except SampleError as exc:
+        return None, [str(exc)]
+    sample = loaded.sample
+    if options.size is not None:
+        sample = resample(sample, options.size)
+    return sample.complete(options.quality_mode), loaded.warnings
+
+
+def _results(
+    load, tasks: Sequence[Any], options: ConvertOptions
+) -> Iterator[tuple[Sample | None, list[str]]]:
+    fn = partial(_process, load, options)
+    workers = options.workers or os.cpu_count() or 1
+    if workers <= 1 or len(tasks) <= 1:
+        yield from map(fn, tasks)
+        return
+    ctx = multiprocessing.get_context("forkserver")
+    with ctx.Pool(min(workers, len(tasks))) as pool:
+        yield from pool.imap(fn, tasks, chunksize=1)
+
+
+def run(
+    tasks: Sequence[Any],
+    load: Callable[[Any], Loaded],
+    out: str | Path,
+    target: Target,
+    options: ConvertOptions,
+    *,
+    desc: str = "convert",
+) -> Report:
+    """Convert `tasks` in order into `out`; fatal problems raise GraspDataError and leave no output."""
+    out = Path(out)
+    check_writable(out)
+    tasks = list(tasks)[: options.limit] if options.limit is not None else list(tasks)
+    report = Report(out)
+    writer: GraspWriter | None = None
+    size = options.size
+    try:
+        bar = tqdm(total=len(tasks), desc=desc, unit="sample", disable=not options.progress)
+        for sample, warnings in _results(load, tasks, options):
+            bar.update()
+            if sample is not None and size is not None and sample.size != tuple(size):
+                warnings = [*warnings, f"{sample.source}: image is {sample.size}, expected {tuple(size)}"]
+                sample = None
+            _note(report, warnings, options.strict)
+            if sample is None:
+                report.skipped += 1
+                continue
+            if writer is None:
+                size = sample.size
+                writer = _open(out, size, target, options)
+            writer.append(sample)
+            report.samples += 1
+            report.grasps += len(sample.grasps)
+        bar.close()
+        if writer is None:
+            raise GraspDataError(
+                "no usable samples found", target.sources[0].get("root") if target.sources else None
+            )
+        for message in report.warnings:
+            writer.log(message)
+        writer.close()
+    except BaseException:
+        if writer is not None:
+            writer.abort()
+        raise
+    return report
+
+
+def _note(report: Report, warnings: list[str], strict: bool) -> None:
+    if warnings and strict:
+        raise GraspDataError(f"{warnings[0]} (--strict)")
+    report.warnings.extend(warnings)
+
+
+def _open(out: Path, size: tuple[int, int], target: Target, options: ConvertOptions) -> GraspWriter:
+    return GraspWriter(
+        out,
+        size,
+        depth_kind=target.depth_kind,
+        quality_mode=options.quality_mode,
+        sources=target.sources,
+        instance_mask_method=target.instance_mask_method,
+        compression=options.compression,
+        attrs=target.attrs,
+    )
+
+
+def check_writable(out: Path) -> None:
+    """Fail early (exit 2) when the output cannot be created."""
+    if out.is_dir():
+        raise GraspDataError("output is a directory", out)
+    parent = out.parent if str(out.parent) else Path(".")
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise GraspDataError(f"cannot create output folder ({exc.strerror})", parent) from None
+    if not os.access(parent, os.W_OK):
+        raise GraspDataError("output folder is not writable", parent)

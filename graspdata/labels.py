@@ -1,0 +1,78 @@
+"""Per-pixel labels made from the positive grasps, and hole-filled depth.
+
+The label maps are a pure function of /grasps/params, /grasps/positive, the image size and the quality mode,
+so a validator (or the annotator, after an edit) can regenerate them exactly.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from graspdata.geometry import angle_bin, params_to_corners
+
+QUALITY_MODES = ("full", "center-third")
+NO_ANGLE = 255
+_SHIFT = 4  # sub-pixel bits for cv2.fillPoly: rectangles keep their float corners when drawn
+
+
+def label_maps(
+    params: np.ndarray, positive: np.ndarray, size: tuple[int, int], mode: str = "full"
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Quality (uint8), angle bin (uint8, 255 = none) and opening (float16, px) maps of shape `size`.
+
+    `full` fills each positive rectangle (the paper's label); `center-third` fills only the middle third of
+    its opening (GG-CNN's). Where positive rectangles overlap, the one listed last sets angle and width.
+    """
+    if mode not in QUALITY_MODES:
+        raise ValueError(f"unknown quality mode {mode!r} (choose from {', '.join(QUALITY_MODES)})")
+    h, w = size
+    quality = np.zeros((h, w), np.uint8)
+    angle = np.full((h, w), NO_ANGLE, np.uint8)
+    width = np.zeros((h, w), np.float16)
+    params = np.asarray(params, dtype=np.float64).reshape(-1, 5)[np.asarray(positive, dtype=bool)]
+    if len(params) == 0:
+        return quality, angle, width
+    drawn = params.copy()
+    if mode == "center-third":
+        drawn[:, 3] /= 3.0
+    bins = angle_bin(params[:, 2])
+    for corners, k, opening in zip(params_to_corners(drawn), bins, params[:, 3], strict=True):
+        window = _rasterise(corners, h, w)
+        if window is None:
+            continue
+        rows, cols, inside = window
+        quality[rows, cols][inside] = 1
+        angle[rows, cols][inside] = k
+        width[rows, cols][inside] = opening
+    return quality, angle, width
+
+
+def _rasterise(corners: np.ndarray, h: int, w: int) -> tuple[slice, slice, np.ndarray] | None:
+    """The pixels a polygon covers, as a window of the image and a boolean mask over that window."""
+    x0, y0 = np.maximum(np.floor(corners.min(axis=0)).astype(int) - 1, 0)
+    x1, y1 = np.minimum(np.ceil(corners.max(axis=0)).astype(int) + 2, (w, h))
+    if x1 <= x0 or y1 <= y0:
+        return None
+    patch = np.zeros((y1 - y0, x1 - x0), np.uint8)
+    poly = np.rint((corners - (x0, y0)) * (1 << _SHIFT)).astype(np.int32)
+    cv2.fillPoly(patch, [poly], 1, lineType=cv2.LINE_8, shift=_SHIFT)
+    return slice(y0, y1), slice(x0, x1), patch.astype(bool)
+
+
+def fill_depth(depth: np.ndarray) -> np.ndarray:
+    """Fill NaN holes by OpenCV inpainting (Navier-Stokes); an all-NaN image becomes zeros."""
+    depth = np.asarray(depth, dtype=np.float32)
+    holes = ~np.isfinite(depth)
+    if not holes.any():
+        return depth.copy()
+    if holes.all():
+        return np.zeros_like(depth)
+    valid = depth[~holes]
+    lo, hi = float(valid.min()), float(valid.max())
+    scale = (hi - lo) or 1.0
+    norm = np.where(holes, 0.0, (depth - lo) / scale).astype(np.float32)
+    filled = cv2.inpaint(norm, holes.astype(np.uint8), 3, cv2.INPAINT_NS)
+    out = filled * scale + lo
+    out[~holes] = depth[~holes]
+    return out.astype(np.float32)
