@@ -30,6 +30,7 @@ class Loaded:
 
     sample: Sample
     warnings: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)  # facts for /log that are no problem: never fatal
 
 
 @dataclass
@@ -54,6 +55,7 @@ class Report:
     skipped: int = 0
     grasps: int = 0
     warnings: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
 
     def summary(self) -> str:
         return (
@@ -70,6 +72,7 @@ class Target:
     sources: list[dict[str, Any]]
     instance_mask_method: str = "none"
     attrs: dict[str, Any] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)  # known before loading (e.g. a fallback); logged first
 
 
 def resample(sample: Sample, size: tuple[int, int]) -> Sample:
@@ -99,20 +102,20 @@ def resample(sample: Sample, size: tuple[int, int]) -> Sample:
 
 def _process(
     load: Callable[[Any], Loaded], options: ConvertOptions, task: Any
-) -> tuple[Sample | None, list[str]]:
+) -> tuple[Sample | None, list[str], list[str]]:
     try:
         loaded = load(task)
     except SampleError as exc:
-        return None, [str(exc)]
+        return None, [str(exc)], []
     sample = loaded.sample
     if options.size is not None:
         sample = resample(sample, options.size)
-    return sample.complete(options.quality_mode), loaded.warnings
+    return sample.complete(options.quality_mode), loaded.warnings, loaded.notes
 
 
 def _results(
     load, tasks: Sequence[Any], options: ConvertOptions
-) -> Iterator[tuple[Sample | None, list[str]]]:
+) -> Iterator[tuple[Sample | None, list[str], list[str]]]:
     fn = partial(_process, load, options)
     workers = options.workers or os.cpu_count() or 1
     if workers <= 1 or len(tasks) <= 1:
@@ -136,13 +139,14 @@ def run(
     out = Path(out)
     check_writable(out)
     tasks = list(tasks)[: options.limit] if options.limit is not None else list(tasks)
-    report = Report(out)
+    report = Report(out, warnings=list(target.warnings))
     writer: GraspWriter | None = None
     size = options.size
     try:
         bar = tqdm(total=len(tasks), desc=desc, unit="sample", disable=not options.progress)
-        for sample, warnings in _results(load, tasks, options):
+        for sample, warnings, notes in _results(load, tasks, options):
             bar.update()
+            report.notes.extend(notes)
             if sample is not None and size is not None and sample.size != tuple(size):
                 warnings = [*warnings, f"{sample.source}: image is {sample.size}, expected {tuple(size)}"]
                 sample = None
@@ -161,7 +165,7 @@ def run(
             raise GraspDataError(
                 "no usable samples found", target.sources[0].get("root") if target.sources else None
             )
-        for message in report.warnings:
+        for message in [*report.warnings, *report.notes]:
             writer.log(message)
         writer.close()
     except BaseException:
