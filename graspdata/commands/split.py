@@ -1,0 +1,41 @@
+"""`graspdata split FILE --kind image|object (--folds K | --fractions F,F[,F]) --seed S [--name NAME]`."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from graspdata.errors import GraspDataError
+from graspdata.splits import KINDS, SplitSpec, add_splits, parse_fractions
+
+
+def _fractions(text: str) -> tuple[float, ...]:
+    try:
+        return parse_fractions(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("split", help="add a seeded image-wise or object-wise split to a file")
+    parser.add_argument("file", type=Path, help="unified .h5 file (rewritten atomically)")
+    parser.add_argument("--kind", choices=KINDS, required=True, help="shuffle samples or whole objects")
+    how = parser.add_mutually_exclusive_group(required=True)
+    how.add_argument("--folds", type=int, metavar="K", help="K folds fold0..fold{K-1}")
+    how.add_argument(
+        "--fractions", type=_fractions, metavar="F,F[,F]", help="train,val,test (or train,test) fractions"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="permutation seed (default 0)")
+    parser.add_argument("--name", help="split name (default e.g. image-5fold-seed0)")
+    parser.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    try:
+        spec = SplitSpec(args.kind, args.seed, args.folds, args.fractions, args.name)
+    except ValueError as exc:
+        raise GraspDataError(str(exc)) from None
+    parts = add_splits(args.file, [spec])[spec.label]
+    sizes = ", ".join(f"{part} {len(index)}" for part, index in parts.items())
+    print(f"{args.file}: wrote /splits/{spec.label} ({spec.kind}-wise, seed {spec.seed}): {sizes} samples")
+    return 0
