@@ -1,0 +1,1 @@
+"""annotate: the Viser web annotator for grasp rectangles in unified grasp files."""
