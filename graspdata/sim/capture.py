@@ -1,0 +1,122 @@
+"""Capture one labelled scene: build it, render it, label it by trials, and write its raw capture folder.
+
+Each scene's randomness comes from (seed, scene index) alone, split into independent streams for the scene,
+the camera, the depth noise and the grasp candidates, so any worker or shard reproduces any scene.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from graspdata.rawcapture import RawScene, write
+from graspdata.sim import scenes
+from graspdata.sim.camera import Camera, CameraConfig, DepthNoise
+from graspdata.sim.gripper import Gripper, TrialConfig
+from graspdata.sim.labels import LabelConfig, LabelledGrasp, label_scene
+from graspdata.sim.world import World
+
+CAPTURE_KINDS = (*scenes.KINDS, "mixed")
+
+
+@dataclass(frozen=True)
+class CaptureConfig:
+    kind: str = "mixed"
+    seed: int = 0
+    split: str = "train"
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    noise: DepthNoise | None = field(default_factory=DepthNoise)
+    labels: LabelConfig = field(default_factory=LabelConfig)
+    trial: TrialConfig = field(default_factory=TrialConfig)
+    depth_format: str = "png"
+
+    def scene_kind(self, index: int) -> str:
+        """The kind of scene `index`: `mixed` cycles through the four kinds."""
+        return scenes.KINDS[index % len(scenes.KINDS)] if self.kind == "mixed" else self.kind
+
+    def folder_name(self, index: int) -> str:
+        return f"{self.scene_kind(index)}-s{self.seed}-{index:06d}"
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+
+def streams(seed: int, index: int) -> list[np.random.Generator]:
+    """Independent generators for scene, camera, noise and candidates of scene `index`."""
+    children = np.random.SeedSequence([seed, index]).spawn(4)
+    return [np.random.default_rng(s) for s in children]
+
+
+@dataclass
+class Captured:
+    """A rendered, labelled scene (before it is written)."""
+
+    raw: RawScene
+    grasps: list[LabelledGrasp]
+
+
+def capture_scene(world: World, index: int, config: CaptureConfig) -> Captured:
+    """Build, render and label scene `index` of a capture."""
+    scene_rng, camera_rng, noise_rng, label_rng = streams(config.seed, index)
+    kind = config.scene_kind(index)
+    scene = scenes.build(world, kind, scene_rng, config.split)
+    camera = Camera.from_config(config.camera, camera_rng)
+    frame = camera.render(world)
+    mask = np.zeros(frame.seg.shape, np.uint16)
+    for k, obj in enumerate(scene.objects, 1):
+        mask[frame.seg == obj.body] = k
+    bodies = {k: obj.body for k, obj in enumerate(scene.objects, 1)}
+    gripper = Gripper(world, config.trial)
+    gripper.snapshot()
+    grasps = label_scene(gripper, camera, mask, frame.depth, bodies, label_rng, config.labels)
+    depth = frame.depth if config.noise is None else config.noise.apply(frame.depth, noise_rng)
+    raw = RawScene(
+        rgb=frame.rgb,
+        depth=depth,
+        mask=mask,
+        K=camera.K,
+        pose=camera.pose,
+        objects={k: obj.name for k, obj in enumerate(scene.objects, 1)},
+        params=np.asarray([g.params for g in grasps], np.float64).reshape(-1, 5),
+        score=np.asarray([float(g.success) for g in grasps], np.float32),
+        positive=np.asarray([g.success for g in grasps], bool),
+        instance=np.asarray([g.object for g in grasps], np.int32),
+        grasp_extra=[
+            {"depth": round(g.depth, 5), "opening_m": round(g.opening_m, 5), "outcome": g.reason}
+            for g in grasps
+        ],
+        scene=_scene_record(world, scene, index, config),
+    )
+    return Captured(raw, grasps)
+
+
+def _scene_record(world: World, scene: scenes.Scene, index: int, config: CaptureConfig) -> dict:
+    rows = []
+    for k, obj in enumerate(scene.objects, 1):
+        pos, orn = world.pose(obj.body)
+        rows.append(
+            {
+                "id": k,
+                "name": obj.name,
+                "position": np.round(pos, 5).tolist(),
+                "orientation": np.round(orn, 6).tolist(),
+            }
+        )
+    return {
+        "kind": scene.kind,
+        "seed": config.seed,
+        "index": index,
+        "split": config.split,
+        "renderer": world.renderer,
+        "objects": rows,
+    }
+
+
+def capture_to(world: World, index: int, config: CaptureConfig, out: Path) -> Path:
+    """Capture scene `index` into out/<folder_name>, atomically; an existing folder is kept as it is."""
+    folder = Path(out) / config.folder_name(index)
+    if folder.is_dir():
+        return folder
+    return write(folder, capture_scene(world, index, config).raw, config.depth_format)

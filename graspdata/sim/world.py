@@ -1,0 +1,100 @@
+"""A headless PyBullet client with a table, and the renderer it draws with."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import pkgutil
+import sys
+from collections.abc import Iterator
+
+import numpy as np
+
+RENDERERS = ("auto", "egl", "tiny")
+TIME_STEP = 1.0 / 240.0
+TABLE_SIZE = 1.5
+TABLE_COLOUR = (0.62, 0.52, 0.42, 1.0)
+
+
+@contextlib.contextmanager
+def quiet() -> Iterator[None]:
+    """Silence what PyBullet's C code prints on stdout/stderr (build banner, EGL vendor lines)."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    with open(os.devnull, "w") as null:
+        os.dup2(null.fileno(), 1)
+        os.dup2(null.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            for fd in saved:
+                os.close(fd)
+
+
+with quiet():
+    import pybullet
+    from pybullet_utils.bullet_client import BulletClient
+
+
+class World:
+    """One DIRECT client. `renderer` is "egl" (hardware-path renderer plugin, software GL), "tiny" or "auto".
+
+    The EGL plugin is loaded at connection time, before any body exists (it renders blank depth otherwise).
+    """
+
+    def __init__(self, renderer: str = "auto"):
+        if renderer not in RENDERERS:
+            raise ValueError(f"renderer must be one of {RENDERERS}, not {renderer!r}")
+        with quiet():
+            self.bc = BulletClient(connection_mode=pybullet.DIRECT)
+            self.renderer = self._load_renderer(renderer)
+        self.table = -1
+        self.reset()
+
+    def _load_renderer(self, renderer: str) -> str:
+        if renderer == "tiny":
+            return "tiny"
+        loader = pkgutil.get_loader("eglRenderer")
+        plugin = -1 if loader is None else self.bc.loadPlugin(loader.get_filename(), "_eglRendererPlugin")
+        if plugin >= 0:
+            return "egl"
+        if renderer == "egl":
+            raise RuntimeError("the EGL renderer plugin could not be loaded")
+        return "tiny"
+
+    @property
+    def renderer_flag(self) -> int:
+        return pybullet.ER_BULLET_HARDWARE_OPENGL if self.renderer == "egl" else pybullet.ER_TINY_RENDERER
+
+    def reset(self) -> None:
+        """An empty world: gravity, a fixed time step and a table whose top is the plane z = 0."""
+        bc = self.bc
+        bc.resetSimulation()
+        bc.setGravity(0, 0, -9.81)
+        bc.setPhysicsEngineParameter(
+            fixedTimeStep=TIME_STEP, numSolverIterations=50, deterministicOverlappingPairs=1
+        )
+        half = [TABLE_SIZE / 2, TABLE_SIZE / 2, 0.01]
+        shape = bc.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half)
+        visual = bc.createVisualShape(pybullet.GEOM_BOX, halfExtents=half, rgbaColor=TABLE_COLOUR)
+        self.table = bc.createMultiBody(0, shape, visual, basePosition=[0, 0, -0.01])
+        bc.changeDynamics(self.table, -1, lateralFriction=0.8)
+
+    def step(self, n: int = 1) -> None:
+        for _ in range(n):
+            self.bc.stepSimulation()
+
+    def bodies(self) -> list[int]:
+        return [self.bc.getBodyUniqueId(i) for i in range(self.bc.getNumBodies())]
+
+    def pose(self, body: int) -> tuple[np.ndarray, np.ndarray]:
+        """Position and quaternion (x, y, z, w) of a body's base."""
+        pos, orn = self.bc.getBasePositionAndOrientation(body)
+        return np.asarray(pos), np.asarray(orn)
+
+    def close(self) -> None:
+        with quiet():
+            self.bc.disconnect()
