@@ -7,7 +7,8 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
@@ -16,6 +17,7 @@ import h5py
 import numpy as np
 
 from graspdata import __version__
+from graspdata.chunks import write_rows
 from graspdata.errors import FormatError, GraspDataError
 from graspdata.sample import _GRASP_FIELDS, Grasps, Sample
 
@@ -69,7 +71,8 @@ class GraspWriter:
     """Streams samples into a new file at a temporary name; renamed into place only by a clean `close()`.
 
     Use as a context manager: an exception (or Ctrl-C) inside the block removes the temporary file and
-    leaves nothing at `path`.
+    leaves nothing at `path`. Fields named in `omit` are not stored under /samples (a lazy file, whose
+    reader renders them; see graspdata.expand.lazy).
     """
 
     def __init__(
@@ -83,6 +86,7 @@ class GraspWriter:
         instance_mask_method: str = "none",
         compression: str = "gzip",
         attrs: dict[str, Any] | None = None,
+        omit: tuple[str, ...] = (),
     ):
         if depth_kind not in DEPTH_KINDS:
             raise ValueError(f"depth_kind must be one of {DEPTH_KINDS}, not {depth_kind!r}")
@@ -92,6 +96,7 @@ class GraspWriter:
         self.tmp = temporary_path(self.path)
         self.size = (int(image_size[0]), int(image_size[1]))
         self.compression = compression
+        self.omit = tuple(omit)
         self.n = 0
         self.m = 0
         self._log: list[str] = []
@@ -118,9 +123,11 @@ class GraspWriter:
         h, w = self.size
         samples = self.h5.create_group("samples")
         for name, (dtype, shape_fn, kind) in SAMPLE_FIELDS.items():
-            self._create(samples, name, dtype, shape_fn(h, w), kind)
-        samples["instance_mask"].attrs["method"] = instance_mask_method
-        samples["depth"].attrs["units"] = "m"
+            if name not in self.omit:
+                self._create(samples, name, dtype, shape_fn(h, w), kind)
+        for name, key, value in (("instance_mask", "method", instance_mask_method), ("depth", "units", "m")):
+            if name in samples:
+                samples[name].attrs[key] = value
         grasps = self.h5.create_group("grasps")
         grasps.create_dataset("offsets", data=np.zeros(1, np.int64), maxshape=(None,), chunks=(4096,))
         for name, (dtype, shape) in GRASP_FIELDS.items():
@@ -157,17 +164,45 @@ class GraspWriter:
 
     def append(self, sample: Sample) -> None:
         """Append one completed sample (see `Sample.complete`)."""
-        if sample.size != self.size:
-            raise ValueError(f"sample {sample.id} is {sample.size}, the file holds {self.size}")
+        self._check_size(sample)
         samples = self.h5["samples"]
         i = self.n
         self._grow(samples, i + 1)
-        for name in SAMPLE_FIELDS:
+        for name in self._stored:
             samples[name][i] = getattr(sample, name)
         for name, value in sample.extra.items():
             self._write_extra(samples, name, np.asarray(value), i)
         self._append_grasps(sample.grasps)
         self.n += 1
+
+    def extend(self, samples: Sequence[Sample]) -> None:
+        """Append completed samples with one write per array; image chunks are compressed in threads."""
+        if not samples:
+            return
+        for sample in samples:
+            self._check_size(sample)
+        group = self.h5["samples"]
+        i0, i1 = self.n, self.n + len(samples)
+        self._grow(group, i1)
+        with ThreadPoolExecutor(os.cpu_count()) as pool:
+            for name in self._stored:
+                write_rows(group[name], i0, [getattr(s, name) for s in samples], pool)
+            for name in samples[0].extra:
+                values = [np.asarray(s.extra[name]) for s in samples]
+                if name not in group:
+                    self._write_extra(group, name, values[0], i0)
+                    self._grow(group, i1)
+                write_rows(group[name], i0, values, pool)
+        self._append_grasps(Grasps.concat([s.grasps for s in samples]), [len(s.grasps) for s in samples])
+        self.n = i1
+
+    @property
+    def _stored(self) -> list[str]:
+        return [name for name in SAMPLE_FIELDS if name not in self.omit]
+
+    def _check_size(self, sample: Sample) -> None:
+        if "rgb" not in self.omit and sample.size != self.size:
+            raise ValueError(f"sample {sample.id} is {sample.size}, the file holds {self.size}")
 
     def _grow(self, group: h5py.Group, n: int) -> None:
         for ds in group.values():
@@ -182,7 +217,7 @@ class GraspWriter:
             self._grow(samples, i + 1)
         samples[name][i] = value
 
-    def _append_grasps(self, grasps: Grasps) -> None:
+    def _append_grasps(self, grasps: Grasps, counts: Sequence[int] | None = None) -> None:
         group = self.h5["grasps"]
         m0, m1 = self.m, self.m + len(grasps)
         if m1 > m0:
@@ -192,7 +227,7 @@ class GraspWriter:
                 group[name].resize(m1, axis=0)
                 group[name][m0:m1] = value
         self.m = m1
-        self._offsets.append(m1)
+        self._offsets.extend((m0 + np.cumsum(counts or [len(grasps)])).tolist())
 
     def add_split(self, name: str, parts: dict[str, np.ndarray], attrs: dict[str, Any] | None = None) -> None:
         write_split(self.h5, name, parts, attrs)
@@ -251,6 +286,7 @@ class GraspFile:
         self.path = Path(path)
         self._h5: h5py.File | None = None
         self._pid: int | None = None
+        self._lazy: Any = None
         self.attrs = self._check()
 
     def _check(self) -> dict[str, Any]:
@@ -281,7 +317,16 @@ class GraspFile:
         return self._h5
 
     def __getstate__(self) -> dict[str, Any]:
-        return {**self.__dict__, "_h5": None, "_pid": None}
+        return {**self.__dict__, "_h5": None, "_pid": None, "_lazy": None}
+
+    @property
+    def lazy(self) -> Any:
+        """The rendering view of a `graspdata expand --lazy` file (graspdata.expand.lazy); None otherwise."""
+        if self._lazy is None and "lazy" in self.attrs:
+            from graspdata.expand.lazy import LazyView
+
+            self._lazy = LazyView(self)
+        return self._lazy
 
     def close(self) -> None:
         if self._h5 is not None and self._pid == os.getpid():
@@ -317,8 +362,11 @@ class GraspFile:
     ) -> dict[str, np.ndarray]:
         """Read some per-sample arrays of sample i."""
         samples = self.h5["samples"]
-        out = {}
+        lazy = self.lazy
+        out = lazy.read(i, [name for name in fields if name in lazy.fields]) if lazy else {}
         for name in fields:
+            if name in out:
+                continue
             value = samples[name][i]
             out[name] = value.decode() if isinstance(value, bytes) else value
         return out
@@ -338,7 +386,7 @@ class GraspFile:
         if not 0 <= i < len(self):
             raise GraspDataError(f"sample index {i} out of range (0..{len(self) - 1})", self.path)
         samples = self.h5["samples"]
-        values = self.read(i, tuple(samples.keys()))
+        values = self.read(i, (*samples.keys(), *(self.lazy.fields if self.lazy else ())))
         core = {name: values.pop(name) for name in SAMPLE_FIELDS}
         return Sample(grasps=self.grasps(i), extra=values, **core)
 

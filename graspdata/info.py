@@ -32,7 +32,9 @@ def file_info(path: str | Path) -> dict[str, Any]:
             "image_size": list(f.image_size),
             "depth_kind": attrs["depth_kind"],
             "quality_mode": attrs["quality_mode"],
-            "instance_mask_method": _decode(h5["samples/instance_mask"].attrs.get("method", "none")),
+            "instance_mask_method": _decode(
+                h5["lazy" if f.lazy else "samples"]["instance_mask"].attrs.get("method", "none")
+            ),
             "sources": attrs["sources"],
             "splits": {
                 name: {part: len(idx) for part, idx in parts.items()} for name, parts in f.splits().items()

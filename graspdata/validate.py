@@ -77,7 +77,12 @@ class _Checker:
         samples = self.h5["samples"]
         n = samples["id"].shape[0] if "id" in samples else 0
         h, w = self.f.image_size
+        lazy = self.f.lazy
+        if lazy:
+            yield from lazy.problems()
         for name, (dtype, shape_fn, _) in SAMPLE_FIELDS.items():
+            if lazy and name in lazy.fields:
+                continue
             if name not in samples:
                 yield f"/samples/{name}: missing"
                 continue

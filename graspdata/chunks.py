@@ -1,0 +1,55 @@
+"""Row writes into one-row-per-chunk HDF5 datasets, with gzip chunks compressed in threads.
+
+HDF5 compresses inside h5py's lock, one chunk after another. Here each chunk goes through the same
+filters as HDF5's own (byte shuffle, then zlib at the dataset's level) in a thread pool (zlib releases the
+GIL) and is stored with `write_direct_chunk`, so plain h5py reads the file exactly as if HDF5 had written it.
+"""
+
+from __future__ import annotations
+
+import zlib
+from collections.abc import Sequence
+from concurrent.futures import Executor
+
+import h5py
+import numpy as np
+from h5py import h5z
+
+_DIRECT = ((h5z.FILTER_SHUFFLE, h5z.FILTER_DEFLATE), (h5z.FILTER_DEFLATE,))
+
+
+def write_rows(
+    ds: h5py.Dataset, start: int, rows: Sequence[np.ndarray], pool: Executor | None = None
+) -> None:
+    """Store rows[k] at ds[start + k] (the dataset must already be large enough)."""
+    if pool is None or not direct_writable(ds):
+        ds[start : start + len(rows)] = _stack(ds, rows)
+        return
+    level = int(ds.compression_opts)
+    shuffle = bool(ds.shuffle)
+    dtype = ds.dtype
+    zero = (0,) * (ds.ndim - 1)
+
+    def encode(row: np.ndarray) -> bytes:
+        raw = np.ascontiguousarray(row, dtype)
+        if shuffle:
+            raw = raw.view(np.uint8).reshape(-1, dtype.itemsize).T
+        return zlib.compress(raw.tobytes(), level)
+
+    for k, chunk in enumerate(pool.map(encode, rows)):
+        ds.id.write_direct_chunk((start + k, *zero), chunk)
+
+
+def direct_writable(ds: h5py.Dataset) -> bool:
+    """Numeric, one row per chunk, and filtered by (shuffle +) deflate only."""
+    if ds.chunks != (1, *ds.shape[1:]) or ds.dtype.kind not in "biuf":
+        return False
+    plist = ds.id.get_create_plist()
+    codes = tuple(plist.get_filter(k)[0] for k in range(plist.get_nfilters()))
+    return codes in _DIRECT and ds.compression_opts is not None
+
+
+def _stack(ds: h5py.Dataset, rows: Sequence[np.ndarray]) -> np.ndarray:
+    if h5py.check_string_dtype(ds.dtype) is not None:
+        return np.array([str(r) for r in rows], dtype=object)
+    return np.stack([np.asarray(r) for r in rows]).astype(ds.dtype, copy=False)

@@ -1,0 +1,134 @@
+"""Lazy expansions: the file stores each base image once plus, per output sample, its base and affine map.
+
+`GraspFile` hands reads of the image fields of such a file to `LazyView`, which renders them with the very
+call the materialised writer uses (`graspdata.expand.base.render`, then the label maps from the stored
+grasps), so both files read back bit-identically. Layout (root attribute `lazy` marks the file):
+
+    /lazy/rgb, depth, depth_filled, instance_mask   (B, Hb, Wb[, 3])  the base images, one chunk each
+    /lazy/base                                      (N,) int64        base of each sample
+    /lazy/matrix                                    (N, 2, 3) float64 base pixels -> sample pixels
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import h5py
+import numpy as np
+
+from graspdata.errors import FormatError
+from graspdata.expand.transform import WARPED_FIELDS, warp
+from graspdata.format import GraspFile, GraspWriter, _filters
+from graspdata.labels import label_maps
+
+LAZY_VERSION = 1
+LABEL_FIELDS = ("quality", "angle", "width")
+FIELDS = WARPED_FIELDS + LABEL_FIELDS
+_DTYPES = {"rgb": np.uint8, "depth": np.float32, "depth_filled": np.float32, "instance_mask": np.uint16}
+_INDEX_CHUNK = 4096
+
+
+def lazy_attr(base_size: tuple[int, int]) -> str:
+    """The root attribute that marks a lazy file."""
+    return json.dumps({"version": LAZY_VERSION, "fields": list(FIELDS), "base_size": list(base_size)})
+
+
+class LazyView:
+    """Renders the image fields of sample i of a lazy file on read."""
+
+    fields = FIELDS
+
+    def __init__(self, f: GraspFile):
+        self.f = f
+        spec = json.loads(f.attrs["lazy"])
+        if spec.get("version") != LAZY_VERSION:
+            raise FormatError(f"lazy layout version {spec.get('version')} is not supported", f.path)
+        self._base: np.ndarray | None = None
+        self._matrix: np.ndarray | None = None
+
+    def _index(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._base is None:
+            self._base = self.f.h5["lazy/base"][:]
+            self._matrix = self.f.h5["lazy/matrix"][:]
+        return self._base, self._matrix
+
+    def read(self, i: int, names: list[str]) -> dict[str, np.ndarray]:
+        """The named fields (of FIELDS) of sample i."""
+        out: dict[str, np.ndarray] = {}
+        size = self.f.image_size
+        warped = [name for name in names if name in WARPED_FIELDS]
+        if warped:
+            base, matrix = self._index()
+            group = self.f.h5["lazy"]
+            for name in warped:
+                out[name] = warp(name, group[name][base[i]], matrix[i], size)
+        if any(name in LABEL_FIELDS for name in names):
+            grasps = self.f.grasps(i)
+            maps = label_maps(grasps.params, grasps.positive, size, self.f.attrs["quality_mode"])
+            out.update({name: m for name, m in zip(LABEL_FIELDS, maps, strict=True) if name in names})
+        return out
+
+    def problems(self) -> list[str]:
+        """Structural violations of the /lazy group (for graspdata validate)."""
+        h5 = self.f.h5
+        n = len(self.f)
+        if "lazy" not in h5:
+            return ["/lazy: missing"]
+        group = h5["lazy"]
+        found = []
+        for name, shape in (("base", (n,)), ("matrix", (n, 2, 3))):
+            if name not in group or group[name].shape != shape:
+                found.append(f"/lazy/{name}: missing or not of shape {shape}")
+        if found:
+            return found
+        bases = min((group[name].shape[0] for name in WARPED_FIELDS if name in group), default=0)
+        found += [f"/lazy/{name}: missing" for name in WARPED_FIELDS if name not in group]
+        index = group["base"][:]
+        if n and (index.min() < 0 or index.max() >= bases):
+            found.append(f"/lazy/base: index outside 0..{bases - 1}")
+        return found
+
+
+class LazyStore:
+    """Writes the /lazy group next to a GraspWriter that omits the rendered fields."""
+
+    def __init__(self, writer: GraspWriter, base_size: tuple[int, int], mask_method: str):
+        self.group = writer.h5.create_group("lazy")
+        h, w = base_size
+        for name in WARPED_FIELDS:
+            shape = (h, w, 3) if name == "rgb" else (h, w)
+            self._create(name, _DTYPES[name], shape, (1, *shape), writer.compression)
+        self.group["instance_mask"].attrs["method"] = mask_method
+        self.group["depth"].attrs["units"] = "m"
+        self._create("base", np.int64, (), (_INDEX_CHUNK,), writer.compression)
+        self._create("matrix", np.float64, (2, 3), (_INDEX_CHUNK, 2, 3), writer.compression)
+        self.bases = 0
+
+    def _create(self, name: str, dtype: Any, shape: tuple, chunks: tuple, compression: str) -> None:
+        self.group.create_dataset(
+            name,
+            shape=(0, *shape),
+            maxshape=(None, *shape),
+            dtype=dtype,
+            chunks=chunks,
+            **_filters(dtype, compression),
+        )
+
+    def add_base(self, images: dict[str, np.ndarray]) -> int:
+        """Store one base image; returns its index."""
+        b = self.bases
+        for name in WARPED_FIELDS:
+            _append(self.group[name], images[name][None])
+        self.bases += 1
+        return b
+
+    def add_outputs(self, base: int, matrices: list[np.ndarray]) -> None:
+        _append(self.group["base"], np.full(len(matrices), base, np.int64))
+        _append(self.group["matrix"], np.asarray(matrices, np.float64).reshape(-1, 2, 3))
+
+
+def _append(ds: h5py.Dataset, rows: np.ndarray) -> None:
+    n = ds.shape[0]
+    ds.resize(n + len(rows), axis=0)
+    ds[n:] = rows
