@@ -15,6 +15,8 @@ import numpy as np
 from graspdata.sim.world import World, quiet
 
 GL_FROM_CV = np.diag([1.0, -1.0, -1.0, 1.0])  # OpenGL camera axes (y up, z backward) from OpenCV's
+# Light from straight above: the EGL renderer's shadow map darkens half the table for oblique light.
+LIGHT = {"lightDirection": [0.0, 0.0, 1.0], "lightSpecularCoeff": 0.05, "shadow": 0}
 
 
 @dataclass(frozen=True)
@@ -153,6 +155,7 @@ class Camera:
                 self.view_matrix(),
                 self.projection_matrix(),
                 renderer=world.renderer_flag,
+                **LIGHT,
             )
         shape = (self.height, self.width)
         rgb = np.reshape(np.asarray(rgba, dtype=np.uint8), (*shape, 4))[..., :3].copy()

@@ -37,7 +37,7 @@ class CaptureConfig:
         return scenes.KINDS[index % len(scenes.KINDS)] if self.kind == "mixed" else self.kind
 
     def folder_name(self, index: int) -> str:
-        return f"{self.scene_kind(index)}-s{self.seed}-{index:06d}"
+        return f"s{self.seed}-{index:06d}-{self.scene_kind(index)}"
 
     def to_json(self) -> dict:
         return asdict(self)

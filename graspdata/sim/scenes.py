@@ -86,14 +86,14 @@ def _single(world: World, rng: np.random.Generator, catalog) -> list[SceneObject
 
 def _multiple(world: World, rng: np.random.Generator, catalog) -> list[SceneObject]:
     specs = _pick(rng, catalog, int(rng.integers(2, 6)))
-    for _ in range(ATTEMPTS):
+    for attempt in range(ATTEMPTS):
         placed = _spread(world, specs, rng)
         world.step(SETTLE_STEPS)
-        if not _any_touching(world, placed):
-            break
+        if not _any_touching(world, placed) or attempt == ATTEMPTS - 1:
+            return placed
         for p in placed:
             world.bc.removeBody(p.body)
-    return placed
+    raise AssertionError("unreachable")
 
 
 def _spread(world: World, specs, rng: np.random.Generator) -> list[SceneObject]:
@@ -125,13 +125,13 @@ def _occluded(world: World, rng: np.random.Generator, catalog) -> list[SceneObje
     state = world.bc.saveState()
     r = objects.footprint_radius(world, base.body)
     centre = world.pose(base.body)[0][:2]
-    for _ in range(ATTEMPTS):
+    for attempt in range(ATTEMPTS):
         world.bc.restoreState(state)
         angle = rng.uniform(0, 2 * np.pi)
         xy = centre + r * rng.uniform(0.3, 0.8) * np.array([np.cos(angle), np.sin(angle)])
         top = _drop(world, top_spec, xy, rng, clearance=world.bc.getAABB(base.body)[1][2] + 0.01)
         world.step(SETTLE_STEPS)
-        if world.bc.getContactPoints(base.body, top.body):
+        if world.bc.getContactPoints(base.body, top.body) or attempt == ATTEMPTS - 1:
             break
         world.bc.removeBody(top.body)
     world.bc.removeState(state)

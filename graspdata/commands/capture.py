@@ -1,0 +1,147 @@
+"""`graspdata capture --kind K --scenes N --seed S --objects {train,test} -o DIR [--workers N] [--shard I/N]`."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing
+import os
+from dataclasses import replace
+from pathlib import Path
+
+from tqdm import tqdm
+
+from graspdata.errors import GraspDataError
+from graspdata.rawcapture import write
+from graspdata.sim.camera import CameraConfig
+from graspdata.sim.capture import CAPTURE_KINDS, CaptureConfig, capture_scene
+from graspdata.sim.labels import LabelConfig
+from graspdata.sim.objects import SPLITS
+from graspdata.sim.world import RENDERERS, World
+
+CAPTURE_JSON = "capture.json"
+
+
+def _shard(text: str) -> tuple[int, int]:
+    index, sep, count = text.partition("/")
+    try:
+        i, n = int(index), int(count)
+    except ValueError:
+        i, n = -1, 0
+    if not sep or n < 1 or not 0 <= i < n:
+        raise argparse.ArgumentTypeError(f"--shard must be I/N with 0 <= I < N, not {text!r}")
+    return i, n
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser(
+        "capture", help="capture labelled RGB-D scenes in PyBullet as raw capture folders"
+    )
+    parser.add_argument(
+        "--kind", choices=CAPTURE_KINDS, default="mixed", help="scene kind (mixed cycles all four)"
+    )
+    parser.add_argument("--scenes", type=int, required=True, help="number of scenes of the whole capture")
+    parser.add_argument("--seed", type=int, default=0, help="capture seed (scene i uses (seed, i))")
+    parser.add_argument("--objects", choices=SPLITS, default="train", help="object split to draw from")
+    parser.add_argument("-o", "--output", type=Path, required=True, help="capture folder")
+    parser.add_argument("--workers", type=int, default=None, help="PyBullet processes (default: all cores)")
+    parser.add_argument(
+        "--shard", type=_shard, default=(0, 1), metavar="I/N", help="capture scenes i with i %% N == I"
+    )
+    parser.add_argument(
+        "--size", type=int, nargs=2, metavar=("H", "W"), default=(480, 640), help="image size"
+    )
+    parser.add_argument("--hfov", type=float, default=70.6, help="horizontal field of view, degrees")
+    parser.add_argument("--camera-height", type=float, default=0.7, help="camera height above the table, m")
+    parser.add_argument("--jitter", action="store_true", help="randomise the camera pose a little per scene")
+    parser.add_argument("--no-noise", action="store_true", help="store clean depth (no noise, no holes)")
+    parser.add_argument("--candidates", type=int, default=16, help="grasp trials per object")
+    parser.add_argument(
+        "--depth-format", choices=("png", "npy"), default="png", help="16-bit mm PNG or metres .npy"
+    )
+    parser.add_argument("--renderer", choices=RENDERERS, default="auto", help="EGL plugin or tiny renderer")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.set_defaults(func=run)
+
+
+def config_from(args: argparse.Namespace) -> CaptureConfig:
+    camera = CameraConfig(
+        width=args.size[1], height=args.size[0], hfov_deg=args.hfov, height_m=args.camera_height
+    )
+    config = CaptureConfig(
+        kind=args.kind,
+        seed=args.seed,
+        split=args.objects,
+        camera=camera.jittered() if args.jitter else camera,
+        labels=LabelConfig(candidates=args.candidates),
+        depth_format=args.depth_format,
+    )
+    return replace(config, noise=None) if args.no_noise else config
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.scenes < 1:
+        raise GraspDataError("--scenes must be at least 1")
+    config = config_from(args)
+    out: Path = args.output
+    _claim(out, config, args.scenes)
+    shard, shards = args.shard
+    todo = [i for i in range(shard, args.scenes, shards) if not (out / config.folder_name(i)).is_dir()]
+    done = len(range(shard, args.scenes, shards)) - len(todo)
+    workers = max(1, min(args.workers or os.cpu_count() or 1, len(todo) or 1))
+    grasps = positives = 0
+    bar = tqdm(total=len(todo), desc="capture", unit="scene", disable=args.quiet)
+    for n, pos in _results(todo, config, out, args.renderer, workers):
+        grasps, positives = grasps + n, positives + pos
+        bar.update()
+    bar.close()
+    kept = f" ({done} already there)" if done else ""
+    print(f"captured {len(todo)} scenes{kept} into {out}: {grasps} grasp trials, {positives} successful")
+    return 0
+
+
+def _claim(out: Path, config: CaptureConfig, scenes: int) -> None:
+    """Write DIR/capture.json, or check that an existing one describes the same capture."""
+    record = {"scenes": scenes, "config": config.to_json()}
+    path = out / CAPTURE_JSON
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        if path.exists():
+            if json.loads(path.read_text()) != json.loads(json.dumps(record)):
+                raise GraspDataError("holds a capture with other settings; use another folder", path)
+            return
+        tmp = path.with_name(f".{CAPTURE_JSON}.tmp-{os.getpid()}")
+        tmp.write_text(json.dumps(record, indent=2) + "\n")
+        os.replace(tmp, path)
+    except OSError as exc:
+        raise GraspDataError(f"cannot write the capture folder ({exc.strerror or exc})", out) from None
+    except ValueError:
+        raise GraspDataError("is not valid JSON", path) from None
+
+
+_WORLD: World | None = None
+_JOB: tuple[CaptureConfig, Path] | None = None
+
+
+def _init(config: CaptureConfig, out: Path, renderer: str) -> None:
+    global _WORLD, _JOB
+    _WORLD = World(renderer)
+    _JOB = (config, out)
+
+
+def _work(index: int) -> tuple[int, int]:
+    """Capture and write one scene (in a worker); returns (grasp trials, successes)."""
+    config, out = _JOB
+    captured = capture_scene(_WORLD, index, config)
+    write(out / config.folder_name(index), captured.raw, config.depth_format)
+    return len(captured.grasps), sum(g.success for g in captured.grasps)
+
+
+def _results(todo: list[int], config: CaptureConfig, out: Path, renderer: str, workers: int):
+    if workers <= 1:
+        _init(config, out, renderer)
+        yield from map(_work, todo)
+        return
+    ctx = multiprocessing.get_context("forkserver")
+    with ctx.Pool(workers, initializer=_init, initargs=(config, out, renderer)) as pool:
+        yield from pool.imap_unordered(_work, todo)
