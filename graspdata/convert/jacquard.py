@@ -10,6 +10,7 @@ not finite becomes NaN. The object mask becomes instance 1 and every grasp belon
 from __future__ import annotations
 
 import argparse
+import io
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -148,13 +149,15 @@ def read_grasps(path: Path) -> tuple[Grasps, list[str]]:
     """
     _require(path)
     try:
-        lines = pd.Series(path.read_text(encoding="utf-8").splitlines(), dtype=object)
+        text = path.read_text(encoding="utf-8")  # universal newlines: CRLF and LF alike
     except (OSError, UnicodeDecodeError) as exc:
         raise SampleError(f"unreadable grasps file ({exc}); sample skipped", path) from None
-    lines = lines[lines.str.strip() != ""]
-    if lines.empty:
+    if not text.strip():
         raise SampleError("empty grasps file; sample skipped", path)
-    values, problems = _parse_rows(lines)
+    values = _parse_clean(text)
+    if values is not None:
+        return to_grasps(values), []
+    values, problems = _parse_rows(pd.Series(text.splitlines(), dtype=object))
     warnings = [f"{path}:{i + 1}: {problem}; row skipped" for i, problem in sorted(problems.items())]
     if len(values) == 0:
         first = min(problems)
@@ -162,8 +165,19 @@ def read_grasps(path: Path) -> tuple[Grasps, list[str]]:
     return to_grasps(values), warnings
 
 
+def _parse_clean(text: str) -> np.ndarray | None:
+    """The (M, 5) rows when every row is good (numpy's C parser, the common case), else None."""
+    try:
+        values = np.loadtxt(io.StringIO(text), delimiter=";", comments=None, ndmin=2, dtype=np.float64)
+    except ValueError:
+        return None
+    good = values.shape[1] == len(FIELDS) and np.isfinite(values).all() and (values[:, 3:] > 0).all()
+    return values if good else None
+
+
 def _parse_rows(lines: pd.Series) -> tuple[np.ndarray, dict[int, str]]:
     """Good rows as an (M, 5) array, and {line index: problem} for the others (vectorised, no line loop)."""
+    lines = lines[lines.str.strip() != ""]
     fields = lines.str.split(";")
     counts = fields.str.len()
     problems = {

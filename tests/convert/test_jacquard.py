@@ -240,6 +240,8 @@ ROW_CASES = {
     "too few fields": ("1;2;3;4", "4 fields, expected 5"),
     "too many fields": ("1;2;3;4;5;6", "6 fields, expected 5"),
     "non-numeric": ("1;2;abc;4;5", "non-numeric theta"),
+    "nan": ("1;2;3;nan;5", "non-numeric opening"),
+    "comment-like": ("# 1;2;3;4;5", "non-numeric x"),
     "zero opening": ("1;2;3;0;5", "opening and jaw must be > 0"),
 }
 
