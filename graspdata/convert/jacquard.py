@@ -55,10 +55,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def find_stems(src: Path) -> list[str]:
-    """Every '<dir>/<view>_<objectid>' prefix that has any Jacquard file below src, sorted."""
+    """Every '<dir>/<view>_<objectid>' prefix that has any Jacquard file below src, sorted (hidden files not)."""
     stems = set()
     for folder, _, files in os.walk(src):
         for name in files:
+            if name.startswith("."):
+                continue
             for suffix in SUFFIXES.values():
                 if name.endswith(suffix) and len(name) > len(suffix):
                     stems.add(os.path.join(folder, name[: -len(suffix)]))

@@ -125,6 +125,7 @@ def test_stereo_holes_become_nan(write_sample: Writer, tmp_path: Path) -> None:
 def test_files_directly_in_source_folder(write_sample: Writer, tmp_path: Path) -> None:
     write_sample(2, folder=False)
     write_sample(10, folder=False)
+    (tmp_path / "src" / f"._2_{OBJECT_ID}_RGB.png").write_bytes(b"macOS resource fork")
     out = tmp_path / "out.h5"
     assert convert(tmp_path / "src", out) == 0
     with GraspFile(out) as f:
