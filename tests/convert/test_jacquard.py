@@ -130,6 +130,7 @@ def test_files_directly_in_source_folder(write_sample: Writer, tmp_path: Path) -
     assert convert(tmp_path / "src", out) == 0
     with GraspFile(out) as f:
         assert f.ids == [f"jacquard/10_{OBJECT_ID}", f"jacquard/2_{OBJECT_ID}"]  # sorted paths
+        assert f.log() == []  # the hidden file is not a sample
 
 
 def bar_image(centre: tuple[float, float], theta_jacquard_deg: float) -> np.ndarray:
