@@ -61,22 +61,56 @@ def corners_to_params(corners: np.ndarray) -> np.ndarray:
 
 def polygon_area(corners: np.ndarray) -> float:
     """Area of a convex quadrilateral (its convex hull for a badly ordered one)."""
-    return float(cv2.contourArea(_convex(corners)))
+    return abs(_signed_area(_convex(corners)))
 
 
 def _convex(corners: np.ndarray) -> np.ndarray:
-    return cv2.convexHull(np.asarray(corners, dtype=np.float32).reshape(-1, 1, 2))
+    """The convex hull of the points, vertices in float64 (OpenCV picks them, the coordinates stay exact)."""
+    points = np.asarray(corners, dtype=np.float64).reshape(-1, 2)
+    index = cv2.convexHull(points.astype(np.float32), returnPoints=False).ravel()
+    return points[index]
+
+
+def clip_convex(subject: np.ndarray, clip: np.ndarray) -> np.ndarray:
+    """Intersection of two convex polygons (Sutherland-Hodgman), as (K, 2) vertices.
+
+    Written here because cv2.intersectConvexConvex returns the larger polygon when the two share a
+    collinear edge (e.g. nested rectangles of equal width), which happens often with labelled grasps.
+    """
+    out = np.asarray(subject, dtype=np.float64).reshape(-1, 2)
+    clip = np.asarray(clip, dtype=np.float64).reshape(-1, 2)
+    if _signed_area(clip) < 0:
+        clip = clip[::-1]
+    for a, b in zip(clip, np.roll(clip, -1, axis=0), strict=True):
+        if len(out) == 0:
+            break
+        edge = b - a
+        side = edge[0] * (out[:, 1] - a[1]) - edge[1] * (out[:, 0] - a[0])  # >= 0: inside (left of a->b)
+        nxt, side_nxt = np.roll(out, -1, axis=0), np.roll(side, -1)
+        kept = []
+        for p, q, sp, sq in zip(out, nxt, side, side_nxt, strict=True):
+            if sp >= 0:
+                kept.append(p)
+            if (sp >= 0) != (sq >= 0):
+                kept.append(p + (q - p) * (sp / (sp - sq)))
+        out = np.asarray(kept).reshape(-1, 2)
+    return out
+
+
+def _signed_area(poly: np.ndarray) -> float:
+    x, y = poly[:, 0], poly[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
 
 
 def polygon_iou(a: np.ndarray, b: np.ndarray) -> float:
     """Exact intersection over union of two convex quadrilaterals given by their (4, 2) corners."""
     pa, pb = _convex(a), _convex(b)
-    area_a, area_b = cv2.contourArea(pa), cv2.contourArea(pb)
+    area_a, area_b = abs(_signed_area(pa)), abs(_signed_area(pb))
     if area_a <= 0 or area_b <= 0:
         return 0.0
-    inter, _ = cv2.intersectConvexConvex(pa, pb)
-    inter = max(float(inter), 0.0)
-    return inter / (area_a + area_b - inter)
+    inter = clip_convex(pa, pb)
+    inter_area = abs(_signed_area(inter)) if len(inter) >= 3 else 0.0
+    return min(inter_area / (area_a + area_b - inter_area), 1.0)
 
 
 def raster_iou(a: np.ndarray, b: np.ndarray) -> float:

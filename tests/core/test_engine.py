@@ -1,0 +1,79 @@
+import numpy as np
+import pytest
+
+from graspdata.convert.engine import ConvertOptions, Target, resample, run
+from graspdata.errors import GraspDataError
+from graspdata.format import GraspFile
+from graspdata.validate import validate_file
+from tests.factories import load_fake, make_sample
+
+TARGET = Target(depth_kind="camera_z", sources=[{"kind": "fake", "root": "src"}])
+
+
+def options(**kw):
+    return ConvertOptions(progress=False, **{"workers": 1, **kw})
+
+
+def test_parallel_output_equals_serial_and_keeps_order(tmp_path):
+    tasks = [(i, "ok") for i in range(6)]
+    a = run(tasks, load_fake, tmp_path / "a.h5", TARGET, options(workers=1))
+    b = run(tasks, load_fake, tmp_path / "b.h5", TARGET, options(workers=2))
+    assert a.samples == b.samples == 6
+    with GraspFile(a.path) as fa, GraspFile(b.path) as fb:
+        assert fa.ids == fb.ids == [f"test/{i:04d}" for i in range(6)]
+        for i in range(6):
+            assert np.array_equal(fa.read(i)["rgb"], fb.read(i)["rgb"])
+            assert np.array_equal(fa.grasps(i).params, fb.grasps(i).params)
+    assert validate_file(b.path) == []
+
+
+def test_bad_samples_are_skipped_and_logged(tmp_path):
+    tasks = [(0, "ok"), (1, "bad"), (2, "warn"), (3, "big"), (4, "ok")]
+    report = run(tasks, load_fake, tmp_path / "o.h5", TARGET, options())
+    assert report.samples == 3 and report.skipped == 2
+    with GraspFile(report.path) as f:
+        log = f.log()
+        assert f.ids == ["test/0000", "test/0002", "test/0004"]
+    assert any("src/1.png: truncated PNG" in line for line in log)
+    assert any("cpos.txt:5" in line for line in log)
+    assert any("image is (192, 256), expected (96, 128)" in line for line in log)
+
+
+def test_strict_makes_warnings_fatal_and_leaves_nothing(tmp_path):
+    out = tmp_path / "o.h5"
+    with pytest.raises(GraspDataError, match="NaN corner dropped"):
+        run([(0, "ok"), (1, "warn")], load_fake, out, TARGET, options(strict=True))
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_interrupt_leaves_no_output(tmp_path):
+    out = tmp_path / "o.h5"
+    with pytest.raises(KeyboardInterrupt):
+        run([(0, "ok"), (1, "ok"), (2, "interrupt")], load_fake, out, TARGET, options())
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_limit_and_size(tmp_path):
+    report = run(
+        [(i, "ok") for i in range(5)], load_fake, tmp_path / "o.h5", TARGET, options(limit=2, size=(48, 64))
+    )
+    with GraspFile(report.path) as f:
+        assert len(f) == 2 and f.image_size == (48, 64)
+    assert validate_file(report.path) == []
+
+
+def test_no_usable_samples_is_fatal(tmp_path):
+    with pytest.raises(GraspDataError, match="no usable samples"):
+        run([(0, "bad")], load_fake, tmp_path / "o.h5", TARGET, options())
+
+
+def test_resample_scales_corners_about_pixel_centres():
+    s = make_sample(0, (96, 128))
+    s.camera_K = np.array([[100, 0, 63.5], [0, 100, 47.5], [0, 0, 1]], np.float32)
+    before = s.grasps.params.copy()
+    r = resample(s, (48, 64))
+    assert r.rgb.shape == (48, 64, 3) and r.depth.shape == (48, 64)
+    assert np.allclose(r.grasps.params[:, 0], (before[:, 0] + 0.5) / 2 - 0.5, atol=1e-4)
+    assert np.allclose(r.grasps.params[:, 3], before[:, 3] / 2, atol=1e-3)
+    assert np.allclose(r.grasps.params[:, 2], before[:, 2], atol=1e-5)
+    assert np.allclose(r.camera_K[:2, 2], [31.5, 23.5]) and np.isclose(r.camera_K[0, 0], 50)
