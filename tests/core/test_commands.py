@@ -1,0 +1,48 @@
+import json
+
+import cv2
+import numpy as np
+
+from graspdata.cli import main
+from tests.factories import make_file
+
+
+def test_info_json(tmp_path, capsys):
+    path = make_file(tmp_path / "a.h5", n=3)
+    assert main(["info", str(path), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    for key in ("format_version", "num_samples", "num_grasps", "num_positive", "image_size", "depth_kind"):
+        assert key in info
+    assert (info["num_samples"], info["num_grasps"], info["num_positive"]) == (3, 15, 9)
+    assert info["image_size"] == [96, 128] and info["quality_mode"] == "full" and info["warnings"] == 0
+    assert info["sources"] == [{"kind": "test", "root": "mem"}] and info["splits"] == {}
+    assert 0 < info["bytes_per_sample"] < 96 * 128 * 16
+
+
+def test_info_text(tmp_path, capsys):
+    path = make_file(tmp_path / "a.h5", n=2)
+    assert main(["info", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "samples 2" in out and "kB per sample" in out
+
+
+def test_preview_png(tmp_path, capsys):
+    path = make_file(tmp_path / "a.h5", n=2)
+    out = tmp_path / "p.png"
+    assert main(["preview", str(path), "--id", "test/0001", "-o", str(out)]) == 0
+    image = cv2.imread(str(out))
+    assert image.shape[1] > 3 * 128 and image.shape[0] > 96
+    left = image[-96:, :128]
+    assert (np.all(left == (0, 200, 0), axis=-1)).any()  # positive rectangles in green
+    assert (np.all(left == (0, 0, 230), axis=-1)).any()  # negatives in red
+
+
+def test_user_errors_are_one_line(tmp_path, capsys):
+    junk = tmp_path / "junk.h5"
+    junk.write_text("nope")
+    assert main(["info", str(junk)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and str(junk) in err and "Traceback" not in err
+    path = make_file(tmp_path / "a.h5", n=1)
+    assert main(["preview", str(path), "--id", "missing", "-o", str(tmp_path / "x.png")]) == 2
+    assert "no sample with id 'missing'" in capsys.readouterr().err
