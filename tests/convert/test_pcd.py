@@ -20,9 +20,37 @@ def test_reads_fields_with_crlf_and_trailing_spaces(tmp_path):
     text = HEADER + "POINTS 2\nDATA ascii\n1000 0 0 4.2108e+06 5  \n3 4 0 1.7e7 641\n"
     path.write_bytes(text.replace("\n", "\r\n").encode())
     cloud = read_pcd(path)
-    assert cloud.fields == ("x", "y", "z", "rgb", "index")
+    assert list(cloud.columns) == ["x", "y", "z", "rgb", "index"]
     assert np.array_equal(cloud.column("index"), [5, 641])
     assert np.array_equal(cloud.xyz(), [[1000, 0, 0], [3, 4, 0]])
+
+
+def test_column_types_follow_the_header(tmp_path):
+    path = tmp_path / "pcd0100.txt"
+    path.write_text(HEADER + "SIZE 4 4 8 4 4\nTYPE F F F F U\nPOINTS 1\nDATA ascii\n1.5 2 3 4.2108e+06 7\n")
+    cloud = read_pcd(path)
+    assert [c.dtype for c in cloud.columns.values()] == [
+        np.float32,
+        np.float32,
+        np.float64,
+        np.float32,
+        np.int64,
+    ]
+
+
+@pytest.mark.parametrize(
+    "rows",
+    [
+        ["1 2 3 0 0\n", "4  5 6 0 1\n"],  # a double space in a later line
+        ["1 2 3 0 0\n", "4 5 6  0 1\n"],
+        [" 1 2 3 0 0\n", "4 5 6 0 1\n"],  # a leading space
+        ["1\t2 3 0 0\n", "4 5 6 0 1 \n"],  # a tab, a trailing space
+    ],
+)
+def test_irregular_spacing_reads_the_right_values(tmp_path, rows):
+    cloud = read_pcd(pcd(tmp_path, rows))
+    assert np.array_equal(cloud.xyz(), [[1, 2, 3], [4, 5, 6]])
+    assert np.array_equal(cloud.column("index"), [0, 1])
 
 
 def test_range_image_is_ggcnn_euclidean_range_in_metres_with_nan_holes(tmp_path):
