@@ -15,7 +15,7 @@ import numpy as np
 from graspdata.convert.pcd import range_image, read_pcd
 
 SIZE = (480, 640)
-REPEATS = 3
+REPEATS = 5
 
 
 def write_cloud(path: Path) -> None:
@@ -55,13 +55,16 @@ def vectorised(path: Path) -> np.ndarray:
     return range_image(read_pcd(path), SIZE)
 
 
-def best_time(fn, path: Path) -> tuple[float, np.ndarray]:
-    times, result = [], None
+def best_times(fns: dict, path: Path) -> tuple[dict[str, float], dict[str, np.ndarray]]:
+    """Best wall time of each function, the runs interleaved so that load from other work hits both alike."""
+    best = dict.fromkeys(fns, np.inf)
+    results = {}
     for _ in range(REPEATS):
-        t0 = time.perf_counter()
-        result = fn(path)
-        times.append(time.perf_counter() - t0)
-    return min(times), result
+        for name, fn in fns.items():
+            t0 = time.perf_counter()
+            results[name] = fn(path)
+            best[name] = min(best[name], time.perf_counter() - t0)
+    return best, results
 
 
 def main() -> None:
@@ -69,9 +72,9 @@ def main() -> None:
         path = Path(tmp) / "pcd0100.txt"
         write_cloud(path)
         mb = path.stat().st_size / 1e6
-        t_fast, fast = best_time(vectorised, path)
-        t_slow, slow = best_time(line_by_line, path)
-    assert np.allclose(fast, slow, rtol=1e-6, equal_nan=True), "the two parsers disagree"
+        best, out = best_times({"fast": vectorised, "slow": line_by_line}, path)
+    t_fast, t_slow = best["fast"], best["slow"]
+    assert np.allclose(out["fast"], out["slow"], rtol=1e-6, equal_nan=True), "the two parsers disagree"
     print(f"PCD parsing, 307,200 points ({mb:.1f} MB), best of {REPEATS}:")
     print(f"  line-by-line Python (GG-CNN style): {t_slow * 1000:8.1f} ms")
     print(f"  graspdata.convert.pcd (vectorised): {t_fast * 1000:8.1f} ms")
