@@ -201,7 +201,7 @@ def convert(
     max_reprojection_error: float = MAX_RMS,
 ) -> Report:
     """Convert a Cornell folder into a unified file at `out`."""
-    src = Path(src)
+    src = Path(src).absolute()
     if depth not in DEPTH_MODES:
         raise GraspDataError(f"unknown depth mode {depth!r} (choose from {', '.join(DEPTH_MODES)})")
     if not src.is_dir():
