@@ -278,6 +278,38 @@ class Review(Command):
 # ------------------------------------------------------------------------------------------------- model
 
 
+def rebase(current: SampleState, done: SampleState, wanted: SampleState) -> SampleState:
+    """`current` with the change from `done` to `wanted` made to it (how undo and redo work).
+
+    Other clients may have edited the sample since: their changes stay. Where they changed the same
+    rectangle or review mark, the step is refused (EditError).
+    """
+    if current is done:
+        return wanted
+    old = {g.uid: g for g in done.grasps}
+    new = {g.uid: g for g in wanted.grasps}
+    grasps = []
+    for g in current.grasps:
+        touched = g.uid in old and (g.uid not in new or new[g.uid] != old[g.uid])
+        if touched and g != old[g.uid]:
+            raise EditError(f"grasp {len(grasps)} was changed since by another client")
+        if not (g.uid in old and g.uid not in new):
+            grasps.append(new.get(g.uid, g))
+    present = {g.uid for g in current.grasps}
+    if any(u in new and new[u] != g and u not in present for u, g in old.items()):
+        raise EditError("a rectangle it changed was deleted since by another client")
+    for k, g in enumerate(wanted.grasps):
+        if g.uid not in old and g.uid not in present:
+            grasps.insert(min(k, len(grasps)), g)
+    marks = {}
+    for name in ("reviewed", "flagged", "note"):
+        if getattr(done, name) != getattr(wanted, name):
+            if getattr(current, name) != getattr(done, name):
+                raise EditError(f"the {name} mark was changed since by another client")
+            marks[name] = getattr(wanted, name)
+    return replace(current, grasps=tuple(grasps), **marks)
+
+
 class Source(Protocol):
     """Where original states come from."""
 
@@ -406,7 +438,7 @@ class Annotations:
         return edit
 
     def undo(self, client: Hashable = "local", author: str | None = None) -> Edit | None:
-        """Revert the client's latest edit; None when it has none. EditError if the sample changed since."""
+        """Revert the client's latest edit (others' later edits stay); None when it has none."""
         return self._step(client, author, self._undo, self._redo, "undo", lambda e: (e.after, e.before))
 
     def redo(self, client: Hashable = "local", author: str | None = None) -> Edit | None:
@@ -418,12 +450,12 @@ class Annotations:
             if not source[client]:
                 return None
             edit = source[client].pop()
-            expected, result = ends(edit)
-            if self._states.get(edit.sample) is not expected:
-                raise EditError(
-                    f"cannot {verb} {edit.what!r}: sample {edit.sample} was changed since by another client"
-                )
-            self._set(edit.sample, result, author or str(client), f"{verb}: {edit.what}")
+            done, wanted = ends(edit)
+            try:
+                state = rebase(self.state(edit.sample), done, wanted)
+            except EditError as exc:
+                raise EditError(f"cannot {verb} {edit.what!r}: {exc}") from None
+            self._set(edit.sample, state, author or str(client), f"{verb}: {edit.what}")
             target[client].append(edit)
         self._notify(edit.sample)
         return edit

@@ -69,3 +69,43 @@ def grasp_file(tmp_path: Path) -> Path:
 def make_file():
     """The factory itself, for tests that need another size or other counts."""
     return write_file
+
+
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+]
+
+
+@pytest.fixture(scope="module")
+def browser(chromium):
+    """One headless Chromium for a test module."""
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as playwright:
+        launched = playwright.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS)
+        yield launched
+        launched.close()
+
+
+@pytest.fixture
+def serve(tmp_path):
+    """Start an annotator on a free port for a file; stopped (without saving) after the test."""
+    from annotate.app import Annotator
+    from annotate.session import Session
+
+    started = []
+
+    def start(path: Path, **kwargs) -> Annotator:
+        app = Annotator(Session(path), port=0, autosave=None, **kwargs)
+        started.append(app)
+        return app
+
+    yield start
+    for app in started:
+        app.close(save=False)

@@ -101,18 +101,39 @@ def test_commands_change_only_what_they_say(grasp_file):
     assert model.progress() == (1, 5)
 
 
-def test_undo_is_per_client_and_refuses_a_sample_changed_by_another(grasp_file):
+def test_undo_is_per_client_and_keeps_the_other_clients_edits(grasp_file):
     model = Annotations(Store(grasp_file))
     uid = model.state(0).grasps[0].uid
     model.apply(0, Move(uid, 10, 10), client="a")
     model.apply(1, Review(reviewed=True), client="b")
     assert model.undo("a").sample == 0  # a's undo does not touch b's edit
     assert model.state(1).reviewed
+    n = len(model.state(2).grasps)
+    mine = model.apply(2, Create(Grasp.make(10, 10, 0, 10, 4)), client="a").after.grasps[-1]
+    theirs = model.apply(2, Create(Grasp.make(50, 50, 0, 10, 4)), client="b").after.grasps[-1]
+    model.apply(2, Review(flagged=True), client="b")
+    model.undo("a")
+    assert [g.uid for g in model.state(2).grasps[n:]] == [theirs.uid] and model.state(2).flagged
+    model.redo("a")
+    assert [g.uid for g in model.state(2).grasps[n:]] == [mine.uid, theirs.uid]
+
+
+def test_undo_refuses_when_another_client_changed_the_same_thing(grasp_file):
+    model = Annotations(Store(grasp_file))
+    uid = model.state(0).grasps[0].uid
     model.apply(0, Move(uid, 20, 20), client="a")
     model.apply(0, Toggle(uid), client="b")
     with pytest.raises(EditError, match="changed since by another client"):
         model.undo("a")
     assert model.state(0).grasps[0].params[:2] == (20.0, 20.0)
+    model.apply(3, Review(note="one"), client="a")
+    model.apply(3, Review(note="two"), client="b")
+    with pytest.raises(EditError, match="note mark was changed"):
+        model.undo("a")
+    model.apply(4, Move(model.state(4).grasps[0].uid, 5, 5), client="a")
+    model.apply(4, Delete(model.state(4).grasps[0].uid), client="b")
+    with pytest.raises(EditError, match="deleted since"):
+        model.undo("a")
 
 
 def test_edit_of_a_deleted_rectangle_is_refused(grasp_file):

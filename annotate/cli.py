@@ -1,0 +1,78 @@
+"""`grasp-annotate FILE.h5`: serve the annotator for one unified grasp file until Ctrl-C."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import signal
+import socket
+import sys
+import threading
+
+from graspdata import __version__
+from graspdata.errors import GraspDataError
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="grasp-annotate", description="Create, edit and review grasp rectangles in a browser."
+    )
+    parser.add_argument("file", help="unified grasp file (.h5)")
+    parser.add_argument("--port", type=int, default=8080, help="HTTP port (default 8080)")
+    parser.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
+    parser.add_argument("--readonly", action="store_true", help="browse only: no edits, nothing written")
+    parser.add_argument(
+        "--autosave", type=float, default=60.0, metavar="SECONDS",
+        help="save unsaved edits every SECONDS (default 60; 0 = only on Save and on exit)",
+    )  # fmt: skip
+    parser.add_argument("--version", action="version", version=f"graspkit {__version__}")
+    return parser
+
+
+def check_port(host: str, port: int) -> None:
+    """Fail clearly when the port cannot be had (viser would silently take the next free one)."""
+    if not 0 < port < 65536:
+        raise GraspDataError(f"port {port} is not between 1 and 65535")
+    try:
+        with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as probe:
+            probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            probe.bind((host, port))
+    except OSError as exc:
+        reason = "is in use" if exc.errno in (98, 48) else f"cannot be opened ({exc.strerror or exc})"
+        raise GraspDataError(f"port {port} on {host} {reason}; choose another with --port") from None
+
+
+def _terminate(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    signal.signal(signal.SIGTERM, _terminate)
+    try:
+        return serve(args)
+    except GraspDataError as exc:
+        print(f"grasp-annotate: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+
+
+def serve(args: argparse.Namespace) -> int:
+    from annotate.app import Annotator  # viser starts threads on import; keep --help fast
+    from annotate.session import Session
+
+    check_port(args.host, args.port)
+    session = Session(args.file, readonly=args.readonly)
+    annotator = Annotator(session, args.host, args.port, autosave=args.autosave or None)
+    if annotator.port != args.port:
+        annotator.close(save=False)
+        raise GraspDataError(f"port {args.port} on {args.host} is in use; choose another with --port")
+    n = len(session.model)
+    print(f"grasp-annotate: {args.file} ({n} samples) at {annotator.url}  (Ctrl-C to stop)", flush=True)
+    if session.store.notice:
+        print(f"grasp-annotate: {session.store.notice}", flush=True)
+    with contextlib.suppress(KeyboardInterrupt):
+        threading.Event().wait()
+    report = annotator.close()
+    if report is not None:
+        print(f"grasp-annotate: saved {report.samples} edited samples on exit", flush=True)
+    return 0
