@@ -8,6 +8,7 @@ the whole file is converted with `range` instead, with a warning (under --strict
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -222,7 +223,7 @@ def convert(
         if options.strict:
             raise GraspDataError(f"{exc} (--strict)") from None
         fallback = f"{exc}: --depth camera_z is impossible for this sample, so the whole file uses range"
-        todo = [Task(**{**vars(t), "depth": "range"}) for t in todo]
+        todo = [dataclasses.replace(t, depth="range") for t in todo]
         opts = {**opts, "depth": "range", "depth_requested": depth}
         return _run(todo, out, options, src, opts, [*warnings, fallback], backgrounds is not None)
 
@@ -234,7 +235,15 @@ def _backgrounds(src: Path) -> tuple[dict[str, Path] | None, list[str]]:
     return read_background_mapping(mapping, plates)
 
 
-def _run(todo, out, options, src: Path, opts: dict, warnings: list[str], masking: bool) -> Report:
+def _run(
+    todo: list[Task],
+    out: str | Path,
+    options: ConvertOptions,
+    src: Path,
+    opts: dict,
+    warnings: list[str],
+    masking: bool,
+) -> Report:
     target = Target(
         depth_kind=opts["depth"],
         sources=[{"kind": KIND, "root": str(src), "options": opts}],
