@@ -40,7 +40,7 @@ if TYPE_CHECKING:
 TYPING_PAUSE = 0.6  # seconds without a keystroke before a typed value is applied
 THICKNESS = {"edges": 3.0, "fingers": 6.0, "axis": 2.0}
 FOV = math.radians(25)
-GEOMETRY = (("cx", "centre u (px)", 0.5), ("cy", "centre v (px)", 0.5), ("theta", "theta (deg)", 1.0),
+GEOMETRY = (("cx", "centre u (px)", 0.5), ("cy", "centre v (px)", 0.5), ("theta", "theta (deg)", 0.1),
             ("opening", "opening (px)", 0.5), ("jaw", "jaw (px)", 0.5))  # fmt: skip
 HOTKEYS = (
     ("Next sample", "N", None, "step_next"),

@@ -234,3 +234,14 @@ def test_edits_made_during_a_save_stay_unsaved(grasp_file):
     model.saved(snapshot)
     assert model.dirty and model.snapshot().states.keys() == {1}
     assert len(model.snapshot().log) == 1
+
+
+def test_autosave_writes_edits_without_being_asked(grasp_file):
+    session = Session(grasp_file)
+    saved = threading.Event()
+    session.on_save(lambda report, error: report is not None and saved.set())
+    session.start(autosave=0.05)
+    session.model.apply(2, Create(Grasp.make(64, 48, 1.0, 30, 8)))
+    assert saved.wait(30)
+    session.close()
+    assert len(GraspFile(grasp_file).grasps(2)) == 1
