@@ -11,7 +11,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from graspdata.expand.transform import WARPED_FIELDS, compose, inside, move_camera, move_grasps, warp
+from graspdata.expand.transform import (
+    WARPED_FIELDS,
+    compose,
+    footprint,
+    inside,
+    move_camera,
+    move_grasps,
+    warp,
+)
 from graspdata.sample import Grasps, Sample
 
 
@@ -44,8 +52,9 @@ class Base:
 
 
 def render(base: Base, out: Output, size: tuple[int, int]) -> dict[str, np.ndarray]:
-    """The rotated image fields of one output (the lazy reader calls exactly this)."""
-    return {name: warp(name, image, out.matrix, size) for name, image in base.images.items()}
+    """The rotated image fields of one output (the lazy reader renders the same window the same way)."""
+    rows, cols, matrix = footprint(out.matrix, size, base.size)
+    return {name: warp(name, image[rows, cols], matrix, size) for name, image in base.images.items()}
 
 
 def skeleton(base: Base, out: Output, size: tuple[int, int]) -> tuple[Sample, int]:

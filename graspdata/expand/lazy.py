@@ -4,7 +4,7 @@
 call the materialised writer uses (`graspdata.expand.base.render`, then the label maps from the stored
 grasps), so both files read back bit-identically. Layout (root attribute `lazy` marks the file):
 
-    /lazy/rgb, depth, depth_filled, instance_mask   (B, Hb, Wb[, 3])  the base images, one chunk each
+    /lazy/rgb, depth, depth_filled, instance_mask   (B, Hb, Wb[, 3])  the base images, in 64 x 64 tiles
     /lazy/base                                      (N,) int64        base of each sample
     /lazy/matrix                                    (N, 2, 3) float64 base pixels -> sample pixels
 """
@@ -18,7 +18,7 @@ import h5py
 import numpy as np
 
 from graspdata.errors import FormatError
-from graspdata.expand.transform import WARPED_FIELDS, warp
+from graspdata.expand.transform import WARPED_FIELDS, footprint, warp
 from graspdata.format import GraspFile, GraspWriter, _filters
 from graspdata.labels import label_maps
 
@@ -27,6 +27,7 @@ LABEL_FIELDS = ("quality", "angle", "width")
 FIELDS = WARPED_FIELDS + LABEL_FIELDS
 _DTYPES = {"rgb": np.uint8, "depth": np.float32, "depth_filled": np.float32, "instance_mask": np.uint16}
 _INDEX_CHUNK = 4096
+_TILE = 64  # a read decompresses only the tiles of the window it renders
 
 
 def lazy_attr(base_size: tuple[int, int]) -> str:
@@ -44,28 +45,31 @@ class LazyView:
         spec = json.loads(f.attrs["lazy"])
         if spec.get("version") != LAZY_VERSION:
             raise FormatError(f"lazy layout version {spec.get('version')} is not supported", f.path)
-        self._base: np.ndarray | None = None
-        self._matrix: np.ndarray | None = None
+        self._index: dict[str, np.ndarray] = {}
 
-    def _index(self) -> tuple[np.ndarray, np.ndarray]:
-        if self._base is None:
-            self._base = self.f.h5["lazy/base"][:]
-            self._matrix = self.f.h5["lazy/matrix"][:]
-        return self._base, self._matrix
+    def index(self) -> dict[str, np.ndarray]:
+        """The small per-sample arrays a render needs, read once (numpy only: safe across fork)."""
+        if not self._index:
+            h5 = self.f.h5
+            for name in ("lazy/base", "lazy/matrix", "grasps/offsets", "grasps/params", "grasps/positive"):
+                self._index[name.split("/")[1]] = h5[name][:]
+        return self._index
 
     def read(self, i: int, names: list[str]) -> dict[str, np.ndarray]:
         """The named fields (of FIELDS) of sample i."""
         out: dict[str, np.ndarray] = {}
         size = self.f.image_size
         warped = [name for name in names if name in WARPED_FIELDS]
+        index = self.index()
         if warped:
-            base, matrix = self._index()
             group = self.f.h5["lazy"]
+            rows, cols, shifted = footprint(index["matrix"][i], size, group["rgb"].shape[1:3])
             for name in warped:
-                out[name] = warp(name, group[name][base[i]], matrix[i], size)
+                out[name] = warp(name, group[name][index["base"][i], rows, cols], shifted, size)
         if any(name in LABEL_FIELDS for name in names):
-            grasps = self.f.grasps(i)
-            maps = label_maps(grasps.params, grasps.positive, size, self.f.attrs["quality_mode"])
+            lo, hi = index["offsets"][i : i + 2]
+            mode = self.f.attrs["quality_mode"]
+            maps = label_maps(index["params"][lo:hi], index["positive"][lo:hi], size, mode)
             out.update({name: m for name, m in zip(LABEL_FIELDS, maps, strict=True) if name in names})
         return out
 
@@ -98,7 +102,8 @@ class LazyStore:
         h, w = base_size
         for name in WARPED_FIELDS:
             shape = (h, w, 3) if name == "rgb" else (h, w)
-            self._create(name, _DTYPES[name], shape, (1, *shape), writer.compression)
+            tile = (1, min(h, _TILE), min(w, _TILE), *shape[2:])
+            self._create(name, _DTYPES[name], shape, tile, writer.compression)
         self.group["instance_mask"].attrs["method"] = mask_method
         self.group["depth"].attrs["units"] = "m"
         self._create("base", np.int64, (), (_INDEX_CHUNK,), writer.compression)

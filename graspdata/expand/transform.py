@@ -16,6 +16,7 @@ from graspdata.sample import Grasps
 
 WARPED_FIELDS = ("rgb", "depth", "depth_filled", "instance_mask")
 FRAME_TOL = 1e-3  # px a corner may lie outside the image and still count as inside
+_MARGIN = 3  # px around a footprint: interpolation neighbours stay inside the window
 
 # field -> (interpolation when rotating, interpolation when shrinking, border mode, border value)
 # depth is resampled nearest so holes stay holes and no depth is invented between an object and the table;
@@ -66,6 +67,29 @@ def apply(matrix: np.ndarray, points: np.ndarray) -> np.ndarray:
     points = np.asarray(points, np.float64)
     flat = cv2.transform(points.reshape(-1, 1, 2), matrix)
     return flat.reshape(points.shape)
+
+
+def footprint(
+    matrix: np.ndarray, size: tuple[int, int], base_size: tuple[int, int]
+) -> tuple[slice, slice, np.ndarray]:
+    """The window (rows, cols) of a base that an output of `size` samples from, and the map from that window.
+
+    Warping the window gives the pixels of warping the whole base up to OpenCV's fixed-point rounding (one
+    grey level). The materialised writer and the lazy reader (which reads only this window from disk) both
+    render through it, so the two agree bit for bit.
+    """
+    h, w = size
+    corners = apply(
+        cv2.invertAffineTransform(matrix), np.array([[0, 0], [w - 1, 0], [0, h - 1], [w - 1, h - 1]])
+    )
+    lo = np.floor(corners.min(axis=0)).astype(int) - _MARGIN
+    hi = np.ceil(corners.max(axis=0)).astype(int) + _MARGIN + 1
+    limit = np.array([base_size[1], base_size[0]])
+    lo, hi = np.clip(lo, 0, limit - 1), np.clip(hi, 1, limit)
+    hi = np.maximum(hi, lo + 1)
+    shifted = matrix.copy()
+    shifted[:, 2] += matrix[:, :2] @ lo
+    return slice(int(lo[1]), int(hi[1])), slice(int(lo[0]), int(hi[0])), shifted
 
 
 def warp(name: str, image: np.ndarray, matrix: np.ndarray, size: tuple[int, int]) -> np.ndarray:

@@ -9,6 +9,7 @@ import pytest
 from graspdata.expand.transform import (
     apply,
     compose,
+    footprint,
     inside,
     move_camera,
     move_grasps,
@@ -113,3 +114,24 @@ def test_unknown_camera_stays_unknown():
     assert np.isnan(k).all() and np.isnan(pose).all()
     k, pose = move_camera(np.eye(3), None, rotation(10, (0.0, 0.0)))
     assert np.isfinite(k).all() and np.isnan(pose).all()
+
+
+@pytest.mark.parametrize("name", ["rgb", "depth", "depth_filled", "instance_mask"])
+def test_warping_the_footprint_equals_warping_the_whole_base(name):
+    rng = np.random.default_rng(5)
+    base = {
+        "rgb": rng.integers(0, 255, (90, 120, 3), dtype=np.uint8),
+        "depth": np.where(rng.random((90, 120)) < 0.1, np.nan, rng.random((90, 120))).astype(np.float32),
+        "depth_filled": rng.random((90, 120)).astype(np.float32),
+        "instance_mask": rng.integers(0, 4, (90, 120), dtype=np.uint16),
+    }[name]
+    for _ in range(40):
+        centre = (rng.uniform(-10, 130), rng.uniform(-10, 100))
+        m = rotation(rng.uniform(0, 360), centre, scale=rng.uniform(0.3, 3), to=(15.5, 15.5))
+        rows, cols, shifted = footprint(m, (32, 32), base.shape[:2])
+        whole = warp(name, base, m, (32, 32))
+        part = warp(name, np.ascontiguousarray(base[rows, cols]), shifted, (32, 32))
+        if name in ("rgb", "depth_filled"):  # linear: equal up to OpenCV's fixed-point rounding
+            assert np.abs(whole.astype(np.float64) - part).max() <= (1 if name == "rgb" else 1e-5)
+        else:
+            assert np.array_equal(whole, part, equal_nan=True)
