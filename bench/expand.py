@@ -5,6 +5,8 @@ Makes a synthetic Cornell-sized unified file, then times in the same run:
               the source image, with the very matrices `graspdata expand` uses; nothing else
   bare-rgb    the same loop over rgb only
   no-write    the expansion's own per-crop work (window, warps, labels, camera) without writing
+  zlib-1      compressing the crops' seven image arrays as the file stores them, one thread (the floor
+              that gzip output puts under the materialised writer on one core)
   expand      `graspdata expand --scheme ynet-1deg` end to end (read, warp, labels, gzip, write, close)
   expand-lzf  the same with --compression lzf
   lazy        `--lazy` (writes base images and the rotation index), and reading its crops back, next to
@@ -19,6 +21,7 @@ import argparse
 import os
 import tempfile
 import time
+import zlib
 from pathlib import Path
 
 import cv2
@@ -111,6 +114,21 @@ def no_write(path: Path, crop: int) -> float:
     return time.perf_counter() - t0
 
 
+def zlib_rate(path: Path, crop: int, count: int = 360) -> float:
+    """Crops/s of compressing rendered crops' image arrays (shuffle + zlib level 1), one thread."""
+    options = ExpandOptions("ynet-1deg")
+    with GraspFile(path) as f:
+        base, _ = ynet.base_of(f.sample(0), 0, options, (crop, crop))
+    crops = [materialise(base, out, (crop, crop), "full")[0] for out in base.outputs[:count]]
+    fields = ("rgb", "depth", "depth_filled", "instance_mask", "quality", "angle", "width")
+    t0 = time.perf_counter()
+    for s in crops:
+        for name in fields:
+            a = getattr(s, name)
+            zlib.compress(a.view(np.uint8).reshape(-1, a.itemsize).T.tobytes(), 1)
+    return len(crops) / (time.perf_counter() - t0)
+
+
 def timed_expand(src: Path, out: Path, **kwargs) -> float:
     t0 = time.perf_counter()
     expand(src, out, ExpandOptions("ynet-1deg", progress=False, **kwargs))
@@ -145,6 +163,7 @@ def main() -> None:
             "expand-lzf": timed_expand(src, tmp / "lzf.h5", compression="lzf"),
             "lazy write": timed_expand(src, tmp / "lazy.h5", lazy=True),
         }
+        times["zlib-1"] = n / zlib_rate(src, crop)
         times["lazy read"] = read_all(tmp / "lazy.h5")
         times["full read"] = read_all(tmp / "full.h5")
         sizes = {k: (tmp / f).stat().st_size / n for k, f in (("expand", "full.h5"), ("lazy", "lazy.h5"))}
