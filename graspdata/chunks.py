@@ -1,19 +1,20 @@
 """Row writes into one-row-per-chunk HDF5 datasets, with gzip chunks compressed in threads.
 
-HDF5 compresses inside h5py's lock, one chunk after another. Here each chunk goes through the same
-filters as HDF5's own (byte shuffle, then zlib at the dataset's level) in a thread pool (zlib releases the
-GIL) and is stored with `write_direct_chunk`, so plain h5py reads the file exactly as if HDF5 had written it.
+HDF5 compresses inside h5py's lock, one chunk after another, with zlib. Here each chunk goes through the
+same filters as HDF5's own (byte shuffle, then deflate) but deflated by ISA-L (python-isal: the same zlib
+stream format, 4-10x faster at level 1), optionally in a thread pool (both release the GIL), and is stored with
+`write_direct_chunk`, so plain h5py reads the file exactly as if HDF5 had written it.
 """
 
 from __future__ import annotations
 
-import zlib
 from collections.abc import Sequence
 from concurrent.futures import Executor
 
 import h5py
 import numpy as np
 from h5py import h5z
+from isal import isal_zlib
 
 _DIRECT = ((h5z.FILTER_SHUFFLE, h5z.FILTER_DEFLATE), (h5z.FILTER_DEFLATE,))
 
@@ -22,22 +23,22 @@ def write_rows(
     ds: h5py.Dataset, start: int, rows: Sequence[np.ndarray], pool: Executor | None = None
 ) -> None:
     """Store rows[k] at ds[start + k] (the dataset must already be large enough)."""
-    if pool is None or not direct_writable(ds):
+    if not direct_writable(ds):
         ds[start : start + len(rows)] = _stack(ds, rows)
         return
-    level = int(ds.compression_opts)
-    shuffle = bool(ds.shuffle)
-    dtype = ds.dtype
+    level, shuffle, dtype = int(ds.compression_opts), bool(ds.shuffle), ds.dtype
     zero = (0,) * (ds.ndim - 1)
-
-    def encode(row: np.ndarray) -> bytes:
-        raw = np.ascontiguousarray(row, dtype)
-        if shuffle:
-            raw = raw.view(np.uint8).reshape(-1, dtype.itemsize).T
-        return zlib.compress(raw.tobytes(), level)
-
-    for k, chunk in enumerate(pool.map(encode, rows)):
+    mapper = pool.map if pool is not None else map
+    for k, chunk in enumerate(mapper(lambda row: encode_chunk(row, dtype, shuffle, level), rows)):
         ds.id.write_direct_chunk((start + k, *zero), chunk)
+
+
+def encode_chunk(row: np.ndarray, dtype: np.dtype, shuffle: bool, level: int) -> bytes:
+    """One chunk as HDF5's (shuffle +) deflate filters would store it."""
+    raw = np.ascontiguousarray(row, dtype)
+    if shuffle:
+        raw = raw.view(np.uint8).reshape(-1, np.dtype(dtype).itemsize).T
+    return isal_zlib.compress(raw.tobytes(), min(level, isal_zlib.ISAL_BEST_COMPRESSION))
 
 
 def direct_writable(ds: h5py.Dataset) -> bool:

@@ -17,7 +17,7 @@ import h5py
 import numpy as np
 
 from graspdata import __version__
-from graspdata.chunks import write_rows
+from graspdata.chunks import encode_chunk, write_rows
 from graspdata.errors import FormatError, GraspDataError
 from graspdata.sample import _GRASP_FIELDS, Grasps, Sample
 
@@ -51,6 +51,7 @@ GRASP_FIELDS: dict[str, tuple[Any, tuple[int, ...]]] = {
 }
 COMPRESSIONS = ("gzip", "lzf")
 _SMALL_CHUNK = 1024
+_FLUSH_EVERY = 256  # samples whose small values and grasps are buffered before one block write
 
 
 def _filters(dtype: Any, compression: str) -> dict[str, Any]:
@@ -60,6 +61,29 @@ def _filters(dtype: Any, compression: str) -> dict[str, Any]:
     if np.dtype(dtype).itemsize > 1 and np.dtype(dtype).kind in "fiu":
         opts["shuffle"] = True
     return opts
+
+
+IMAGE_FIELDS = tuple(name for name, (_, _, kind) in SAMPLE_FIELDS.items() if kind == "image")
+
+
+def encode_images(sample: Sample, compression: str) -> dict[str, bytes]:
+    """The image chunks of a completed sample, encoded exactly as GraspWriter stores them (gzip only).
+
+    Lets conversion workers do the compression in parallel; the writer then only copies bytes. A
+    depth_filled equal to depth (no holes) reuses depth's chunk.
+    """
+    if compression != "gzip":
+        return {}
+    out = {}
+    for name in IMAGE_FIELDS:
+        value = getattr(sample, name)
+        if name == "depth_filled" and np.array_equal(value, sample.depth):
+            out[name] = out["depth"]
+            continue
+        dtype = np.dtype(SAMPLE_FIELDS[name][0])
+        opts = _filters(dtype, compression)
+        out[name] = encode_chunk(value, dtype, opts.get("shuffle", False), opts["compression_opts"])
+    return out
 
 
 def temporary_path(path: Path) -> Path:
@@ -122,6 +146,9 @@ class GraspWriter:
     def _create_datasets(self, instance_mask_method: str) -> None:
         h, w = self.size
         samples = self.h5.create_group("samples")
+        self._ds: dict[str, h5py.Dataset] = {}
+        self._kind: dict[str, str] = {}
+        self._pending: dict[str, list] = {}
         for name, (dtype, shape_fn, kind) in SAMPLE_FIELDS.items():
             if name not in self.omit:
                 self._create(samples, name, dtype, shape_fn(h, w), kind)
@@ -141,13 +168,18 @@ class GraspWriter:
             )
         self.h5.create_group("splits")
         self._offsets = [0]
+        self._pending_grasps: list[Grasps] = []
+        self._flushed = 0
+        self._capacity = 0
 
     def _create(self, group: h5py.Group, name: str, dtype: Any, shape: tuple, kind: str) -> None:
         chunk = (1, *shape) if kind == "image" else (_SMALL_CHUNK, *shape)
         opts = {} if dtype is STR else _filters(dtype, self.compression)
-        group.create_dataset(
+        self._ds[name] = group.create_dataset(
             name, shape=(0, *shape), maxshape=(None, *shape), dtype=dtype, chunks=chunk, **opts
         )
+        self._kind[name] = kind
+        self._pending[name] = []
 
     def __enter__(self) -> GraspWriter:
         return self
@@ -165,14 +197,16 @@ class GraspWriter:
     def append(self, sample: Sample) -> None:
         """Append one completed sample (see `Sample.complete`)."""
         self._check_size(sample)
-        samples = self.h5["samples"]
-        i = self.n
-        self._grow(samples, i + 1)
-        for name in self._stored:
-            samples[name][i] = getattr(sample, name)
-        for name, value in sample.extra.items():
-            self._write_extra(samples, name, np.asarray(value), i)
-        self._append_grasps(sample.grasps)
+        self._reserve(self.n + 1)
+        chunks = sample.chunks or encode_images(sample, self.compression)
+        for name in self._image_names(sample):
+            ds = self._ds[name]
+            value = chunks.get(name)
+            if value is not None:
+                ds.id.write_direct_chunk((self.n, *(0,) * (ds.ndim - 1)), value)
+            else:
+                write_rows(ds, self.n, [self._value(sample, name)])
+        self._buffer(sample)
         self.n += 1
 
     def extend(self, samples: Sequence[Sample]) -> None:
@@ -181,61 +215,86 @@ class GraspWriter:
             return
         for sample in samples:
             self._check_size(sample)
-        group = self.h5["samples"]
-        i0, i1 = self.n, self.n + len(samples)
-        self._grow(group, i1)
+        self._reserve(self.n + len(samples))
         with ThreadPoolExecutor(os.cpu_count()) as pool:
-            for name in self._stored:
-                write_rows(group[name], i0, [getattr(s, name) for s in samples], pool)
-            for name in samples[0].extra:
-                values = [np.asarray(s.extra[name]) for s in samples]
-                if name not in group:
-                    self._write_extra(group, name, values[0], i0)
-                    self._grow(group, i1)
-                write_rows(group[name], i0, values, pool)
-        self._append_grasps(Grasps.concat([s.grasps for s in samples]), [len(s.grasps) for s in samples])
-        self.n = i1
+            for name in self._image_names(samples[0]):
+                write_rows(self._ds[name], self.n, [self._value(s, name) for s in samples], pool)
+        for sample in samples:
+            self._buffer(sample)
+            self.n += 1
 
-    @property
-    def _stored(self) -> list[str]:
-        return [name for name in SAMPLE_FIELDS if name not in self.omit]
+    @staticmethod
+    def _value(sample: Sample, name: str) -> Any:
+        return sample.extra[name] if name in sample.extra else getattr(sample, name)
+
+    def _image_names(self, sample: Sample) -> list[str]:
+        """The image datasets a sample fills (creating those of new extra fields on first sight)."""
+        for name, value in sample.extra.items():
+            if name not in self._ds:
+                self._create_extra(name, np.asarray(value))
+        return [name for name in self._ds if self._kind[name] == "image"]
+
+    def _create_extra(self, name: str, value: np.ndarray) -> None:
+        if self.n:
+            raise ValueError(f"extra field {name!r} first appears at sample {self.n}; every sample needs it")
+        kind = "image" if value.ndim >= 2 else "small"
+        dtype = STR if value.dtype.kind in "UO" else value.dtype
+        self._create(self.h5["samples"], name, dtype, value.shape, kind)
+        self._reserve(self.n + 1, force=True)
+
+    def _buffer(self, sample: Sample) -> None:
+        """Queue the small per-sample values and the grasps; written in blocks by `_flush`."""
+        for name in self._ds:
+            if self._kind[name] == "small":
+                self._pending[name].append(self._value(sample, name))
+        grasps = sample.grasps
+        self._pending_grasps.append(grasps)
+        self.m += len(grasps)
+        self._offsets.append(self.m)
+        if len(self._pending_grasps) >= _FLUSH_EVERY:
+            self._flush()
+
+    def _flush(self) -> None:
+        count = len(self._pending_grasps)
+        if not count:
+            return
+        start = self._flushed
+        for name, values in self._pending.items():
+            if values:
+                write_rows(self._ds[name], start, values)
+                values.clear()
+        grasps = Grasps.concat(self._pending_grasps)
+        self._pending_grasps.clear()
+        self._flushed += count
+        if len(grasps):
+            group = self.h5["grasps"]
+            m0 = group["params"].shape[0]
+            columns = {name: getattr(grasps, name) for name in _GRASP_FIELDS}
+            columns["angle_bin"] = grasps.angle_bin
+            for name, value in columns.items():
+                group[name].resize(m0 + len(grasps), axis=0)
+                group[name][m0:] = value
+
+    def _reserve(self, n: int, force: bool = False) -> None:
+        """Grow every /samples dataset to hold at least n rows (doubling, trimmed by close)."""
+        if n <= self._capacity and not force:
+            return
+        self._capacity = max(n, 2 * self._capacity, 16)
+        for ds in self._ds.values():
+            if ds.shape[0] < self._capacity:
+                ds.resize(self._capacity, axis=0)
 
     def _check_size(self, sample: Sample) -> None:
         if "rgb" not in self.omit and sample.size != self.size:
             raise ValueError(f"sample {sample.id} is {sample.size}, the file holds {self.size}")
-
-    def _grow(self, group: h5py.Group, n: int) -> None:
-        for ds in group.values():
-            if ds.shape[0] < n:
-                ds.resize(max(n, 2 * ds.shape[0], 16), axis=0)
-
-    def _write_extra(self, samples: h5py.Group, name: str, value: np.ndarray, i: int) -> None:
-        if name not in samples:
-            kind = "image" if value.ndim >= 2 else "small"
-            dtype = STR if value.dtype.kind in "UO" else value.dtype
-            self._create(samples, name, dtype, value.shape, kind)
-            self._grow(samples, i + 1)
-        samples[name][i] = value
-
-    def _append_grasps(self, grasps: Grasps, counts: Sequence[int] | None = None) -> None:
-        group = self.h5["grasps"]
-        m0, m1 = self.m, self.m + len(grasps)
-        if m1 > m0:
-            values = {name: getattr(grasps, name) for name in _GRASP_FIELDS}
-            values["angle_bin"] = grasps.angle_bin
-            for name, value in values.items():
-                group[name].resize(m1, axis=0)
-                group[name][m0:m1] = value
-        self.m = m1
-        self._offsets.extend((m0 + np.cumsum(counts or [len(grasps)])).tolist())
 
     def add_split(self, name: str, parts: dict[str, np.ndarray], attrs: dict[str, Any] | None = None) -> None:
         write_split(self.h5, name, parts, attrs)
 
     def close(self) -> Path:
         """Trim, write /log and offsets, and rename the finished file into place."""
-        samples = self.h5["samples"]
-        for ds in samples.values():
+        self._flush()
+        for ds in self._ds.values():
             ds.resize(self.n, axis=0)
         offsets = self.h5["grasps/offsets"]
         offsets.resize(len(self._offsets), axis=0)

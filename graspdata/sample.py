@@ -100,6 +100,7 @@ class Sample:
     angle: np.ndarray | None = None
     width: np.ndarray | None = None
     extra: dict[str, np.ndarray] = field(default_factory=dict)
+    chunks: dict[str, bytes] = field(default_factory=dict)  # pre-encoded image chunks (format.encode_images)
 
     @property
     def size(self) -> tuple[int, int]:

@@ -20,7 +20,7 @@ import numpy as np
 from tqdm import tqdm
 
 from graspdata.errors import GraspDataError, SampleError
-from graspdata.format import GraspWriter
+from graspdata.format import GraspWriter, encode_images
 from graspdata.sample import Grasps, Sample
 
 
@@ -110,7 +110,9 @@ def _process(
     sample = loaded.sample
     if options.size is not None:
         sample = resample(sample, options.size)
-    return sample.complete(options.quality_mode), loaded.warnings, loaded.notes
+    sample.complete(options.quality_mode)
+    sample.chunks = encode_images(sample, options.compression)
+    return sample, loaded.warnings, loaded.notes
 
 
 def _results(
