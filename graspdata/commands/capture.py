@@ -129,6 +129,13 @@ def _init(config: CaptureConfig, out: Path, renderer: str) -> None:
     _JOB = (config, out)
 
 
+def _release() -> None:
+    global _WORLD
+    if _WORLD is not None:
+        _WORLD.close()
+    _WORLD = None
+
+
 def _work(index: int) -> tuple[int, int]:
     """Capture and write one scene (in a worker); returns (grasp trials, successes)."""
     config, out = _JOB
@@ -140,7 +147,10 @@ def _work(index: int) -> tuple[int, int]:
 def _results(todo: list[int], config: CaptureConfig, out: Path, renderer: str, workers: int):
     if workers <= 1:
         _init(config, out, renderer)
-        yield from map(_work, todo)
+        try:
+            yield from map(_work, todo)
+        finally:
+            _release()
         return
     ctx = multiprocessing.get_context("forkserver")
     with ctx.Pool(workers, initializer=_init, initargs=(config, out, renderer)) as pool:

@@ -105,9 +105,13 @@ class Camera:
         """PyBullet's view matrix (world -> OpenGL camera), column-major."""
         return np.linalg.inv(self.pose @ GL_FROM_CV).flatten(order="F").tolist()
 
-    def projection_matrix(self) -> list[float]:
-        """OpenGL projection that reproduces K exactly (pixel centres at integers), column-major."""
+    def projection_matrix(self, shift: tuple[float, float] = (0.0, 0.0)) -> list[float]:
+        """OpenGL projection that reproduces K exactly (pixel centres at integers), column-major.
+
+        `shift` moves the principal point (pixels) to cancel a renderer's own sampling offset.
+        """
         (fx, _, cx), (_, fy, cy), _ = self.K
+        cx, cy = cx + shift[0], cy + shift[1]
         w, h, n, f = self.width, self.height, self.near, self.far
         proj = np.array(
             [
@@ -153,7 +157,7 @@ class Camera:
                 self.width,
                 self.height,
                 self.view_matrix(),
-                self.projection_matrix(),
+                self.projection_matrix(world.pixel_shift),
                 renderer=world.renderer_flag,
                 **LIGHT,
             )

@@ -39,18 +39,27 @@ with quiet():
     from pybullet_utils.bullet_client import BulletClient
 
 
+_IDLE_EGL: list[BulletClient] = []  # closed EGL clients, kept for reuse (see World.close)
+
+
 class World:
     """One DIRECT client. `renderer` is "egl" (hardware-path renderer plugin, software GL), "tiny" or "auto".
 
     The EGL plugin is loaded at connection time, before any body exists (it renders blank depth otherwise).
+    Disconnecting one EGL client crashes the next render of any other in the process, so `close()` keeps an
+    EGL client for the next World instead of disconnecting it.
     """
 
     def __init__(self, renderer: str = "auto"):
         if renderer not in RENDERERS:
             raise ValueError(f"renderer must be one of {RENDERERS}, not {renderer!r}")
-        with quiet():
-            self.bc = BulletClient(connection_mode=pybullet.DIRECT)
-            self.renderer = self._load_renderer(renderer)
+        self.bc: BulletClient | None = None
+        if renderer != "tiny" and _IDLE_EGL:
+            self.bc, self.renderer = _IDLE_EGL.pop(), "egl"
+        else:
+            with quiet():
+                self.bc = BulletClient(connection_mode=pybullet.DIRECT)
+                self.renderer = self._load_renderer(renderer)
         self.table = -1
         self.reset()
 
@@ -64,6 +73,11 @@ class World:
         if renderer == "egl":
             raise RuntimeError("the EGL renderer plugin could not be loaded")
         return "tiny"
+
+    @property
+    def pixel_shift(self) -> tuple[float, float]:
+        """Principal-point correction: the tiny renderer samples pixel corners, not centres (measured)."""
+        return (-0.5, 0.5) if self.renderer == "tiny" else (0.0, 0.0)
 
     @property
     def renderer_flag(self) -> int:
@@ -96,5 +110,16 @@ class World:
         return np.asarray(pos), np.asarray(orn)
 
     def close(self) -> None:
-        with quiet():
-            self.bc.disconnect()
+        """Release the client (an EGL one is emptied and kept for the next World of this process)."""
+        if self.bc is None:
+            return
+        bc, self.bc = self.bc, None
+        if self.renderer == "egl":
+            bc.resetSimulation()
+            _IDLE_EGL.append(bc)
+        else:
+            with quiet():
+                bc.disconnect()
+
+    def __del__(self) -> None:
+        self.close()
