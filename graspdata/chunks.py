@@ -54,3 +54,31 @@ def _stack(ds: h5py.Dataset, rows: Sequence[np.ndarray]) -> np.ndarray:
     if h5py.check_string_dtype(ds.dtype) is not None:
         return np.array([str(r) for r in rows], dtype=object)
     return np.stack([np.asarray(r) for r in rows]).astype(ds.dtype, copy=False)
+
+
+class RowReader:
+    """Reads ds[i] of a one-row-per-chunk dataset by inflating its chunk with ISA-L (about 2x h5py's read).
+
+    Falls back to plain h5py for other layouts, unwritten chunks and chunks stored with a filter skipped.
+    """
+
+    def __init__(self, ds: h5py.Dataset):
+        self.ds = ds
+        self.direct = direct_writable(ds)
+        self.zero = (0,) * (ds.ndim - 1)
+        self.shuffle = bool(ds.shuffle)
+
+    def __call__(self, i: int) -> np.ndarray:
+        if not self.direct:
+            return self.ds[i]
+        try:
+            mask, chunk = self.ds.id.read_direct_chunk((i, *self.zero))
+        except (OSError, KeyError, ValueError):
+            return self.ds[i]
+        if mask:
+            return self.ds[i]
+        dtype = self.ds.dtype
+        raw = np.frombuffer(isal_zlib.decompress(chunk), np.uint8)
+        if self.shuffle and dtype.itemsize > 1:
+            raw = raw.reshape(dtype.itemsize, -1).T.copy()
+        return raw.view(dtype).reshape(self.ds.shape[1:])

@@ -17,7 +17,7 @@ import h5py
 import numpy as np
 
 from graspdata import __version__
-from graspdata.chunks import encode_chunk, write_rows
+from graspdata.chunks import RowReader, encode_chunk, write_rows
 from graspdata.errors import FormatError, GraspDataError
 from graspdata.sample import _GRASP_FIELDS, Grasps, Sample
 
@@ -49,12 +49,18 @@ GRASP_FIELDS: dict[str, tuple[Any, tuple[int, ...]]] = {
     "instance": (np.int32, ()),
     "score": (np.float32, ()),
 }
-COMPRESSIONS = ("gzip", "lzf")
+COMPRESSIONS = ("gzip", "lzf", "none")
+BULK_FIELDS = ("rgb", "depth", "depth_filled")  # stored raw under compression "none"; the rest stays gzip
 _SMALL_CHUNK = 1024
 _FLUSH_EVERY = 256  # samples whose small values and grasps are buffered before one block write
 
 
-def _filters(dtype: Any, compression: str) -> dict[str, Any]:
+def _filters(dtype: Any, compression: str, name: str = "") -> dict[str, Any]:
+    """HDF5 filter options of a dataset: (shuffle +) gzip level 1 or LZF; "none" leaves bulk images raw."""
+    if compression == "none":
+        if name in BULK_FIELDS:
+            return {}
+        compression = "gzip"
     opts: dict[str, Any] = {"compression": compression}
     if compression == "gzip":
         opts["compression_opts"] = 1
@@ -67,21 +73,21 @@ IMAGE_FIELDS = tuple(name for name, (_, _, kind) in SAMPLE_FIELDS.items() if kin
 
 
 def encode_images(sample: Sample, compression: str) -> dict[str, bytes]:
-    """The image chunks of a completed sample, encoded exactly as GraspWriter stores them (gzip only).
+    """The deflated image chunks of a completed sample, encoded exactly as GraspWriter stores them.
 
     Lets conversion workers do the compression in parallel; the writer then only copies bytes. A
-    depth_filled equal to depth (no holes) reuses depth's chunk.
+    depth_filled equal to depth (no holes) reuses depth's chunk. LZF and raw arrays are left to HDF5.
     """
-    if compression != "gzip":
-        return {}
-    out = {}
+    out: dict[str, bytes] = {}
     for name in IMAGE_FIELDS:
+        dtype = np.dtype(SAMPLE_FIELDS[name][0])
+        opts = _filters(dtype, compression, name)
+        if opts.get("compression") != "gzip":
+            continue
         value = getattr(sample, name)
-        if name == "depth_filled" and np.array_equal(value, sample.depth):
+        if name == "depth_filled" and "depth" in out and np.array_equal(value, sample.depth):
             out[name] = out["depth"]
             continue
-        dtype = np.dtype(SAMPLE_FIELDS[name][0])
-        opts = _filters(dtype, compression)
         out[name] = encode_chunk(value, dtype, opts.get("shuffle", False), opts["compression_opts"])
     return out
 
@@ -164,7 +170,7 @@ class GraspWriter:
                 maxshape=(None, *shape),
                 dtype=dtype,
                 chunks=(4096, *shape),
-                **_filters(dtype, self.compression),
+                **_filters(dtype, self.compression, "grasps"),
             )
         self.h5.create_group("splits")
         self._offsets = [0]
@@ -174,7 +180,7 @@ class GraspWriter:
 
     def _create(self, group: h5py.Group, name: str, dtype: Any, shape: tuple, kind: str) -> None:
         chunk = (1, *shape) if kind == "image" else (_SMALL_CHUNK, *shape)
-        opts = {} if dtype is STR else _filters(dtype, self.compression)
+        opts = {} if dtype is STR else _filters(dtype, self.compression, name)
         self._ds[name] = group.create_dataset(
             name, shape=(0, *shape), maxshape=(None, *shape), dtype=dtype, chunks=chunk, **opts
         )
@@ -346,6 +352,7 @@ class GraspFile:
         self._h5: h5py.File | None = None
         self._pid: int | None = None
         self._lazy: Any = None
+        self._readers: dict[str, RowReader] = {}
         self.attrs = self._check()
 
     def _check(self) -> dict[str, Any]:
@@ -373,10 +380,11 @@ class GraspFile:
             except OSError:
                 raise FormatError("not an HDF5 file (or it is truncated)", self.path) from None
             self._pid = os.getpid()
+            self._readers = {}
         return self._h5
 
     def __getstate__(self) -> dict[str, Any]:
-        return {**self.__dict__, "_h5": None, "_pid": None, "_lazy": None}
+        return {**self.__dict__, "_h5": None, "_pid": None, "_lazy": None, "_readers": {}}
 
     @property
     def lazy(self) -> Any:
@@ -426,9 +434,16 @@ class GraspFile:
         for name in fields:
             if name in out:
                 continue
-            value = samples[name][i]
+            value = self._reader(samples, name)(i)
             out[name] = value.decode() if isinstance(value, bytes) else value
         return out
+
+    def _reader(self, samples: h5py.Group, name: str) -> RowReader:
+        """A cached row reader of /samples/<name> for the handle of this process."""
+        reader = self._readers.get(name)
+        if reader is None:
+            reader = self._readers[name] = RowReader(samples[name])
+        return reader
 
     def grasp_range(self, i: int) -> tuple[int, int]:
         offsets = self.h5["grasps/offsets"]
