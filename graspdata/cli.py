@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import pkgutil
 import signal
 import sys
 
 from graspdata import __version__, commands
+from graspdata.atomic import remove_temporaries
 from graspdata.errors import GraspDataError
 
 
@@ -24,7 +26,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _terminate(signum, frame) -> None:
-    raise KeyboardInterrupt
+    """SIGTERM: remove the unfinished outputs and exit at once (an exception raised here could be swallowed
+    by a callback running inside h5py, and the run would go on)."""
+    remove_temporaries()
+    print("graspdata: terminated; no output was left behind", file=sys.stderr)
+    os._exit(128 + signum)
 
 
 def main(argv: list[str] | None = None) -> int:

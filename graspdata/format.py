@@ -17,6 +17,7 @@ import h5py
 import numpy as np
 
 from graspdata import __version__
+from graspdata.atomic import temporary_path
 from graspdata.chunks import RowReader, encode_chunk, write_rows
 from graspdata.errors import FormatError, GraspDataError
 from graspdata.sample import _GRASP_FIELDS, Grasps, Sample
@@ -90,11 +91,6 @@ def encode_images(sample: Sample, compression: str) -> dict[str, bytes]:
             continue
         out[name] = encode_chunk(value, dtype, opts.get("shuffle", False), opts["compression_opts"])
     return out
-
-
-def temporary_path(path: Path) -> Path:
-    """Where an output is written until it is complete (never mistaken for a finished file)."""
-    return path.with_name(f".{path.name}.tmp-{os.getpid()}")
 
 
 class GraspWriter:

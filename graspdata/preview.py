@@ -8,6 +8,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from graspdata.atomic import temporary_path
 from graspdata.errors import GraspDataError
 from graspdata.format import GraspFile
 from graspdata.sample import Grasps, Sample
@@ -80,7 +81,7 @@ def write_png(path: str | Path, image: np.ndarray) -> Path:
     ok, data = cv2.imencode(".png", image)
     if not ok:
         raise GraspDataError("could not encode PNG", path)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp = temporary_path(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp.write_bytes(data.tobytes())

@@ -1,0 +1,26 @@
+"""Temporary output names, renamed into place when complete, and their removal when a run is killed."""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+_ISSUED: set[Path] = set()
+
+
+def temporary_path(path: str | Path) -> Path:
+    """Where an output is written until it is complete (a hidden name that never looks finished)."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    _ISSUED.add(tmp)
+    return tmp
+
+
+def remove_temporaries() -> None:
+    """Delete every temporary output this process started and did not rename into place."""
+    for tmp in list(_ISSUED):
+        if tmp.is_dir():
+            shutil.rmtree(tmp, ignore_errors=True)
+        else:
+            tmp.unlink(missing_ok=True)
