@@ -21,6 +21,7 @@ from annotate.scene import ImageFrame
 from annotate.session import Session
 from annotate.store import SaveReport
 from annotate.view import ClientView
+from graspdata.errors import GraspDataError
 
 log = logging.getLogger("annotate")
 
@@ -71,6 +72,8 @@ class Annotator:
     def __init__(
         self, session: Session, host: str = "127.0.0.1", port: int = 8080, autosave: float | None = 60.0
     ):
+        if len(session.model) == 0:
+            raise GraspDataError("the file holds no samples; nothing to annotate", session.store.path)
         self.session = session
         self.autosave = autosave
         self.frame = ImageFrame(session.store.size)

@@ -54,10 +54,13 @@ def main(argv: list[str] | None = None) -> int:
     except GraspDataError as exc:
         print(f"grasp-annotate: error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except KeyboardInterrupt:
+        print("grasp-annotate: interrupted; the file holds the last complete save", file=sys.stderr)
+        return 130
 
 
 def serve(args: argparse.Namespace) -> int:
-    from annotate.app import Annotator  # viser starts threads on import; keep --help fast
+    from annotate.app import Annotator  # importing viser takes a while: keep --help and errors fast
     from annotate.session import Session
 
     check_port(args.host, args.port)
@@ -66,11 +69,13 @@ def serve(args: argparse.Namespace) -> int:
     if annotator.port != args.port:
         annotator.close(save=False)
         raise GraspDataError(f"port {args.port} on {args.host} is in use; choose another with --port")
-    n = len(session.model)
-    print(f"grasp-annotate: {args.file} ({n} samples) at {annotator.url}  (Ctrl-C to stop)", flush=True)
-    if session.store.notice:
-        print(f"grasp-annotate: {session.store.notice}", flush=True)
     with contextlib.suppress(KeyboardInterrupt):
+        print(
+            f"grasp-annotate: {args.file} ({len(session.model)} samples) at {annotator.url}  (Ctrl-C to stop)"
+        )
+        if session.store.notice:
+            print(f"grasp-annotate: {session.store.notice}")
+        sys.stdout.flush()
         threading.Event().wait()
     report = annotator.close()
     if report is not None:

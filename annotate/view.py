@@ -120,7 +120,7 @@ class ClientView:
         self._build_hotkeys()
         self.fitted = (0.0, 0.0)  # (aspect, camera z) of the last top view
         self.top_view()
-        self._bind(self.client.camera.on_update, self._camera_moved)
+        self._bind(self.client.camera.on_update, self._camera_moved, flush=False)
         self.show(0)
         if app.session.readonly:
             self.notify("Read-only", self.store.notice or "read-only", "orange", close=None)
@@ -152,6 +152,9 @@ class ClientView:
             action(event)
         except EditError as exc:
             self.notify("Not done", str(exc), "red")
+        except Exception as exc:
+            self.notify("Internal error", f"{type(exc).__name__}: {exc} (details in the server's log)", "red")
+            raise
 
     def notify(self, title: str, body: str, color: str = "blue", close: float | None = 4.0) -> None:
         self.client.add_notification(title, body, auto_close_seconds=close, color=color)

@@ -92,3 +92,9 @@ def test_read_only_file_is_served_read_only(grasp_file):
     proc.communicate(timeout=60)
     assert notice == "grasp-annotate: read-only: the file is not writable; edits cannot be saved\n"
     assert proc.returncode == 0
+
+
+def test_a_file_without_samples(make_file, tmp_path, capsys):
+    path = make_file(tmp_path / "empty.h5", counts=())
+    assert main([str(path), "--port", str(free_port())]) == 2
+    assert "holds no samples" in error_line(capsys)
