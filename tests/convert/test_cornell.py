@@ -314,7 +314,7 @@ def test_killed_command_leaves_no_file(tmp_path):
         _, err = proc.communicate(timeout=60)
     finally:
         os.close(fd)
-    assert proc.returncode == 130 and "interrupted" in err
+    assert proc.returncode == 143 and "terminated" in err
     assert list(out.parent.iterdir()) == []
 
 
