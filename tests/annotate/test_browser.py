@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 from playwright.sync_api import Page, expect
@@ -48,6 +49,16 @@ def drag(page: Page, view, a: tuple[float, float], b: tuple[float, float], steps
     page.mouse.up()
 
 
+def keep_screenshot(png: bytes) -> None:
+    """Write the README's screenshot, unless the committed one shows the same picture (no churn)."""
+    new = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
+    old = cv2.imread(str(SCREENSHOT)) if SCREENSHOT.exists() else None
+    if old is not None and old.shape == new.shape and (old != new).any(-1).mean() < 1e-3:
+        return
+    SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
+    SCREENSHOT.write_bytes(png)
+
+
 def count(app, i: int) -> int:
     return len(app.session.model.state(i).grasps)
 
@@ -69,9 +80,9 @@ def test_drag_a_rectangle_save_and_screenshot(browser, serve, make_file, tmp_pat
     page.get_by_role("checkbox", name="Quality label").check()
     page.locator(".mantine-Notification-closeButton").first.click()  # the software-WebGL notice
     expect(page.locator(".mantine-Notification-root")).to_have_count(0)
-    SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
-    page.screenshot(path=SCREENSHOT)
-    assert 10_000 < SCREENSHOT.stat().st_size < 1_000_000
+    shot = page.screenshot()
+    assert 10_000 < len(shot) < 1_000_000
+    keep_screenshot(shot)
 
     page.get_by_role("button", name="Save").click()
     assert app.session.wait_saved(1, 30)
