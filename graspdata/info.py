@@ -11,6 +11,8 @@ import numpy as np
 
 from graspdata.format import GraspFile
 
+NOTE_PREFIX = "note: "  # /log lines that record a fact (e.g. a camera fit's error), not a problem
+
 
 def file_info(path: str | Path) -> dict[str, Any]:
     """The facts `graspdata info` reports, as a JSON-ready dict."""
@@ -18,6 +20,7 @@ def file_info(path: str | Path) -> dict[str, Any]:
         h5 = f.h5
         n = len(f)
         positive = h5["grasps/positive"][:]
+        log = f.log()
         size = os.path.getsize(f.path)
         attrs = f.attrs
         return {
@@ -39,7 +42,8 @@ def file_info(path: str | Path) -> dict[str, Any]:
             "splits": {
                 name: {part: len(idx) for part, idx in parts.items()} for name, parts in f.splits().items()
             },
-            "warnings": len(f.log()),
+            "warnings": sum(not line.startswith(NOTE_PREFIX) for line in log),
+            "notes": sum(line.startswith(NOTE_PREFIX) for line in log),
             "file_bytes": size,
             "bytes_per_sample": round(size / n) if n else 0,
             "stored_bytes_per_sample": _storage(h5, n),
@@ -80,7 +84,7 @@ def format_info(info: dict[str, Any]) -> str:
         f"   objects {info['num_objects']}",
         f"  image {h}x{w}   depth {info['depth_kind']}   quality {info['quality_mode']}"
         f"   instance masks {info['instance_mask_method']}",
-        f"  warnings {info['warnings']} (see /log)",
+        f"  warnings {info['warnings']}, notes {info['notes']} (see /log)",
         f"  size {info['file_bytes'] / 1e6:.2f} MB, {info['bytes_per_sample'] / 1e3:.1f} kB per sample",
         "  per sample: "
         + ", ".join(f"{k} {v / 1e3:.1f} kB" for k, v in info["stored_bytes_per_sample"].items()),

@@ -246,7 +246,7 @@ def _run(
 ) -> Report:
     target = Target(
         depth_kind=opts["depth"],
-        sources=[{"kind": KIND, "root": str(src), "options": opts}],
+        sources=[{"kind": KIND, "root": str(Path(src).resolve()), "options": opts}],
         instance_mask_method="background-subtraction" if masking else "none",
         warnings=warnings,
     )
