@@ -13,7 +13,7 @@ from importlib.resources import files
 
 import numpy as np
 
-from graspdata.sim.world import World, pybullet
+from graspdata.sim.world import TIME_STEP, World, pybullet
 
 URDF = files("graspdata.sim") / "assets" / "gripper_2f85.urdf"
 STROKE = 0.085
@@ -29,12 +29,21 @@ class TrialConfig:
     sweep_samples: int = 6
     force: float = 20.0  # N per finger
     finger_speed: float = 0.2  # m/s per finger
-    close_steps: int = 60
+    settle_steps: int = 12  # after the fingers have had time to close
     lift: float = 0.2  # m, straight up
-    lift_steps: int = 72
+    lift_steps: int = 60
     shake_amplitude: float = 0.01  # m, horizontal
-    shake_steps: int = 48
+    shake_steps: int = 40
+    check_every: int = 10  # lift and shake stop early once the object has left the fingers
     min_rise: float = 0.15  # m the object must have risen with the hand
+
+    def close_steps(self, half_opening: float) -> int:
+        """Simulation steps to close fingers that start `half_opening` from the centre, and settle."""
+        return int(np.ceil(half_opening / self.finger_speed / TIME_STEP)) + self.settle_steps
+
+    def full_steps(self) -> int:
+        """Simulation steps of a trial that closes from the full stroke and lifts to the end."""
+        return self.close_steps(STROKE / 2) + self.lift_steps + self.shake_steps
 
 
 @dataclass(frozen=True)
@@ -93,13 +102,12 @@ class Gripper:
                 return Outcome(False, "collision")
         self._hold(pos, rot)
         self._drive(0.0)
-        self.world.step(cfg.close_steps)
+        self.world.step(cfg.close_steps(half))
         body = self._grasped()
         if body < 0:
             return Outcome(False, "nothing_grasped")
         start = self.world.pose(body)[0][2]
-        self._lift(pos, rot)
-        held = self._grasped() == body and self.world.pose(body)[0][2] - start >= cfg.min_rise
+        held = self._lift(pos, rot, body) and self.world.pose(body)[0][2] - start >= cfg.min_rise
         return Outcome(True, "success", body) if held else Outcome(False, "slipped", body)
 
     def _place(self, pos: np.ndarray, rot: np.ndarray, half: float) -> None:
@@ -143,17 +151,24 @@ class Gripper:
         both = sorted(touched[0] & touched[1])
         return both[0] if both else -1
 
-    def _lift(self, pos: np.ndarray, rot: np.ndarray) -> None:
+    def _lift(self, pos: np.ndarray, rot: np.ndarray, body: int) -> bool:
+        """Lift straight up, then shake sideways; False as soon as `body` is no longer between the fingers."""
         cfg = self.config
         up = np.array([0.0, 0.0, 1.0])
-        for k in range(1, cfg.lift_steps + 1):
-            ramp = (1 - np.cos(np.pi * k / cfg.lift_steps)) / 2
-            self._hold(pos + cfg.lift * ramp * up, rot)
-            self.world.step()
         side = np.array([rot[0, 1], rot[1, 1], 0.0])
         side /= np.linalg.norm(side) or 1.0
+        path = [
+            pos + cfg.lift * (1 - np.cos(np.pi * k / cfg.lift_steps)) / 2 * up
+            for k in range(1, cfg.lift_steps + 1)
+        ]
         top = pos + cfg.lift * up
-        for k in range(1, cfg.shake_steps + 1):
-            offset = cfg.shake_amplitude * np.sin(4 * np.pi * k / cfg.shake_steps)
-            self._hold(top + offset * side, rot)
+        path += [
+            top + cfg.shake_amplitude * np.sin(4 * np.pi * k / cfg.shake_steps) * side
+            for k in range(1, cfg.shake_steps + 1)
+        ]
+        for k, target in enumerate(path, 1):
+            self._hold(target, rot)
             self.world.step()
+            if k % cfg.check_every == 0 and self._grasped() != body:
+                return False
+        return self._grasped() == body

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import os
 import pkgutil
@@ -12,6 +13,7 @@ import numpy as np
 
 RENDERERS = ("auto", "egl", "tiny")
 TIME_STEP = 1.0 / 240.0
+SOLVER_ITERATIONS = 20  # PyBullet's 50 doubles the cost; trial outcomes agree 93-100% (bench/sim.py)
 TABLE_SIZE = 1.5
 TABLE_COLOUR = (0.62, 0.52, 0.42, 1.0)
 
@@ -40,6 +42,16 @@ with quiet():
 
 
 _IDLE_EGL: list[BulletClient] = []  # closed EGL clients, kept for reuse (see World.close)
+_EGL_CLIENTS: list[BulletClient] = []
+
+
+@atexit.register
+def _disconnect_all() -> None:
+    """Disconnect EGL clients quietly at exit (the plugin prints a farewell line otherwise)."""
+    with quiet():
+        for bc in _EGL_CLIENTS:
+            if bc.isConnected():
+                bc.disconnect()
 
 
 class World:
@@ -69,6 +81,7 @@ class World:
         loader = pkgutil.get_loader("eglRenderer")
         plugin = -1 if loader is None else self.bc.loadPlugin(loader.get_filename(), "_eglRendererPlugin")
         if plugin >= 0:
+            _EGL_CLIENTS.append(self.bc)
             return "egl"
         if renderer == "egl":
             raise RuntimeError("the EGL renderer plugin could not be loaded")
@@ -89,7 +102,7 @@ class World:
         bc.resetSimulation()
         bc.setGravity(0, 0, -9.81)
         bc.setPhysicsEngineParameter(
-            fixedTimeStep=TIME_STEP, numSolverIterations=50, deterministicOverlappingPairs=1
+            fixedTimeStep=TIME_STEP, numSolverIterations=SOLVER_ITERATIONS, deterministicOverlappingPairs=1
         )
         half = [TABLE_SIZE / 2, TABLE_SIZE / 2, 0.01]
         shape = bc.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half)
@@ -114,6 +127,8 @@ class World:
         if self.bc is None:
             return
         bc, self.bc = self.bc, None
+        if not bc.isConnected():
+            return
         if self.renderer == "egl":
             bc.resetSimulation()
             _IDLE_EGL.append(bc)
@@ -122,4 +137,5 @@ class World:
                 bc.disconnect()
 
     def __del__(self) -> None:
-        self.close()
+        if not sys.is_finalizing():
+            self.close()
