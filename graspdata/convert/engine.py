@@ -57,11 +57,16 @@ class Report:
     warnings: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
 
-    def summary(self) -> str:
-        return (
+    def summary(self, shown: int = 5) -> str:
+        """One line of counts, then the first `shown` warnings (all of them are in /log)."""
+        lines = [
             f"wrote {self.path}: {self.samples} samples, {self.grasps} grasps, "
             f"{self.skipped} samples skipped, {len(self.warnings)} warnings"
-        )
+        ]
+        lines += [f"  warning: {w}" for w in self.warnings[:shown]]
+        if len(self.warnings) > shown:
+            lines.append(f"  ... {len(self.warnings) - shown} more in /log (graspdata info)")
+        return "\n".join(lines)
 
 
 @dataclass
