@@ -124,7 +124,7 @@ class Annotator:
 
     def close(self, save: bool = True) -> SaveReport | None:
         """Stop serving, then save what is left (unless told not to) and close the file."""
+        self.queue.stop()  # finish the queued work while the browsers are still connected
         with contextlib.redirect_stdout(io.StringIO()):
             self.server.stop()
-        self.queue.stop()
         return self.session.close(save)

@@ -188,5 +188,26 @@ def test_select_move_type_keys_filter_and_review(browser, serve, make_file, tmp_
     assert app.wait_for(lambda: len(model.state(2).grasps) == len(model.state(1).grasps), 15)
     page.keyboard.press("Control+z")
     assert app.wait_for(lambda: len(model.state(2).grasps) == 0, 15)
+    page.get_by_role("button", name="Redo").click()
+    assert app.wait_for(lambda: len(model.state(2).grasps) == len(model.state(1).grasps), 15)
+
+    page.mouse.click(*screen_of(page, view, 20, 200))  # an empty spot: the centre of a typed rectangle
+    expect(page.get_by_role("textbox", name="centre v (px)")).to_have_value("200")
+    page.get_by_role("textbox", name="theta (deg)").fill("30")
+    page.get_by_role("button", name="Add").click()
+    assert app.wait_for(lambda: len(model.state(2).grasps) == len(model.state(1).grasps) + 1, 15)
+    typed = model.state(2).grasps[-1]
+    assert (typed.cx, typed.cy, math.degrees(typed.theta)) == pytest.approx((20, 200, 30), abs=0.6)
     actions = [e.action.split(" ")[0] for e in model.snapshot().log]
-    assert actions == ["move", "set", "mark", "duplicate", "delete", "mark", "copy", "undo:"]
+    assert actions == [
+        "move",
+        "set",
+        "mark",
+        "duplicate",
+        "delete",
+        "mark",
+        "copy",
+        "undo:",
+        "redo:",
+        "create",
+    ]
