@@ -100,6 +100,9 @@ class SampleState:
                 return k
         raise EditError("that rectangle no longer exists (deleted meanwhile?)")
 
+    def grasp(self, uid: int) -> Grasp:
+        return self.grasps[self.find(uid)]
+
     def with_grasps(self, grasps: tuple[Grasp, ...] | list[Grasp]) -> SampleState:
         return replace(self, grasps=tuple(grasps))
 
@@ -149,7 +152,7 @@ class Move(Command):
     cy: float
 
     def apply(self, state: SampleState) -> SampleState:
-        return state.replaced(self.uid, state.grasps[state.find(self.uid)].changed(cx=self.cx, cy=self.cy))
+        return state.replaced(self.uid, state.grasp(self.uid).changed(cx=self.cx, cy=self.cy))
 
     def describe(self, state: SampleState) -> str:
         return f"move {_label(state, self.uid)} to ({_fmt(self.cx, self.cy)})"
@@ -161,7 +164,7 @@ class Rotate(Command):
     theta: float
 
     def apply(self, state: SampleState) -> SampleState:
-        return state.replaced(self.uid, state.grasps[state.find(self.uid)].changed(theta=self.theta))
+        return state.replaced(self.uid, state.grasp(self.uid).changed(theta=self.theta))
 
     def describe(self, state: SampleState) -> str:
         return f"rotate {_label(state, self.uid)} to {math.degrees(_normal_theta(self.theta)):.1f} deg"
@@ -183,7 +186,7 @@ class Set(Command):
         return {k: getattr(self, k) for k in names if getattr(self, k) is not None}
 
     def apply(self, state: SampleState) -> SampleState:
-        return state.replaced(self.uid, state.grasps[state.find(self.uid)].changed(**self.values()))
+        return state.replaced(self.uid, state.grasp(self.uid).changed(**self.values()))
 
     def describe(self, state: SampleState) -> str:
         shown = {k: math.degrees(v) if k == "theta" else v for k, v in self.values().items()}
@@ -197,11 +200,11 @@ class Toggle(Command):
     uid: int
 
     def apply(self, state: SampleState) -> SampleState:
-        g = state.grasps[state.find(self.uid)]
+        g = state.grasp(self.uid)
         return state.replaced(self.uid, replace(g, positive=not g.positive, score=float(not g.positive)))
 
     def describe(self, state: SampleState) -> str:
-        g = state.grasps[state.find(self.uid)]
+        g = state.grasp(self.uid)
         return f"mark {_label(state, self.uid)} {'negative' if g.positive else 'positive'}"
 
 
@@ -212,7 +215,7 @@ class Duplicate(Command):
     uid: int
 
     def apply(self, state: SampleState) -> SampleState:
-        g = state.grasps[state.find(self.uid)]
+        g = state.grasp(self.uid)
         shift = max(g.jaw, 4.0)
         copy = replace(g, uid=next(_uids)).changed(
             cx=g.cx + shift * math.sin(g.theta), cy=g.cy + shift * math.cos(g.theta)

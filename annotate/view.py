@@ -235,7 +235,7 @@ class ClientView:
                 self.gizmo.remove()
                 self.gizmo = self.gizmo_uid = None
             return
-        grasp = state.grasps[state.find(self.selected)]
+        grasp = state.grasp(self.selected)
         position, wxyz = self.frame.pose(grasp)
         if self.gizmo is None or self.gizmo_uid != self.selected:
             if self.gizmo is not None:
@@ -507,7 +507,7 @@ class ClientView:
         uid = self.gizmo_uid
         if uid is None or event.phase != "end":
             return
-        grasp = self.model.state(self.index).grasps[self.model.state(self.index).find(uid)]
+        grasp = self.model.state(self.index).grasp(uid)
         cx, cy, theta = self.frame.unpose(event.target.position, event.target.wxyz)
         moved = math.hypot(cx - grasp.cx, cy - grasp.cy) > 1e-3
         turned = abs(math.remainder(theta - grasp.theta, math.pi)) > 1e-4
@@ -524,7 +524,7 @@ class ClientView:
             value = math.radians(value)
         if self.selected is None:
             return
-        grasp = self.model.state(self.index).grasps[self.model.state(self.index).find(self.selected)]
+        grasp = self.model.state(self.index).grasp(self.selected)
         if not math.isclose(getattr(grasp, name), value, abs_tol=1e-3):
             self._edit(Set(self.selected, **{name: value}))
         if name == "jaw":
@@ -534,7 +534,7 @@ class ClientView:
         if self.selected is None:
             self.new_positive = bool(event.target.value)
         else:
-            grasp = self.model.state(self.index).grasps[self.model.state(self.index).find(self.selected)]
+            grasp = self.model.state(self.index).grasp(self.selected)
             if grasp.positive != event.target.value:
                 self._edit(Toggle(self.selected))
 
