@@ -87,9 +87,7 @@ class Annotator:
         self.server.gui.configure_theme(show_share_button=False)
         self.server.gui.main_panel.dock_right()
         self.server.on_client_connect(lambda client: self.submit(lambda: self._connect(client)))
-        self.server.on_client_disconnect(
-            lambda client: self.submit(lambda: self.views.pop(client.client_id, None))
-        )
+        self.server.on_client_disconnect(lambda client: self.submit(lambda: self._disconnect(client)))
         session.model.on_change(lambda i: self.submit(lambda: self._changed(i)))
         session.on_save(lambda report, error: self.submit(lambda: self._saved(report, error)))
         session.start(autosave)
@@ -111,6 +109,11 @@ class Annotator:
 
     def _connect(self, client: viser.ClientHandle) -> None:
         self.views[client.client_id] = ClientView(self, client)
+
+    def _disconnect(self, client: viser.ClientHandle) -> None:
+        view = self.views.pop(client.client_id, None)
+        if view is not None:
+            view.pending.cancel()  # what it was typing goes with it
 
     def _changed(self, i: int) -> None:
         for view in list(self.views.values()):
