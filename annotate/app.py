@@ -17,6 +17,7 @@ from datetime import datetime
 import numpy as np
 import viser
 
+from annotate.model import EditError
 from annotate.scene import ImageFrame
 from annotate.session import Session
 from annotate.store import SaveReport
@@ -113,7 +114,8 @@ class Annotator:
     def _disconnect(self, client: viser.ClientHandle) -> None:
         view = self.views.pop(client.client_id, None)
         if view is not None:
-            view.pending.cancel()  # what it was typing goes with it
+            with contextlib.suppress(EditError):
+                view.pending.flush()  # what was typed just before the tab closed still counts
 
     def _changed(self, i: int) -> None:
         for view in list(self.views.values()):

@@ -91,12 +91,6 @@ class Pending:
         for action in actions:
             action()
 
-    def cancel(self) -> None:
-        with self._lock:
-            self._actions.clear()
-            if self._timer is not None:
-                self._timer.cancel()
-
 
 class ClientView:
     """The state and widgets of one connected browser."""
