@@ -39,6 +39,7 @@ class _Checker:
             self.sample_arrays,
             self.grasp_arrays,
             self.per_sample,
+            self.annotations,
             self.splits,
             self.log,
         ):
@@ -179,6 +180,18 @@ class _Checker:
                         yield f"/splits/{name}: sample {k} is in both {seen[k]} and {part}"
                         break
                     seen[k] = part
+
+    def annotations(self) -> Iterator[str]:
+        group = self.h5.get("annotations")
+        if group is None:
+            return
+        n = len(self.f)
+        for name in ("reviewed", "flagged", "note"):
+            if name in group and group[name].shape != (n,):
+                yield f"/annotations/{name}: shape {group[name].shape}, expected ({n},)"
+        log = group.get("log")
+        if log is not None and len({ds.shape for ds in log.values()}) > 1:
+            yield "/annotations/log: its arrays differ in length"
 
     def log(self) -> Iterator[str]:
         if "log" not in self.h5:

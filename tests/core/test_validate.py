@@ -82,3 +82,14 @@ def test_validate_exit_code_lists_violations(valid, capsys):
     corrupt(valid, _bad_bin)
     assert main(["validate", str(valid), "--quiet"]) == 1
     assert "angle_bin differs" in capsys.readouterr().err
+
+
+def test_annotation_shapes_are_checked(valid):
+    def bad(h5):
+        h5["annotations/reviewed"] = np.zeros(3, bool)
+        h5["annotations/log/time"] = np.zeros(2)
+        h5["annotations/log/action"] = np.zeros(1)
+
+    problems = corrupt(valid, bad)
+    assert any("/annotations/reviewed: shape (3,)" in p for p in problems)
+    assert any("/annotations/log: its arrays differ" in p for p in problems)
