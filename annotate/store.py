@@ -19,6 +19,7 @@ import h5py
 import numpy as np
 
 from annotate.model import Grasp, LogEntry, SampleState, Snapshot, Summary
+from graspdata.atomic import fsync
 from graspdata.errors import FormatError, GraspDataError
 from graspdata.format import GRASP_FIELDS, STR, GraspFile, temporary_path
 from graspdata.geometry import params_to_corners
@@ -154,13 +155,13 @@ class Store:
         try:
             with h5py.File(tmp, "w") as out:
                 self._write(out, snapshot)
-            _fsync(tmp)
+            fsync(tmp)
             os.chmod(tmp, stat.S_IMODE(self.path.stat().st_mode))
             with self._lock:
                 self.file.close()
                 try:
                     os.replace(tmp, self.path)
-                    _fsync(self.path.parent)
+                    fsync(self.path.parent)
                 finally:
                     self.file = GraspFile(self.path)
                     self._read_tables()
@@ -261,11 +262,3 @@ def _create_like(group: h5py.Group, name: str, like: h5py.Dataset, data: np.ndar
         shuffle=like.shuffle,
     )
     ds.attrs.update(dict(like.attrs))
-
-
-def _fsync(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)

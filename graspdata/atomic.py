@@ -24,3 +24,12 @@ def remove_temporaries() -> None:
             shutil.rmtree(tmp, ignore_errors=True)
         else:
             tmp.unlink(missing_ok=True)
+
+
+def fsync(path: str | Path) -> None:
+    """Flush a file (or a folder's entries) to disk, so a rename after it survives a power cut."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)

@@ -17,8 +17,8 @@ from pathlib import Path
 
 import h5py
 
+from graspdata.atomic import fsync, temporary_path
 from graspdata.errors import GraspDataError
-from graspdata.format import temporary_path
 
 _FICLONE = 0x40049409  # Linux ioctl: share the source's blocks copy-on-write
 
@@ -32,9 +32,9 @@ def rewritten(path: str | Path) -> Iterator[h5py.File]:
         _copy(path, tmp)
         with h5py.File(tmp, "r+") as h5:
             yield h5
-        _fsync(tmp)
+        fsync(tmp)
         os.replace(tmp, path)
-        _fsync(path.parent)
+        fsync(path.parent)
     except OSError as exc:
         raise GraspDataError(f"cannot rewrite the file ({exc.strerror or exc})", path) from None
     finally:
@@ -57,11 +57,3 @@ def _reflink(src: Path, dst: Path) -> bool:
     except (ImportError, OSError):
         return False
     return True
-
-
-def _fsync(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
