@@ -12,26 +12,31 @@ Makes a synthetic Cornell-sized unified file, then times in the same run:
   lazy        `--lazy` (writes base images and the rotation index), and reading its crops back, next to
               reading the materialised crops back
 and prints crops/s, the ratio to the bare loop, and the projected time for the paper's 432,000 crops.
-Target: expand >= 0.5x bare.  Usage: python bench/expand.py [--samples N] [--grasps G]
+Each line is the best of --repeats runs. Target: expand >= 0.5x bare; exits 1 below it. Usage: .venv/bin/python bench/expand.py [--samples N] [--grasps G] [--repeats R]
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import sys
 import tempfile
 import time
 import zlib
+from functools import partial
 from pathlib import Path
 
 import cv2
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import best_of, report
+
 from graspdata.expand import ynet
 from graspdata.expand.base import materialise
 from graspdata.expand.options import ExpandOptions
 from graspdata.expand.run import expand
-from graspdata.expand.transform import centre_of, rotation, warp
+from graspdata.expand.transform import centre_of, rotation
 from graspdata.format import GraspFile, GraspWriter
 from graspdata.sample import Grasps, Sample
 
@@ -90,28 +95,24 @@ def crop_jobs(path: Path, crop: int) -> list[tuple[Sample, list[np.ndarray]]]:
     return jobs
 
 
-def bare(jobs, crop: int, fields: tuple[str, ...]) -> float:
-    t0 = time.perf_counter()
+def bare(jobs, crop: int, fields: tuple[str, ...]) -> None:
     for s, mats in jobs:
         for m in mats:
             for name in fields:
                 cv2.warpAffine(getattr(s, name), m, (crop, crop), flags=warp_flags(name))
-    return time.perf_counter() - t0
 
 
 def warp_flags(name: str) -> int:
     return cv2.INTER_NEAREST if name in ("depth", "instance_mask") else cv2.INTER_LINEAR
 
 
-def no_write(path: Path, crop: int) -> float:
+def no_write(path: Path, crop: int) -> None:
     options = ExpandOptions("ynet-1deg")
-    t0 = time.perf_counter()
     with GraspFile(path) as f:
         for i, s in enumerate(f):
             base, _ = ynet.base_of(s, i, options, (crop, crop))
             for out in base.outputs:
                 materialise(base, out, (crop, crop), "full")
-    return time.perf_counter() - t0
 
 
 def zlib_rate(path: Path, crop: int, count: int = 360) -> float:
@@ -129,54 +130,51 @@ def zlib_rate(path: Path, crop: int, count: int = 360) -> float:
     return len(crops) / (time.perf_counter() - t0)
 
 
-def timed_expand(src: Path, out: Path, **kwargs) -> float:
-    t0 = time.perf_counter()
+def run_expand(src: Path, out: Path, **kwargs) -> None:
     expand(src, out, ExpandOptions("ynet-1deg", progress=False, **kwargs))
-    return time.perf_counter() - t0
 
 
-def read_all(path: Path) -> float:
-    t0 = time.perf_counter()
+def read_all(path: Path) -> None:
     with GraspFile(path) as f:
         for i in range(len(f)):
             f.read(i, ("rgb", "depth_filled", "angle"))
-    return time.perf_counter() - t0
 
 
-def main() -> None:
+def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--samples", type=int, default=4)
+    parser.add_argument("--samples", type=int, default=2)
     parser.add_argument("--grasps", type=int, default=5)
+    parser.add_argument("--repeats", type=int, default=3, help="best of this many runs per line")
     args = parser.parse_args()
-    crop = 112
+    crop, cores = 112, os.cpu_count() or 1
+    best = partial(best_of, repeats=args.repeats)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         src = make_source(tmp / "src.h5", args.samples, args.grasps)
         jobs = crop_jobs(src, crop)
         n = sum(len(m) for _, m in jobs)
-        assert warp("rgb", jobs[0][0].rgb, jobs[0][1][0], (crop, crop)).shape == (crop, crop, 3)
         times = {
-            "bare": bare(jobs, crop, ("rgb", "depth", "depth_filled", "instance_mask")),
-            "bare-rgb": bare(jobs, crop, ("rgb",)),
-            "no-write": no_write(src, crop),
-            "expand": timed_expand(src, tmp / "full.h5"),
-            "expand-lzf": timed_expand(src, tmp / "lzf.h5", compression="lzf"),
-            "lazy write": timed_expand(src, tmp / "lazy.h5", lazy=True),
+            "bare": best(lambda: bare(jobs, crop, ("rgb", "depth", "depth_filled", "instance_mask"))),
+            "bare-rgb": best(lambda: bare(jobs, crop, ("rgb",))),
+            "no-write": best(lambda: no_write(src, crop)),
+            "expand": best(lambda: run_expand(src, tmp / "full.h5")),
+            "expand-lzf": best(lambda: run_expand(src, tmp / "lzf.h5", compression="lzf")),
+            "lazy write": best(lambda: run_expand(src, tmp / "lazy.h5", lazy=True)),
+            "zlib-1": n / zlib_rate(src, crop),
+            "lazy read": best(lambda: read_all(tmp / "lazy.h5")),
+            "full read": best(lambda: read_all(tmp / "full.h5")),
         }
-        times["zlib-1"] = n / zlib_rate(src, crop)
-        times["lazy read"] = read_all(tmp / "lazy.h5")
-        times["full read"] = read_all(tmp / "full.h5")
         sizes = {k: (tmp / f).stat().st_size / n for k, f in (("expand", "full.h5"), ("lazy", "lazy.h5"))}
-    print(
-        f"{n} crops of {crop}x{crop} from {args.samples} images {SIZE[1]}x{SIZE[0]}, {os.cpu_count()} cores"
-    )
+    print(f"{n} crops of {crop}x{crop} from {args.samples} images {SIZE[1]}x{SIZE[0]}, {cores} cores")
     print(f"{'':12s} {'crops/s':>9s} {'x bare':>7s} {'432k crops':>11s}")
     for name, t in times.items():
-        rate = n / t
-        print(f"{name:12s} {rate:9.0f} {times['bare'] / t:7.2f} {PAPER_CROPS / rate / 60:9.1f} min")
+        print(f"{name:12s} {n / t:9.0f} {times['bare'] / t:7.2f} {PAPER_CROPS * t / n / 60:9.1f} min")
     print(f"bytes per crop: materialised {sizes['expand'] / 1e3:.1f} kB, lazy {sizes['lazy'] / 1e3:.2f} kB")
-    print(f"target expand >= 0.5x bare: {'met' if times['bare'] / times['expand'] >= 0.5 else 'NOT met'}")
+    ok = report(
+        "ynet-1deg materialised", n / times["expand"], "bare warpAffine", n / times["bare"], "crops/s", 0.5
+    )
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())
