@@ -117,7 +117,7 @@ class LazyStore:
             maxshape=(None, *shape),
             dtype=dtype,
             chunks=chunks,
-            **_filters(dtype, compression),
+            **_filters(dtype, compression, name),
         )
 
     def add_base(self, images: dict[str, np.ndarray]) -> int:

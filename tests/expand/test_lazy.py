@@ -17,6 +17,8 @@ CASES = {
     "scene-crop-size": dict(scheme="scene-5deg", step=45.0, center_crop=90, size=(64, 48)),
     "ynet": dict(scheme="ynet-1deg", step=15.0),
     "ynet-positive": dict(scheme="ynet-1deg", step=7.0, positive_only=True, crop_size=40, crop_margin=1.3),
+    "ynet-raw": dict(scheme="ynet-1deg", step=60.0, compression="none"),
+    "scene-lzf": dict(scheme="scene-5deg", step=120.0, compression="lzf"),
 }
 
 
