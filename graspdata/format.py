@@ -151,6 +151,7 @@ class GraspWriter:
         self._ds: dict[str, h5py.Dataset] = {}
         self._kind: dict[str, str] = {}
         self._pending: dict[str, list] = {}
+        self._zero: dict[str, tuple[int, ...]] = {}
         for name, (dtype, shape_fn, kind) in SAMPLE_FIELDS.items():
             if name not in self.omit:
                 self._create(samples, name, dtype, shape_fn(h, w), kind)
@@ -181,6 +182,7 @@ class GraspWriter:
             name, shape=(0, *shape), maxshape=(None, *shape), dtype=dtype, chunks=chunk, **opts
         )
         self._kind[name] = kind
+        self._zero[name] = (0,) * len(shape)
         self._pending[name] = []
 
     def __enter__(self) -> GraspWriter:
@@ -205,7 +207,7 @@ class GraspWriter:
             ds = self._ds[name]
             value = chunks.get(name)
             if value is not None:
-                ds.id.write_direct_chunk((self.n, *(0,) * (ds.ndim - 1)), value)
+                ds.id.write_direct_chunk((self.n, *self._zero[name]), value)
             else:
                 write_rows(ds, self.n, [self._value(sample, name)])
         self._buffer(sample)

@@ -59,8 +59,10 @@ class Grasps:
     def _build(cls, params, corners, positive, instance, score) -> Grasps:
         m = len(params)
         positive = np.asarray(positive, dtype=bool).reshape(m)
+        params = params.astype(np.float32)
+        params[params[:, 2] >= np.float32(np.pi), 2] = 0.0  # a theta just below pi rounds up to float32(pi)
         return cls(
-            params=params.astype(np.float32),
+            params=params,
             corners=corners.astype(np.float32),
             positive=positive,
             instance=np.full(m, -1, np.int32) if instance is None else np.asarray(instance, np.int32),

@@ -105,3 +105,10 @@ def test_extra_fields_and_splits(tmp_path):
     with GraspFile(out) as f:
         assert f.sample(2).extra["rotation"] == 10
         assert f.splits()["image"]["train"].tolist() == [0, 1]
+
+
+def test_theta_just_below_pi_is_stored_in_range():
+    from graspdata.sample import Grasps
+
+    g = Grasps.from_params([[10, 10, np.pi - 1e-9, 20, 5]], [True])
+    assert 0 <= g.params[0, 2] < np.float32(np.pi)
