@@ -28,7 +28,7 @@ demo: $(STAMP)
 	$(PY) -m graspdata.demo
 
 bench: $(STAMP)
-	for b in bench/*.py; do $(PY) $$b || exit 1; done
+	status=0; for b in bench/*.py; do [ $$b = bench/common.py ] || $(PY) $$b || status=1; done; exit $$status
 
 clean:
 	rm -rf demo data build .pytest_cache
