@@ -2,9 +2,10 @@
 
 The baseline is a GG-CNN-style loader that, per sample, decodes the RGB PNG and the depth TIFF, parses the
 grasp file and draws the quality label. Both run in the same process on the same shuffled indices.
-Target: HDF5 random access >= 3x the raw loader. The default gzip file trades read speed for size (Cornell's
-noisy float depth inflates at about the speed a TIFF decodes), so the 3x target is checked on the
-`--compression none` file (bulk images raw, labels still gzip) and gzip is held to >= 1x.
+Target: HDF5 random access >= 3x the raw loader. Deflated images cannot get there: inflating a 1024x1024 RGB
+chunk alone (ISA-L, 6 ms) takes half as long as decoding its PNG (11 ms). So the 3x target is checked on
+`--compression none` (bulk images raw, labels still gzip), and the compressed files, the default `auto` (rgb
+and depth deflated only where the first sample shrinks to <= 60%) and `gzip`, are held to >= 1x.
 Run: .venv/bin/python bench/read.py
 """
 
@@ -66,7 +67,7 @@ def main() -> int:
         stems = [stem_of(p) for p in sorted((REALDATA / kind).rglob(pattern))]
         order = rng.permutation(len(stems)).tolist() * 3
         raw_time = best_of(lambda stems=stems, order=order, raw=raw: [raw(stems[i]) for i in order])
-        for compression in ("gzip", "none"):
+        for compression in ("auto", "gzip", "none"):
             with tempfile.TemporaryDirectory() as tmp:
                 out = Path(tmp) / f"{kind}.h5"
                 options = ConvertOptions(workers=1, progress=False, compression=compression)

@@ -50,17 +50,23 @@ GRASP_FIELDS: dict[str, tuple[Any, tuple[int, ...]]] = {
     "instance": (np.int32, ()),
     "score": (np.float32, ()),
 }
-COMPRESSIONS = ("gzip", "lzf", "none")
-BULK_FIELDS = ("rgb", "depth", "depth_filled")  # stored raw under compression "none"; the rest stays gzip
+COMPRESSIONS = ("auto", "gzip", "lzf", "none")
+BULK_FIELDS = ("rgb", "depth", "depth_filled")  # the arrays "auto" and "none" may leave raw
+AUTO_RATIO = 0.6  # "auto" deflates a bulk array when the first sample shrinks to at most this fraction
 _SMALL_CHUNK = 1024
 _FLUSH_EVERY = 256  # samples whose small values and grasps are buffered before one block write
 
 
 def _filters(dtype: Any, compression: str, name: str = "") -> dict[str, Any]:
-    """HDF5 filter options of a dataset: (shuffle +) gzip level 1 or LZF; "none" leaves bulk images raw."""
+    """HDF5 filter options of a dataset: (shuffle +) gzip level 1 or LZF; "none" leaves bulk images raw.
+
+    Outside the per-field plan of a writer, "auto" means gzip.
+    """
     if compression == "none":
         if name in BULK_FIELDS:
             return {}
+        compression = "gzip"
+    if compression == "auto":
         compression = "gzip"
     opts: dict[str, Any] = {"compression": compression}
     if compression == "gzip":
@@ -71,9 +77,28 @@ def _filters(dtype: Any, compression: str, name: str = "") -> dict[str, Any]:
 
 
 IMAGE_FIELDS = tuple(name for name, (_, _, kind) in SAMPLE_FIELDS.items() if kind == "image")
+Plan = dict[str, str]  # image field -> "gzip" | "lzf" | "none"
 
 
-def encode_images(sample: Sample, compression: str) -> dict[str, bytes]:
+def compression_plan(compression: str, sample: Sample | None = None) -> Plan:
+    """The filter of each image field. "auto" tries gzip on this sample's rgb and depth: an array that does not
+    shrink to AUTO_RATIO (a noisy photograph, sensor depth) is stored raw, for speed; the rest is gzip."""
+    if compression != "auto":
+        return dict.fromkeys(IMAGE_FIELDS, compression)
+    if sample is None:
+        raise ValueError('compression "auto" needs a sample to decide on')
+    plan = dict.fromkeys(IMAGE_FIELDS, "gzip")
+    for name in ("rgb", "depth"):
+        value = getattr(sample, name)
+        if not isinstance(value, np.ndarray) or value.dtype.kind not in "uif":
+            continue  # not stored here (a lazy file renders it)
+        encoded = encode_chunk(value, value.dtype, value.dtype.itemsize > 1, 1)
+        plan[name] = "gzip" if len(encoded) <= AUTO_RATIO * value.nbytes else "none"
+    plan["depth_filled"] = plan["depth"]
+    return plan
+
+
+def encode_images(sample: Sample, plan: Plan) -> dict[str, bytes]:
     """The deflated image chunks of a completed sample, encoded exactly as GraspWriter stores them.
 
     Lets conversion workers do the compression in parallel; the writer then only copies bytes. A
@@ -82,7 +107,7 @@ def encode_images(sample: Sample, compression: str) -> dict[str, bytes]:
     out: dict[str, bytes] = {}
     for name in IMAGE_FIELDS:
         dtype = np.dtype(SAMPLE_FIELDS[name][0])
-        opts = _filters(dtype, compression, name)
+        opts = _filters(dtype, plan[name], name)
         if opts.get("compression") != "gzip":
             continue
         value = getattr(sample, name)
@@ -110,7 +135,7 @@ class GraspWriter:
         quality_mode: str = "full",
         sources: list[dict] | None = None,
         instance_mask_method: str = "none",
-        compression: str = "gzip",
+        compression: str = "auto",
         attrs: dict[str, Any] | None = None,
         omit: tuple[str, ...] = (),
     ):
@@ -152,12 +177,11 @@ class GraspWriter:
         self._kind: dict[str, str] = {}
         self._pending: dict[str, list] = {}
         self._zero: dict[str, tuple[int, ...]] = {}
+        self._field_attrs = {"instance_mask": {"method": instance_mask_method}, "depth": {"units": "m"}}
+        self.plan = None if self.compression == "auto" else compression_plan(self.compression)
         for name, (dtype, shape_fn, kind) in SAMPLE_FIELDS.items():
-            if name not in self.omit:
+            if name not in self.omit and (kind != "image" or self.plan is not None):
                 self._create(samples, name, dtype, shape_fn(h, w), kind)
-        for name, key, value in (("instance_mask", "method", instance_mask_method), ("depth", "units", "m")):
-            if name in samples:
-                samples[name].attrs[key] = value
         grasps = self.h5.create_group("grasps")
         grasps.create_dataset("offsets", data=np.zeros(1, np.int64), maxshape=(None,), chunks=(4096,))
         for name, (dtype, shape) in GRASP_FIELDS.items():
@@ -177,10 +201,12 @@ class GraspWriter:
 
     def _create(self, group: h5py.Group, name: str, dtype: Any, shape: tuple, kind: str) -> None:
         chunk = (1, *shape) if kind == "image" else (_SMALL_CHUNK, *shape)
-        opts = {} if dtype is STR else _filters(dtype, self.compression, name)
-        self._ds[name] = group.create_dataset(
+        compression = self.plan[name] if self.plan and name in self.plan else self.compression
+        opts = {} if dtype is STR else _filters(dtype, compression, name)
+        self._ds[name] = ds = group.create_dataset(
             name, shape=(0, *shape), maxshape=(None, *shape), dtype=dtype, chunks=chunk, **opts
         )
+        ds.attrs.update(self._field_attrs.get(name, {}))
         self._kind[name] = kind
         self._zero[name] = (0,) * len(shape)
         self._pending[name] = []
@@ -201,11 +227,12 @@ class GraspWriter:
     def append(self, sample: Sample) -> None:
         """Append one completed sample (see `Sample.complete`)."""
         self._check_size(sample)
+        self._decide(sample)
         self._reserve(self.n + 1)
-        chunks = sample.chunks or encode_images(sample, self.compression)
+        chunks = sample.chunks or encode_images(sample, self.plan)
         for name in self._image_names(sample):
             ds = self._ds[name]
-            value = chunks.get(name)
+            value = chunks.get(name) if self.plan.get(name) == "gzip" else None
             if value is not None:
                 ds.id.write_direct_chunk((self.n, *self._zero[name]), value)
             else:
@@ -219,6 +246,7 @@ class GraspWriter:
             return
         for sample in samples:
             self._check_size(sample)
+        self._decide(samples[0])
         self._reserve(self.n + len(samples))
         with ThreadPoolExecutor(os.cpu_count()) as pool:
             for name in self._image_names(samples[0]):
@@ -226,6 +254,17 @@ class GraspWriter:
         for sample in samples:
             self._buffer(sample)
             self.n += 1
+
+    def _decide(self, sample: Sample) -> None:
+        """Under "auto", fix the compression plan on the first sample and create the image datasets."""
+        if self.plan is not None:
+            return
+        self.plan = compression_plan("auto", sample)
+        h, w = self.size
+        for name in IMAGE_FIELDS:
+            if name not in self.omit:
+                dtype, shape_fn, kind = SAMPLE_FIELDS[name]
+                self._create(self.h5["samples"], name, dtype, shape_fn(h, w), kind)
 
     @staticmethod
     def _value(sample: Sample, name: str) -> Any:

@@ -22,7 +22,7 @@ WRITER_ATTRS |= {"angle_bins", "sources"}
 
 
 def merge(
-    inputs: Sequence[str | Path], out: str | Path, *, compression: str = "gzip", progress: bool = True
+    inputs: Sequence[str | Path], out: str | Path, *, compression: str = "auto", progress: bool = True
 ) -> int:
     """Write the samples of `inputs`, in order, into `out`; returns the number of samples."""
     if len(inputs) < 1:

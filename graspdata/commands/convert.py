@@ -37,7 +37,9 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--strict", action="store_true", help="make any skipped sample or rectangle fatal")
     parser.add_argument("--quality-mode", choices=QUALITY_MODES, default="full", help="quality label drawing")
-    parser.add_argument("--compression", choices=COMPRESSIONS, default="gzip", help="HDF5 filter")
+    parser.add_argument(
+        "--compression", choices=COMPRESSIONS, default="auto", help="HDF5 filters (docs/FORMAT.md)"
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 

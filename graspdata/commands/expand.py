@@ -35,7 +35,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     ynet.add_argument("--positive-only", action="store_true", help="crop positive grasps only (the paper's)")
     parser.add_argument("--quality-mode", choices=QUALITY_MODES, help="label drawing (default: the source's)")
-    parser.add_argument("--compression", choices=COMPRESSIONS, default="gzip", help="HDF5 filter")
+    parser.add_argument(
+        "--compression", choices=COMPRESSIONS, default="auto", help="HDF5 filters (docs/FORMAT.md)"
+    )
     parser.add_argument("--limit", type=int, default=None, help="expand only the first N source samples")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(func=run)

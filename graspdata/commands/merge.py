@@ -12,7 +12,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("merge", help="join unified files (e.g. capture shards) into one")
     parser.add_argument("inputs", nargs="+", help="unified .h5 files, in the order their samples are kept")
     parser.add_argument("-o", "--output", required=True, help="output .h5 file")
-    parser.add_argument("--compression", choices=COMPRESSIONS, default="gzip", help="HDF5 filter")
+    parser.add_argument(
+        "--compression", choices=COMPRESSIONS, default="auto", help="HDF5 filters (docs/FORMAT.md)"
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(func=run)
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -20,7 +20,7 @@ import numpy as np
 from tqdm import tqdm
 
 from graspdata.errors import GraspDataError, SampleError
-from graspdata.format import GraspWriter, encode_images
+from graspdata.format import GraspWriter, Plan, compression_plan, encode_images
 from graspdata.sample import Grasps, Sample
 
 
@@ -42,7 +42,7 @@ class ConvertOptions:
     size: tuple[int, int] | None = None
     strict: bool = False
     quality_mode: str = "full"
-    compression: str = "gzip"
+    compression: str | Plan = "auto"
     progress: bool = True
 
 
@@ -116,7 +116,9 @@ def _process(
     if options.size is not None:
         sample = resample(sample, options.size)
     sample.complete(options.quality_mode)
-    sample.chunks = encode_images(sample, options.compression)
+    if options.compression != "auto":  # else the writer decides on the first sample; see run()
+        plan = options.compression
+        sample.chunks = encode_images(sample, plan if isinstance(plan, dict) else compression_plan(plan))
     return sample, loaded.warnings, loaded.notes
 
 
@@ -142,44 +144,71 @@ def run(
     *,
     desc: str = "convert",
 ) -> Report:
-    """Convert `tasks` in order into `out`; fatal problems raise GraspDataError and leave no output."""
+    """Convert `tasks` in order into `out`; fatal problems raise GraspDataError and leave no output.
+
+    Tasks are loaded one by one until a usable sample opens the writer (it fixes the image size and, under
+    "auto", the compression plan); the rest go to the worker processes, which also compress.
+    """
     out = Path(out)
     check_writable(out)
     tasks = list(tasks)[: options.limit] if options.limit is not None else list(tasks)
-    report = Report(out, warnings=list(target.warnings))
-    writer: GraspWriter | None = None
-    size = options.size
+    conversion = _Conversion(out, target, options)
     try:
-        bar = tqdm(total=len(tasks), desc=desc, unit="sample", disable=not options.progress)
-        for sample, warnings, notes in _results(load, tasks, options):
-            bar.update()
-            report.notes.extend(notes)
-            if sample is not None and size is not None and sample.size != tuple(size):
-                warnings = [*warnings, f"{sample.source}: image is {sample.size}, expected {tuple(size)}"]
-                sample = None
-            _note(report, warnings, options.strict)
-            if sample is None:
-                report.skipped += 1
-                continue
-            if writer is None:
-                size = sample.size
-                writer = _open(out, size, target, options)
-            writer.append(sample)
-            report.samples += 1
-            report.grasps += len(sample.grasps)
-        bar.close()
-        if writer is None:
-            raise GraspDataError(
-                "no usable samples found", target.sources[0].get("root") if target.sources else None
-            )
-        for message in [*report.warnings, *report.notes]:
-            writer.log(message)
-        writer.close()
+        with tqdm(total=len(tasks), desc=desc, unit="sample", disable=not options.progress) as bar:
+            k = 0
+            while k < len(tasks) and conversion.writer is None:
+                conversion.take(_process(load, options, tasks[k]))
+                bar.update()
+                k += 1
+            planned = replace(options, compression=conversion.writer.plan) if conversion.writer else options
+            for result in _results(load, tasks[k:], planned):
+                conversion.take(result)
+                bar.update()
+        conversion.finish()
     except BaseException:
-        if writer is not None:
-            writer.abort()
+        conversion.abort()
         raise
-    return report
+    return conversion.report
+
+
+class _Conversion:
+    """The state of one run: the report, and the writer once the first usable sample has come."""
+
+    def __init__(self, out: Path, target: Target, options: ConvertOptions):
+        self.out, self.target, self.options = out, target, options
+        self.report = Report(out, warnings=list(target.warnings))
+        self.writer: GraspWriter | None = None
+        self.size = options.size
+
+    def take(self, result: tuple[Sample | None, list[str], list[str]]) -> None:
+        """Log one loaded sample's warnings and notes, and write it unless it was skipped."""
+        sample, warnings, notes = result
+        self.report.notes.extend(notes)
+        if sample is not None and self.size is not None and sample.size != tuple(self.size):
+            warnings = [*warnings, f"{sample.source}: image is {sample.size}, expected {tuple(self.size)}"]
+            sample = None
+        _note(self.report, warnings, self.options.strict)
+        if sample is None:
+            self.report.skipped += 1
+            return
+        if self.writer is None:
+            self.size = sample.size
+            self.writer = _open(self.out, self.size, self.target, self.options)
+        self.writer.append(sample)
+        self.report.samples += 1
+        self.report.grasps += len(sample.grasps)
+
+    def finish(self) -> None:
+        if self.writer is None:
+            root = self.target.sources[0].get("root") if self.target.sources else None
+            raise GraspDataError("no usable samples found", root)
+        for message in [*self.report.warnings, *self.report.notes]:
+            self.writer.log(message)
+        self.writer.close()
+
+    def abort(self) -> None:
+        if self.writer is not None:
+            self.writer.abort()
 
 
 def _note(report: Report, warnings: list[str], strict: bool) -> None:

@@ -19,7 +19,7 @@ class ExpandOptions:
     positive_only: bool = False
     lazy: bool = False
     quality_mode: str | None = None
-    compression: str = "gzip"
+    compression: str = "auto"
     limit: int | None = None
     progress: bool = True
 

@@ -112,3 +112,23 @@ def test_theta_just_below_pi_is_stored_in_range():
 
     g = Grasps.from_params([[10, 10, np.pi - 1e-9, 20, 5]], [True])
     assert 0 <= g.params[0, 2] < np.float32(np.pi)
+
+
+def test_auto_compression_leaves_incompressible_images_raw(tmp_path):
+    from tests.factories import make_sample
+
+    noisy = make_sample(0)
+    noisy.rgb = np.random.default_rng(0).integers(0, 256, noisy.rgb.shape, dtype=np.uint8)
+    out = tmp_path / "auto.h5"
+    with GraspWriter(out, (96, 128), depth_kind="range") as w:
+        w.append(noisy.complete())
+        w.append(make_sample(1).complete())
+    with h5py.File(out) as h5:
+        assert h5["samples/rgb"].compression is None
+        assert h5["samples/depth"].compression == "gzip" and h5["samples/depth_filled"].compression == "gzip"
+        assert h5["samples/quality"].compression == "gzip"
+    from graspdata.validate import validate_file
+
+    assert validate_file(out) == []
+    with GraspFile(out) as f:
+        assert np.array_equal(f.read(0)["rgb"], noisy.rgb)
