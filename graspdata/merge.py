@@ -15,6 +15,7 @@ from tqdm import tqdm
 from graspdata.convert.engine import check_writable
 from graspdata.errors import GraspDataError
 from graspdata.format import SAMPLE_FIELDS, GraspFile, GraspWriter
+from graspdata.info import NOTE_PREFIX
 
 MUST_MATCH = ("image_size", "depth_kind", "quality_mode")
 WRITER_ATTRS = {"format", "format_version", "created", "producer", "image_size", "depth_kind", "quality_mode"}
@@ -86,10 +87,10 @@ def _same(a, b) -> bool:
 
 def _notes(files: list[GraspFile], extras: list[str], attrs: dict) -> list[str]:
     sizes = ", ".join(f"{f.path} ({len(f)} samples)" for f in files)
-    notes = [f"merged from {sizes}"]
+    notes = [f"{NOTE_PREFIX}merged from {sizes}"]
     dropped = sorted({name for f in files for name in f.splits()})
     if dropped:
-        notes.append(f"splits dropped by merge (sample indices changed): {', '.join(dropped)}")
+        notes.append(f"{NOTE_PREFIX}splits dropped by merge (sample indices changed): {', '.join(dropped)}")
     every = {k for f in files for k in set(f.h5["samples"].keys()) - set(SAMPLE_FIELDS)}
     if every - set(extras):
         notes.append(

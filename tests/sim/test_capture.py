@@ -9,6 +9,7 @@ import pytest
 from graspdata.cli import main
 from graspdata.errors import SampleError
 from graspdata.format import GraspFile
+from graspdata.info import file_info
 from graspdata.rawcapture import read
 from graspdata.validate import validate_file
 
@@ -64,6 +65,7 @@ def test_shards_are_disjoint_and_reproduce_the_full_capture(capture, tmp_path):
     with GraspFile(ab) as f:
         assert sorted(f.ids) == sorted(f"sim/{p.name}" for p in capture.iterdir() if p.is_dir())
         assert any("merged from" in line for line in f.log())
+    assert file_info(ab)["warnings"] == 0 and file_info(ab)["notes"] == 1  # a clean merge warns of nothing
 
 
 def test_capture_refuses_a_folder_of_another_capture(capture, capsys):
