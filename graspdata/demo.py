@@ -1,7 +1,8 @@
 """`make demo`: capture PyBullet scenes, convert, expand with both rotation schemes, validate and preview.
 
 Every step is a `graspdata` command, printed before it runs, so the demo doubles as a walk-through.
-Outputs go to demo/ (removed first, as `make clean` does): the raw capture, the unified files and PNG previews.
+Outputs go to demo/ (a previous demo there is removed first; a folder holding anything else is refused):
+the raw capture, the unified files and PNG previews.
 """
 
 from __future__ import annotations
@@ -22,6 +23,20 @@ def graspdata(*args: str) -> None:
         raise SystemExit(f"demo: step failed (exit {result.returncode}): graspdata {' '.join(args)}")
 
 
+OUTPUTS = {"capture", "previews", "sim.h5", "sim-scene-5deg.h5", "sim-ynet-1deg.h5"}
+
+
+def clear(out: Path) -> None:
+    """Remove a previous demo's outputs; refuse a folder holding anything else (it is not the demo's)."""
+    if out.is_dir():
+        foreign = sorted(p.name for p in out.iterdir() if p.name not in OUTPUTS)
+        if foreign:
+            raise SystemExit(f"demo: {out} holds other files ({', '.join(foreign[:3])}); choose another -o")
+        shutil.rmtree(out)
+    elif out.exists():
+        raise SystemExit(f"demo: {out} is not a folder; choose another -o")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m graspdata.demo", description=__doc__.splitlines()[0])
     parser.add_argument("-o", "--output", type=Path, default=Path("demo"), help="demo folder (default demo/)")
@@ -30,7 +45,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     out: Path = args.output
     start = time.perf_counter()
-    shutil.rmtree(out, ignore_errors=True)
+    clear(out)
     previews = out / "previews"
     previews.mkdir(parents=True)
     capture, sim = out / "capture", out / "sim.h5"
