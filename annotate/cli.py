@@ -18,7 +18,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="grasp-annotate", description="Create, edit and review grasp rectangles in a browser."
     )
     parser.add_argument("file", help="unified grasp file (.h5)")
-    parser.add_argument("--port", type=int, default=8080, help="HTTP port (default 8080)")
+    parser.add_argument("--port", type=int, default=8080, help="HTTP port (default 8080; 0 = any free port)")
     parser.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
     parser.add_argument("--readonly", action="store_true", help="browse only: no edits, nothing written")
     parser.add_argument(
@@ -31,8 +31,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def check_port(host: str, port: int) -> None:
     """Fail clearly when the port cannot be had (viser would silently take the next free one)."""
-    if not 0 < port < 65536:
-        raise GraspDataError(f"port {port} is not between 1 and 65535")
+    if not 0 <= port < 65536:
+        raise GraspDataError(f"port {port} is not between 0 (any free port) and 65535")
     try:
         with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as probe:
             probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
@@ -66,7 +66,7 @@ def serve(args: argparse.Namespace) -> int:
     check_port(args.host, args.port)
     session = Session(args.file, readonly=args.readonly)
     annotator = Annotator(session, args.host, args.port, autosave=args.autosave or None)
-    if annotator.port != args.port:
+    if args.port and annotator.port != args.port:
         annotator.close(save=False)
         raise GraspDataError(f"port {args.port} on {args.host} is in use; choose another with --port")
     with contextlib.suppress(KeyboardInterrupt):

@@ -84,6 +84,16 @@ def test_serves_until_interrupted_and_leaves_a_valid_file(grasp_file, sig):
     assert validate_file(grasp_file) == []
 
 
+def test_port_0_serves_on_a_free_port_and_says_which(grasp_file):
+    proc, lines = start([str(grasp_file), "--port", "0"])
+    port = int(lines[0].split("http://127.0.0.1:")[1].split()[0])
+    with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=30) as page:
+        assert port > 0 and page.status == 200
+    proc.send_signal(signal.SIGINT)
+    proc.communicate(timeout=60)
+    assert proc.returncode == 0
+
+
 def test_read_only_file_is_served_read_only(grasp_file):
     grasp_file.chmod(0o444)
     proc, _ = start([str(grasp_file), "--port", str(free_port())])
