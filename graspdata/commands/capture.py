@@ -79,9 +79,22 @@ def config_from(args: argparse.Namespace) -> CaptureConfig:
     return replace(config, noise=None) if args.no_noise else config
 
 
+def _check(args: argparse.Namespace) -> None:
+    """One-line errors for settings that would otherwise capture nonsense or crash in a worker."""
+    problems = {
+        "--scenes must be at least 1": args.scenes < 1,
+        "--size H W must both be at least 1": min(args.size) < 1,
+        "--hfov must be between 0 and 180 degrees": not 0 < args.hfov < 180,
+        "--camera-height must be positive": args.camera_height <= 0,
+        "--candidates must not be negative": args.candidates < 0,
+    }
+    for message, bad in problems.items():
+        if bad:
+            raise GraspDataError(message)
+
+
 def run(args: argparse.Namespace) -> int:
-    if args.scenes < 1:
-        raise GraspDataError("--scenes must be at least 1")
+    _check(args)
     config = config_from(args)
     out: Path = args.output
     _claim(out, config, args.scenes)

@@ -68,6 +68,16 @@ def test_shards_are_disjoint_and_reproduce_the_full_capture(capture, tmp_path):
     assert file_info(ab)["warnings"] == 0 and file_info(ab)["notes"] == 1  # a clean merge warns of nothing
 
 
+@pytest.mark.parametrize(
+    "bad", [["--size", "48", "0"], ["--hfov", "190"], ["--camera-height", "0"], ["--candidates", "-1"]]
+)
+def test_nonsense_settings_are_refused_in_one_line(bad, tmp_path, capsys):
+    assert main([*CAPTURE, *bad, "-o", str(tmp_path / "cap")]) == 2
+    err = capsys.readouterr().err
+    assert bad[0] in err and err.count("\n") == 1 and "Traceback" not in err
+    assert not (tmp_path / "cap").exists()
+
+
 def test_capture_refuses_a_folder_of_another_capture(capture, capsys):
     assert main([*CAPTURE[:4], "4", *CAPTURE[5:], "-o", str(capture)]) == 2
     assert "capture.json" in capsys.readouterr().err
