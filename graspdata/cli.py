@@ -29,7 +29,7 @@ def _terminate(signum, frame) -> None:
     """SIGTERM: remove the unfinished outputs and exit at once (an exception raised here could be swallowed
     by a callback running inside h5py, and the run would go on)."""
     remove_temporaries()
-    print("graspdata: terminated; no output was left behind", file=sys.stderr)
+    print("graspdata: terminated; unfinished outputs were removed", file=sys.stderr)
     os._exit(128 + signum)
 
 
@@ -43,5 +43,5 @@ def main(argv: list[str] | None = None) -> int:
         print(f"graspdata: error: {exc}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
-        print("graspdata: interrupted; no output was left behind", file=sys.stderr)
+        print("graspdata: interrupted; unfinished outputs were removed", file=sys.stderr)
         return 130

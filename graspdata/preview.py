@@ -35,11 +35,15 @@ def draw_grasps(rgb: np.ndarray, grasps: Grasps, thickness: int = 1) -> np.ndarr
 
 
 def depth_panel(depth: np.ndarray) -> np.ndarray:
-    """Depth as a colour map (near = warm), missing pixels black."""
+    """Depth as a colour map (near = warm), missing pixels black.
+
+    The span runs from the 0.1st to the 99.9th percentile, so that small objects on a noisy table (under 1%
+    of the pixels) still set the near end instead of the table's noise filling the whole colour range.
+    """
     valid = np.isfinite(depth)
     out = np.zeros((*depth.shape, 3), np.uint8)
     if valid.any():
-        lo, hi = np.percentile(depth[valid], [1, 99])
+        lo, hi = np.percentile(depth[valid], [0.1, 99.9])
         scaled = np.clip((hi - depth) / max(hi - lo, 1e-6), 0, 1)
         coloured = cv2.applyColorMap((np.nan_to_num(scaled) * 255).astype(np.uint8), cv2.COLORMAP_TURBO)
         out[valid] = coloured[valid]
