@@ -15,6 +15,7 @@ import numpy as np
 import viser
 
 from annotate import scene
+from annotate.metric import MetricView
 from annotate.model import (
     FILTERS,
     CopyFrom,
@@ -102,6 +103,7 @@ class ClientView:
         self.store = app.session.store
         self.frame = app.frame
         self.index = 0
+        self.metric: tuple[int, MetricView] | None = None
         self.selected: int | None = None  # uid of the selected rectangle
         self.centre: tuple[float, float] | None = None  # clicked centre for a typed rectangle
         self.finger: tuple[float, float] | None = None  # where the current drag started
@@ -388,8 +390,12 @@ class ClientView:
         k = state.find(self.selected)
         grasp = state.grasps[k]
         sign = "positive" if grasp.positive else "negative"
+        metric = self._metric().describe(grasp.params)
         self._set(
-            self.selection, "content", f"Selected: **grasp {k}** ({sign}); drag the gizmo to move or rotate."
+            self.selection,
+            "content",
+            f"Selected: **grasp {k}** ({sign}); drag the gizmo to move or rotate."
+            + (f"  \nGripper: {metric}" if metric else ""),
         )
         for name, value in zip(("cx", "cy", "theta", "opening", "jaw"), grasp.params, strict=True):
             if not self.pending.has(name):
@@ -397,6 +403,15 @@ class ClientView:
                     self.fields[name], "value", round(math.degrees(value) if name == "theta" else value, 1)
                 )
         self._set(self.positive, "value", grasp.positive)
+
+    def _metric(self) -> MetricView:
+        """The metric view of the current sample (read once per sample)."""
+        if self.metric is None or self.metric[0] != self.index:
+            arrays = (
+                self.store.image(self.index, name) for name in ("camera_K", "camera_pose", "depth_filled")
+            )
+            self.metric = (self.index, MetricView(*arrays))
+        return self.metric[1]
 
     def _sync_review(self, state: SampleState) -> None:
         self._set(self.reviewed, "value", state.reviewed)
