@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
 from functools import partial
@@ -131,8 +132,13 @@ def _results(
         yield from map(fn, tasks)
         return
     ctx = multiprocessing.get_context("forkserver")
-    with ctx.Pool(min(workers, len(tasks))) as pool:
+    with ctx.Pool(min(workers, len(tasks)), initializer=_ignore_sigint) as pool:
         yield from pool.imap(fn, tasks, chunksize=1)
+
+
+def _ignore_sigint() -> None:
+    """Workers leave Ctrl-C to the parent, which terminates the pool (a worker killed mid-write hangs it)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def run(

@@ -1,3 +1,9 @@
+import os
+import signal
+import subprocess
+import sys
+import time
+
 import numpy as np
 import pytest
 
@@ -77,3 +83,45 @@ def test_resample_scales_corners_about_pixel_centres():
     assert np.allclose(r.grasps.params[:, 3], before[:, 3] / 2, atol=1e-3)
     assert np.allclose(r.grasps.params[:, 2], before[:, 2], atol=1e-5)
     assert np.allclose(r.camera_K[:2, 2], [31.5, 23.5]) and np.isclose(r.camera_K[0, 0], 50)
+
+
+_SLOW_CONVERT = """
+import sys, time
+from graspdata.convert.engine import ConvertOptions, Target, run
+from tests.factories import load_fake
+
+def load_slow(task):
+    time.sleep(0.3)
+    return load_fake(task)
+
+if __name__ == "__main__":
+    target = Target(depth_kind="camera_z", sources=[{"kind": "fake", "root": "src"}])
+    run([(i, "ok") for i in range(40)], load_slow, sys.argv[1], target, ConvertOptions(workers=2, progress=False))
+"""
+
+
+def test_ctrl_c_with_workers_exits_and_leaves_no_output(tmp_path):
+    """Ctrl-C reaches the whole process group: the pool's workers must not hang the parent on exit."""
+    script, out = tmp_path / "slow_convert.py", tmp_path / "out" / "o.h5"
+    script.write_text(_SLOW_CONVERT)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), os.getcwd()])}
+    proc = subprocess.Popen(
+        [sys.executable, str(script), str(out)],
+        env=env,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+    while not (out.parent.exists() and any(out.parent.iterdir())) and proc.poll() is None:
+        time.sleep(0.05)
+    time.sleep(1.0)  # the pool's workers are busy now
+    os.killpg(proc.pid, signal.SIGINT)
+    try:
+        _, err = proc.communicate(timeout=30)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+        pytest.fail("the conversion hung after Ctrl-C")
+    assert b"KeyboardInterrupt" in err
+    assert b"ForkServerPoolWorker" not in err  # no worker tracebacks
+    assert list(out.parent.iterdir()) == []
