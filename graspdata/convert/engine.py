@@ -93,9 +93,9 @@ def resample(sample: Sample, size: tuple[int, int]) -> Sample:
     g = sample.grasps
     sample.grasps = Grasps.from_corners(corners, g.positive, g.instance, g.score)
     sample.rgb = cv2.resize(sample.rgb, dsize, interpolation=cv2.INTER_AREA)
-    sample.depth = cv2.resize(sample.depth, dsize, interpolation=cv2.INTER_NEAREST)
+    sample.depth = cv2.resize(sample.depth, dsize, interpolation=cv2.INTER_NEAREST_EXACT)
     if sample.instance_mask is not None:
-        sample.instance_mask = cv2.resize(sample.instance_mask, dsize, interpolation=cv2.INTER_NEAREST)
+        sample.instance_mask = cv2.resize(sample.instance_mask, dsize, interpolation=cv2.INTER_NEAREST_EXACT)
     if sample.camera_K is not None:
         k = np.array(sample.camera_K, np.float64)
         k[0, :] *= sx

@@ -19,13 +19,14 @@ FRAME_TOL = 1e-3  # px a corner may lie outside the image and still count as ins
 _MARGIN = 3  # px around a footprint: interpolation neighbours stay inside the window
 
 # field -> (interpolation when rotating, interpolation when shrinking, border mode, border value)
+# (INTER_NEAREST_EXACT: cv2.resize's INTER_NEAREST is not centred on pixel centres; warpAffine's nearest is)
 # depth is resampled nearest so holes stay holes and no depth is invented between an object and the table;
 # depth_filled (the networks' input, hole-free) is linear and repeats its edge outside the source.
 FIELD_WARPS: dict[str, tuple[int, int, int, float]] = {
     "rgb": (cv2.INTER_LINEAR, cv2.INTER_AREA, cv2.BORDER_CONSTANT, 0.0),
-    "depth": (cv2.INTER_NEAREST, cv2.INTER_NEAREST, cv2.BORDER_CONSTANT, math.nan),
+    "depth": (cv2.INTER_NEAREST, cv2.INTER_NEAREST_EXACT, cv2.BORDER_CONSTANT, math.nan),
     "depth_filled": (cv2.INTER_LINEAR, cv2.INTER_AREA, cv2.BORDER_REPLICATE, 0.0),
-    "instance_mask": (cv2.INTER_NEAREST, cv2.INTER_NEAREST, cv2.BORDER_CONSTANT, 0.0),
+    "instance_mask": (cv2.INTER_NEAREST, cv2.INTER_NEAREST_EXACT, cv2.BORDER_CONSTANT, 0.0),
 }
 
 

@@ -85,6 +85,15 @@ def test_resample_scales_corners_about_pixel_centres():
     assert np.allclose(r.camera_K[:2, 2], [31.5, 23.5]) and np.isclose(r.camera_K[0, 0], 50)
 
 
+def test_resample_keeps_depth_and_mask_on_the_rgb_pixel_centres():
+    """Down-sampling by 3: depth and mask take the middle source pixel, where rgb (INTER_AREA) is centred."""
+    s = make_sample(0, (96, 129))
+    s.depth = np.tile(np.arange(129, dtype=np.float32), (96, 1))
+    s.instance_mask = np.tile(np.arange(129, dtype=np.uint16), (96, 1))
+    r = resample(s, (32, 43))
+    assert r.depth[0, :3].tolist() == [1, 4, 7] and r.instance_mask[5, :3].tolist() == [1, 4, 7]
+
+
 _SLOW_CONVERT = """
 import sys, time
 from graspdata.convert.engine import ConvertOptions, Target, run

@@ -16,6 +16,7 @@ from graspdata.expand.transform import (
     pad_crop,
     rotation,
     scaling,
+    shrink,
     warp,
 )
 from graspdata.sample import Grasps
@@ -135,3 +136,14 @@ def test_warping_the_footprint_equals_warping_the_whole_base(name):
             assert np.abs(whole.astype(np.float64) - part).max() <= (1 if name == "rgb" else 1e-5)
         else:
             assert np.array_equal(whole, part, equal_nan=True)
+
+
+@pytest.mark.parametrize("name", ["depth", "instance_mask"])
+def test_shrink_picks_the_source_pixel_under_each_output_centre(name):
+    """Nearest down-sampling by 3 takes the middle source pixel of each 3x3 block, as rgb's INTER_AREA does."""
+    dtype = np.float32 if name == "depth" else np.uint16
+    image = np.tile(np.arange(12, dtype=dtype), (6, 1))  # value = column
+    small = shrink(name, image, (2, 4))
+    assert small[0].tolist() == [1, 4, 7, 10]
+    centres = apply(scaling(1 / 3, 1 / 3), np.array([[1.0, 1.0], [4.0, 1.0]]))
+    assert np.allclose(centres, [[0, 0], [1, 0]])
