@@ -335,3 +335,16 @@ def test_real_depth_is_camera_z(realdata: Path) -> None:
     as_range = r / np.sqrt(1 + ((u - w / 2 + 0.5) / 2000) ** 2 + ((v - h / 2 + 0.5) / 2000) ** 2)
     assert plane_residual(r) < 2e-4
     assert plane_residual(as_range) > 20 * plane_residual(r)
+
+
+def test_damaged_tiff_adds_no_tifffile_log_lines(tmp_path: Path, caplog) -> None:
+    """The one-line SampleError is all the user sees: tifffile's own log records are silenced."""
+    from graspdata.convert.jacquard import read_depth
+    from graspdata.errors import SampleError
+
+    path = tmp_path / "0_x_perfect_depth.tiff"
+    tifffile.imwrite(path, np.ones((64, 64), np.float32), compression="lzw")
+    path.write_bytes(path.read_bytes()[:200])
+    with pytest.raises(SampleError):
+        read_depth(path)
+    assert [r.getMessage() for r in caplog.records if r.name == "tifffile"] == []
