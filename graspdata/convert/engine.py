@@ -207,7 +207,8 @@ class _Conversion:
     def finish(self) -> None:
         if self.writer is None:
             root = self.target.sources[0].get("root") if self.target.sources else None
-            raise GraspDataError("no usable samples found", root)
+            why = f" (first problem: {self.report.warnings[0]})" if self.report.warnings else ""
+            raise GraspDataError(f"no usable samples found{why}", root)
         for message in [*self.report.warnings, *self.report.notes]:
             self.writer.log(message)
         self.writer.close()

@@ -104,7 +104,7 @@ def load(task: Task) -> Loaded:
         depth=depth,
         grasps=grasps,
         object_id=object_id,
-        source=str(rgb_path),
+        source=str(Path(rgb_path).resolve()),
         instance_mask=(mask > 0).astype(np.uint16),
     )
     return Loaded(sample, warnings)

@@ -69,7 +69,9 @@ def test_limit_and_size(tmp_path):
 
 
 def test_no_usable_samples_is_fatal(tmp_path):
-    with pytest.raises(GraspDataError, match="no usable samples"):
+    with pytest.raises(
+        GraspDataError, match=r"no usable samples found \(first problem: src/0.png: truncated"
+    ):
         run([(0, "bad")], load_fake, tmp_path / "o.h5", TARGET, options())
 
 
