@@ -1,4 +1,4 @@
-"""Capture one labelled scene: build it, render it, label it by trials, and write its raw capture folder.
+"""Capture one labelled scene: build it, render it and label it by trials, as a raw capture scene to write.
 
 Each scene's randomness comes from (seed, scene index) alone, split into independent streams for the scene,
 the camera, the depth noise and the grasp candidates, so any worker or shard reproduces any scene.
@@ -7,11 +7,10 @@ the camera, the depth noise and the grasp candidates, so any worker or shard rep
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 
 import numpy as np
 
-from graspdata.rawcapture import RawScene, write
+from graspdata.rawcapture import RawScene
 from graspdata.sim import scenes
 from graspdata.sim.camera import Camera, CameraConfig, DepthNoise
 from graspdata.sim.gripper import Gripper, TrialConfig
@@ -112,11 +111,3 @@ def _scene_record(world: World, scene: scenes.Scene, index: int, config: Capture
         "renderer": world.renderer,
         "objects": rows,
     }
-
-
-def capture_to(world: World, index: int, config: CaptureConfig, out: Path) -> Path:
-    """Capture scene `index` into out/<folder_name>, atomically; an existing folder is kept as it is."""
-    folder = Path(out) / config.folder_name(index)
-    if folder.is_dir():
-        return folder
-    return write(folder, capture_scene(world, index, config).raw, config.depth_format)
