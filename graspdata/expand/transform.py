@@ -128,10 +128,7 @@ def _border(image: np.ndarray, value: float) -> tuple[float, ...]:
 def move_grasps(grasps: Grasps, matrix: np.ndarray) -> Grasps:
     """The rectangles mapped through `matrix`; parameters and bins are recomputed from the moved corners."""
     corners = apply(matrix, grasps.corners.astype(np.float64))
-    moved = Grasps.from_corners(corners, grasps.positive, grasps.instance, grasps.score)
-    theta = moved.params[:, 2]
-    theta[theta >= np.pi] = 0.0  # a theta just below pi rounds up to float32(pi); the same axis as 0
-    return moved
+    return Grasps.from_corners(corners, grasps.positive, grasps.instance, grasps.score)
 
 
 def inside(grasps: Grasps, size: tuple[int, int]) -> np.ndarray:
