@@ -19,13 +19,12 @@ import numpy as np
 
 from graspdata.errors import FormatError
 from graspdata.expand.transform import WARPED_FIELDS, footprint, warp
-from graspdata.format import GraspFile, GraspWriter, _filters
+from graspdata.format import SAMPLE_FIELDS, GraspFile, GraspWriter, _filters
 from graspdata.labels import label_maps
 
 LAZY_VERSION = 1
 LABEL_FIELDS = ("quality", "angle", "width")
 FIELDS = WARPED_FIELDS + LABEL_FIELDS
-_DTYPES = {"rgb": np.uint8, "depth": np.float32, "depth_filled": np.float32, "instance_mask": np.uint16}
 _INDEX_CHUNK = 4096
 _TILE = 64  # a read decompresses only the tiles of the window it renders
 
@@ -101,9 +100,10 @@ class LazyStore:
         self.group = writer.h5.create_group("lazy")
         h, w = base_size
         for name in WARPED_FIELDS:
-            shape = (h, w, 3) if name == "rgb" else (h, w)
+            dtype, shape_fn, _ = SAMPLE_FIELDS[name]
+            shape = shape_fn(h, w)
             tile = (1, min(h, _TILE), min(w, _TILE), *shape[2:])
-            self._create(name, _DTYPES[name], shape, tile, writer.compression)
+            self._create(name, dtype, shape, tile, writer.compression)
         self.group["instance_mask"].attrs["method"] = mask_method
         self.group["depth"].attrs["units"] = "m"
         self._create("base", np.int64, (), (_INDEX_CHUNK,), writer.compression)
