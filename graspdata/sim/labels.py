@@ -48,14 +48,19 @@ def span(mask: np.ndarray, u: float, v: float, theta: float, jaw: float) -> tupl
     The object's pixels within jaw/2 of the closing line through (u, v) are measured along the closing
     axis; the grasp centre moves to the middle of their extent.
     """
-    rows, cols = np.nonzero(mask)
-    d = np.array([np.cos(theta), -np.sin(theta)])
-    rel = np.stack([cols - u, rows - v], axis=-1)
-    along, across = rel @ d, rel @ np.array([-d[1], d[0]])
+    _, _, along, across = _along_across(mask, u, v, theta)
     band = along[np.abs(across) <= jaw / 2 + 0.5]
     lo, hi = (band.min(), band.max()) if len(band) else (0.0, 0.0)
     mid = (lo + hi) / 2
-    return u + mid * d[0], v + mid * d[1], float(hi - lo + 1)
+    return u + mid * np.cos(theta), v - mid * np.sin(theta), float(hi - lo + 1)
+
+
+def _along_across(mask: np.ndarray, u: float, v: float, theta: float) -> tuple[np.ndarray, ...]:
+    """Rows, columns and offsets along and across the closing axis through (u, v) of the mask's pixels."""
+    rows, cols = np.nonzero(mask)
+    d = np.array([np.cos(theta), -np.sin(theta)])
+    rel = np.stack([cols - u, rows - v], axis=-1)
+    return rows, cols, rel @ d, rel @ np.array([-d[1], d[0]])
 
 
 def candidates(
@@ -83,10 +88,8 @@ def candidates(
 
 def _top_depth(mask, depth, cu, cv, theta, length, jaw) -> float:
     """The smallest depth of the object under the grasp rectangle (its highest point between the fingers)."""
-    rows, cols = np.nonzero(mask)
-    d = np.array([np.cos(theta), -np.sin(theta)])
-    rel = np.stack([cols - cu, rows - cv], axis=-1)
-    inside = (np.abs(rel @ d) <= length / 2 + 0.5) & (np.abs(rel @ np.array([-d[1], d[0]])) <= jaw / 2 + 0.5)
+    rows, cols, along, across = _along_across(mask, cu, cv, theta)
+    inside = (np.abs(along) <= length / 2 + 0.5) & (np.abs(across) <= jaw / 2 + 0.5)
     values = depth[rows[inside], cols[inside]] if inside.any() else depth[mask]
     return float(np.nanmin(values))
 
