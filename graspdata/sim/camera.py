@@ -7,7 +7,7 @@ to the world. Depth is `camera_z`, the distance along the optical axis.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -35,9 +35,7 @@ class CameraConfig:
 
     def jittered(self) -> CameraConfig:
         """The same camera with a modest random pose (2 cm eye, 2 cm target, +-10 deg yaw)."""
-        return CameraConfig(
-            self.width, self.height, self.hfov_deg, self.height_m, self.near, self.far, 0.02, 0.02, 10.0
-        )
+        return replace(self, position_jitter=0.02, target_jitter=0.02, yaw_jitter_deg=10.0)
 
 
 @dataclass
