@@ -35,9 +35,7 @@ def file_info(path: str | Path) -> dict[str, Any]:
             "image_size": list(f.image_size),
             "depth_kind": attrs["depth_kind"],
             "quality_mode": attrs["quality_mode"],
-            "instance_mask_method": _decode(
-                h5["lazy" if f.lazy else "samples"]["instance_mask"].attrs.get("method", "none")
-            ),
+            "instance_mask_method": mask_method(f),
             "sources": attrs["sources"],
             "splits": {
                 name: {part: len(idx) for part, idx in parts.items()} for name, parts in f.splits().items()
@@ -64,8 +62,11 @@ _CORE_ATTRS = {
 }
 
 
-def _decode(value: Any) -> Any:
-    return value.decode() if isinstance(value, bytes) else value
+def mask_method(f: GraspFile) -> str:
+    """How the instance masks were made (the attribute travels with the masks: /lazy in a lazy file)."""
+    group = "lazy" if f.lazy else "samples"
+    value = f.h5[group]["instance_mask"].attrs.get("method", "none")
+    return value.decode() if isinstance(value, bytes) else str(value)
 
 
 def _storage(h5: h5py.File, n: int) -> dict[str, int]:

@@ -18,6 +18,7 @@ from graspdata.expand.lazy import LazyStore, lazy_attr
 from graspdata.expand.options import ExpandOptions
 from graspdata.expand.transform import WARPED_FIELDS
 from graspdata.format import GraspFile, GraspWriter
+from graspdata.info import mask_method
 from graspdata.sample import Sample
 
 SCHEMES: dict[str, ModuleType] = {scene.NAME: scene, ynet.NAME: ynet}
@@ -97,13 +98,6 @@ def _open_writer(f: GraspFile, out: Path, size: tuple[int, int], options: Expand
 
 def _base_size(f: GraspFile, size: tuple[int, int], options: ExpandOptions) -> tuple[int, int]:
     return size if options.scheme == scene.NAME else f.image_size
-
-
-def mask_method(f: GraspFile) -> str:
-    """How the source's instance masks were made (the attribute travels with the masks)."""
-    group = "lazy" if f.lazy else "samples"
-    value = f.h5[group]["instance_mask"].attrs.get("method", "none")
-    return value.decode() if isinstance(value, bytes) else str(value)
 
 
 def _stream(
