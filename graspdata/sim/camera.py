@@ -159,7 +159,7 @@ class Camera:
                 renderer=world.renderer_flag,
                 **LIGHT,
             )
-        shape = (self.height, self.width)
+        shape = self.size
         rgb = np.reshape(np.asarray(rgba, dtype=np.uint8), (*shape, 4))[..., :3].copy()
         zbuf = np.reshape(np.asarray(zbuf, dtype=np.float64), shape)
         depth = self.far * self.near / (self.far - (self.far - self.near) * zbuf)
