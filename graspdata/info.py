@@ -45,11 +45,11 @@ def file_info(path: str | Path) -> dict[str, Any]:
             "file_bytes": size,
             "bytes_per_sample": round(size / n) if n else 0,
             "stored_bytes_per_sample": _storage(h5, n),
-            "extra_attrs": {k: v for k, v in attrs.items() if k not in _CORE_ATTRS},
+            "extra_attrs": {k: v for k, v in attrs.items() if k not in CORE_ATTRS},
         }
 
 
-_CORE_ATTRS = {
+CORE_ATTRS = {  # the root attributes GraspWriter always writes
     "format",
     "format_version",
     "created",

@@ -15,11 +15,9 @@ from tqdm import tqdm
 from graspdata.convert.engine import check_writable
 from graspdata.errors import GraspDataError
 from graspdata.format import SAMPLE_FIELDS, GraspFile, GraspWriter
-from graspdata.info import NOTE_PREFIX
+from graspdata.info import CORE_ATTRS, NOTE_PREFIX
 
 MUST_MATCH = ("image_size", "depth_kind", "quality_mode")
-WRITER_ATTRS = {"format", "format_version", "created", "producer", "image_size", "depth_kind", "quality_mode"}
-WRITER_ATTRS |= {"angle_bins", "sources"}
 
 
 def merge(
@@ -70,7 +68,7 @@ def _common_extras(files: list[GraspFile]) -> list[str]:
 
 def _common_attrs(files: list[GraspFile]) -> dict:
     first = files[0].h5.attrs
-    keys = set(first.keys()) - WRITER_ATTRS
+    keys = set(first.keys()) - CORE_ATTRS
     return {
         k: first[k]
         for k in sorted(keys)
@@ -96,7 +94,7 @@ def _notes(files: list[GraspFile], extras: list[str], attrs: dict) -> list[str]:
         notes.append(
             f"per-sample fields not in every input dropped: {', '.join(sorted(every - set(extras)))}"
         )
-    lost = {k for f in files for k in set(f.h5.attrs.keys()) - WRITER_ATTRS} - set(attrs)
+    lost = {k for f in files for k in set(f.h5.attrs.keys()) - CORE_ATTRS} - set(attrs)
     if lost:
         notes.append(f"root attributes that differ between inputs dropped: {', '.join(sorted(lost))}")
     return notes
