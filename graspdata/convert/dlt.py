@@ -40,7 +40,7 @@ class CameraFit:
 
     def project(self, points: np.ndarray) -> np.ndarray:
         """(N, 2) pixel coordinates of (N, 3) points."""
-        h = np.hstack([points, np.ones((len(points), 1))]) @ self.P.T
+        h = _homogeneous(points) @ self.P.T
         return h[:, :2] / h[:, 2:]
 
 
