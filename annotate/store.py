@@ -134,9 +134,8 @@ class Store:
             group = self.file.h5.get(f"{ANNOTATIONS}/log")
             if group is None:
                 return []
-            columns = {k: group[k][:] for k in LOG_FIELDS}
-        text = {k: [s.decode() if isinstance(s, bytes) else str(s) for s in columns[k]] for k in LOG_FIELDS}
-        samples = columns["sample"].tolist()
+            text = {k: _strings(group[k]) for k in LOG_FIELDS if k != "sample"}
+            samples = group["sample"][:].tolist()
         return [
             LogEntry(t, c, s, sid, a)
             for t, c, s, sid, a in zip(
