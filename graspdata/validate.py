@@ -123,7 +123,8 @@ class _Checker:
             yield from self._grasp_values(g)
 
     def _grasp_values(self, g: h5py.Group) -> Iterator[str]:
-        params = g["params"][:].astype(np.float64)
+        stored = g["params"][:]
+        params = stored.astype(np.float64)
         derived = corners_to_params(g["corners"][:])
         theta = params[:, 2]
         checks = {
@@ -137,7 +138,7 @@ class _Checker:
             > PIXEL_TOL + 1e-5 * params[:, 3:].max(1, initial=0),
             "theta differs from corners": (angle_diff(derived[:, 2], theta) > ANGLE_TOL)
             & (derived[:, 3] > 1e-3),
-            "angle_bin differs from theta": g["angle_bin"][:] != angle_bin(g["params"][:, 2]),
+            "angle_bin differs from theta": g["angle_bin"][:] != angle_bin(stored[:, 2]),
             "non-finite score": ~np.isfinite(g["score"][:]),
         }
         for what, bad in checks.items():
