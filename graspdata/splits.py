@@ -136,9 +136,8 @@ def _check_object_ids(object_ids: Sequence[str], sample_ids: Sequence[str] | Non
 def compute_splits(path: str | Path, specs: Sequence[SplitSpec]) -> dict[str, dict[str, np.ndarray]]:
     """name -> part -> indices for each spec, from the object ids in the file at `path`."""
     with GraspFile(path) as f:
-        samples = f.h5["samples"]
-        object_ids = samples["object_id"].asstr()[:].tolist()
-        sample_ids = samples["id"].asstr()[:].tolist()
+        object_ids = f.h5["samples/object_id"].asstr()[:].tolist()
+        sample_ids = f.ids
     try:
         return {spec.label: make_split(spec, object_ids, sample_ids) for spec in specs}
     except ValueError as exc:
