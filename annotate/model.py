@@ -11,7 +11,7 @@ import itertools
 import math
 import threading
 from collections import defaultdict
-from collections.abc import Callable, Hashable
+from collections.abc import Callable, Hashable, Iterable
 from dataclasses import dataclass, field, replace
 from datetime import datetime, timezone
 from typing import Protocol
@@ -82,6 +82,11 @@ class Grasp:
         merged = dict(zip(("cx", "cy", "theta", "opening", "jaw"), self.params, strict=True)) | values
         new = Grasp.make(**merged)
         return replace(self, **{k: getattr(new, k) for k in merged}, corners=None)
+
+
+def params_of(grasps: Iterable[Grasp]) -> np.ndarray:
+    """(M, 5) float64 parameters (cx, cy, theta, opening, jaw) of rectangles, M possibly 0."""
+    return np.asarray([g.params for g in grasps], np.float64).reshape(-1, 5)
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from annotate.model import Grasp
+from annotate.model import Grasp, params_of
 from graspdata.geometry import params_to_corners
 from graspdata.preview import depth_panel
 
@@ -81,7 +81,7 @@ class ImageFrame:
 
 def corners(grasps: list[Grasp] | tuple[Grasp, ...]) -> np.ndarray:
     """(M, 4, 2) corners drawn from the rectangles' parameters."""
-    return params_to_corners(np.asarray([g.params for g in grasps], np.float64).reshape(-1, 5))
+    return params_to_corners(params_of(grasps))
 
 
 def outline(grasps, colours=None) -> dict[str, tuple[np.ndarray, np.ndarray]]:

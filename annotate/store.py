@@ -18,7 +18,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from annotate.model import Grasp, LogEntry, SampleState, Snapshot, Summary
+from annotate.model import Grasp, LogEntry, SampleState, Snapshot, Summary, params_of
 from graspdata.atomic import fsync
 from graspdata.errors import FormatError, GraspDataError
 from graspdata.format import GRASP_FIELDS, STR, GraspFile, temporary_path
@@ -234,7 +234,7 @@ class Store:
 def _to_grasps(state: SampleState) -> Grasps:
     """The state's rectangles as stored arrays: source corners where kept, else drawn from params."""
     gs = state.grasps
-    params = np.asarray([g.params for g in gs], np.float64).reshape(-1, 5)
+    params = params_of(gs)
     corners = params_to_corners(params)
     for k, g in enumerate(gs):
         if g.corners is not None:

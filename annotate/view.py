@@ -31,6 +31,7 @@ from annotate.model import (
     SampleState,
     Set,
     Toggle,
+    params_of,
 )
 from annotate.store import SaveReport
 from graspdata.labels import label_maps
@@ -198,7 +199,7 @@ class ClientView:
         quality = None
         if self.quality.value:
             grasps = self.model.state(self.index).grasps
-            params = np.asarray([g.params for g in grasps], np.float64).reshape(-1, 5)
+            params = params_of(grasps)
             positive = np.asarray([g.positive for g in grasps], bool)
             quality = label_maps(params, positive, self.frame.size, self.store.quality_mode)[0]
         self.image.image = scene.picture(rgb, depth, quality)
