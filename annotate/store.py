@@ -29,7 +29,6 @@ from graspdata.sample import Grasps
 ANNOTATIONS = "annotations"
 LOG_FIELDS = ("time", "client", "sample", "sample_id", "action")
 LABEL_MAPS = ("quality", "angle", "width")
-_STORED = ("params", "corners", "positive", "instance", "score")
 
 
 @dataclass(frozen=True)
@@ -197,12 +196,8 @@ class Store:
         start = 0  # first sample of the current run of unedited samples
         for i in sorted(edited):
             for name in GRASP_FIELDS:
-                pieces[name].append(src[name][old[start] : old[i]])
-            new = edited[i]
-            for name in _STORED:
-                pieces[name].append(getattr(new, name))
-            pieces["angle_bin"].append(new.angle_bin)
-            counts[i] = len(new)
+                pieces[name] += [src[name][old[start] : old[i]], getattr(edited[i], name)]
+            counts[i] = len(edited[i])
             start = i + 1
         for name in GRASP_FIELDS:
             pieces[name].append(src[name][old[start] : old[-1]])
