@@ -20,6 +20,7 @@ import numpy as np
 import tifffile
 from tqdm import tqdm
 
+from graspdata.atomic import temporary_path
 from graspdata.errors import GraspDataError
 from graspdata.format import GraspFile
 
@@ -59,7 +60,7 @@ def staged_folder(out: Path, overwrite: bool) -> Iterator[Path]:
         raise GraspDataError("exists and is not a folder", out)
     if out.is_dir() and any(out.iterdir()) and not overwrite:
         raise GraspDataError("folder exists and is not empty (use --overwrite to replace it)", out)
-    tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
+    tmp = temporary_path(out)
     try:
         tmp.mkdir(parents=True)
     except OSError as exc:

@@ -15,7 +15,7 @@ from tqdm import tqdm
 from graspdata.convert.engine import check_writable
 from graspdata.errors import GraspDataError
 from graspdata.format import SAMPLE_FIELDS, GraspFile, GraspWriter
-from graspdata.info import CORE_ATTRS, NOTE_PREFIX
+from graspdata.info import CORE_ATTRS, NOTE_PREFIX, mask_method
 
 MUST_MATCH = ("image_size", "depth_kind", "quality_mode")
 
@@ -102,7 +102,7 @@ def _notes(files: list[GraspFile], extras: list[str], attrs: dict) -> list[str]:
 
 def _write(files: list[GraspFile], out: Path, compression: str, progress: bool) -> int:
     first = files[0]
-    methods = {f.h5["samples/instance_mask"].attrs.get("method", "none") for f in files}
+    methods = {mask_method(f) for f in files}
     extras, attrs = _common_extras(files), _common_attrs(files)
     writer = GraspWriter(
         out,

@@ -24,6 +24,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from graspdata.atomic import temporary_path
 from graspdata.errors import SampleError
 
 RGB, DEPTH_PNG, DEPTH_NPY, MASK = "rgb.png", "depth.png", "depth.npy", "mask.png"
@@ -54,7 +55,7 @@ class RawScene:
 def write(folder: str | Path, scene: RawScene, depth_format: str = "png") -> Path:
     """Write a scene folder atomically (hidden temporary folder, then rename). Replaces nothing existing."""
     folder = Path(folder)
-    tmp = folder.with_name(f".{folder.name}.tmp-{os.getpid()}")
+    tmp = temporary_path(folder)
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
     try:
