@@ -21,6 +21,7 @@ import numpy as np
 from graspdata.geometry import normalize_angle
 
 _uids = itertools.count(1)
+PARAM_NAMES = ("cx", "cy", "theta", "opening", "jaw")  # the order of Grasp.params
 
 
 def _normal_theta(theta: float) -> float:
@@ -79,7 +80,7 @@ class Grasp:
 
     def changed(self, **values: float) -> Grasp:
         """The same rectangle (same uid) with new geometry; its source corners are dropped."""
-        merged = dict(zip(("cx", "cy", "theta", "opening", "jaw"), self.params, strict=True)) | values
+        merged = dict(zip(PARAM_NAMES, self.params, strict=True)) | values
         new = Grasp.make(**merged)
         return replace(self, **{k: getattr(new, k) for k in merged}, corners=None)
 
@@ -187,8 +188,7 @@ class Set(Command):
     jaw: float | None = None
 
     def values(self) -> dict[str, float]:
-        names = ("cx", "cy", "theta", "opening", "jaw")
-        return {k: getattr(self, k) for k in names if getattr(self, k) is not None}
+        return {k: getattr(self, k) for k in PARAM_NAMES if getattr(self, k) is not None}
 
     def apply(self, state: SampleState) -> SampleState:
         return state.replaced(self.uid, state.grasp(self.uid).changed(**self.values()))

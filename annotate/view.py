@@ -18,6 +18,7 @@ from annotate import scene
 from annotate.metric import MetricView
 from annotate.model import (
     FILTERS,
+    PARAM_NAMES,
     CopyFrom,
     Create,
     Delete,
@@ -398,7 +399,7 @@ class ClientView:
             f"Selected: **grasp {k}** ({sign}); drag the gizmo to move or rotate."
             + (f"  \nGripper: {metric}" if metric else ""),
         )
-        for name, value in zip(("cx", "cy", "theta", "opening", "jaw"), grasp.params, strict=True):
+        for name, value in zip(PARAM_NAMES, grasp.params, strict=True):
             if not self.pending.has(name):
                 self._set(
                     self.fields[name], "value", round(math.degrees(value) if name == "theta" else value, 1)
