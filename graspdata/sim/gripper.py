@@ -19,7 +19,6 @@ URDF = files("graspdata.sim") / "assets" / "gripper_2f85.urdf"
 STROKE = 0.085
 FINGER_WIDTH = 0.022
 FINGER_LENGTH = 0.05
-REASONS = ("success", "collision", "nothing_grasped", "slipped")
 PARK = np.array([10.0, 10.0, 1.0])
 
 
