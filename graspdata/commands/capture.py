@@ -99,8 +99,9 @@ def run(args: argparse.Namespace) -> int:
     out: Path = args.output
     _claim(out, config, args.scenes)
     shard, shards = args.shard
-    todo = [i for i in range(shard, args.scenes, shards) if not (out / config.folder_name(i)).is_dir()]
-    done = len(range(shard, args.scenes, shards)) - len(todo)
+    mine = range(shard, args.scenes, shards)  # this shard's scenes
+    todo = [i for i in mine if not (out / config.folder_name(i)).is_dir()]
+    done = len(mine) - len(todo)
     workers = max(1, min(args.workers or os.cpu_count() or 1, len(todo) or 1))
     grasps = positives = 0
     bar = tqdm(total=len(todo), desc="capture", unit="scene", disable=args.quiet)
