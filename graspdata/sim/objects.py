@@ -74,13 +74,13 @@ def load(world: World, spec: ObjectSpec, position, orientation) -> int:
     return body
 
 
-def create_box(world: World, size, position, orientation=(0, 0, 0, 1), mass: float = 0.1, colour=None) -> int:
-    """A box of the given full size (m); mass 0 makes it static."""
+def create_box(world: World, size, position, mass: float = 0.1) -> int:
+    """An axis-aligned box of the given full size (m); mass 0 makes it static."""
     bc = world.bc
     half = np.asarray(size, dtype=float) / 2
     shape = bc.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half)
-    visual = bc.createVisualShape(pybullet.GEOM_BOX, halfExtents=half, rgbaColor=colour or (0.8, 0.3, 0.2, 1))
-    body = bc.createMultiBody(mass, shape, visual, basePosition=position, baseOrientation=orientation)
+    visual = bc.createVisualShape(pybullet.GEOM_BOX, halfExtents=half, rgbaColor=(0.8, 0.3, 0.2, 1))
+    body = bc.createMultiBody(mass, shape, visual, basePosition=position, baseOrientation=(0, 0, 0, 1))
     bc.changeDynamics(body, -1, lateralFriction=1.0)
     return body
 
