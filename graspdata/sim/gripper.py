@@ -18,7 +18,6 @@ from graspdata.sim.world import TIME_STEP, World, pybullet
 URDF = files("graspdata.sim") / "assets" / "gripper_2f85.urdf"
 STROKE = 0.085
 FINGER_WIDTH = 0.022
-FINGER_LENGTH = 0.05
 PARK = np.array([10.0, 10.0, 1.0])
 
 
