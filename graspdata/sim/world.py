@@ -63,9 +63,9 @@ class World:
     """
 
     def __init__(self, renderer: str = "auto"):
+        self.bc: BulletClient | None = None  # before any raise: __del__ closes it
         if renderer not in RENDERERS:
             raise ValueError(f"renderer must be one of {RENDERERS}, not {renderer!r}")
-        self.bc: BulletClient | None = None
         if renderer != "tiny" and _IDLE_EGL:
             self.bc, self.renderer = _IDLE_EGL.pop(), "egl"
         else:
