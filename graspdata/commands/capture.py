@@ -11,6 +11,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from graspdata.atomic import temporary_path
 from graspdata.errors import GraspDataError
 from graspdata.rawcapture import write
 from graspdata.sim.camera import CameraConfig
@@ -124,7 +125,7 @@ def _claim(out: Path, config: CaptureConfig, scenes: int) -> None:
             if json.loads(path.read_text()) != json.loads(json.dumps(record)):
                 raise GraspDataError("holds a capture with other settings; use another folder", path)
             return
-        tmp = path.with_name(f".{CAPTURE_JSON}.tmp-{os.getpid()}")
+        tmp = temporary_path(path)
         tmp.write_text(json.dumps(record, indent=2) + "\n")
         os.replace(tmp, path)
     except OSError as exc:
