@@ -1,0 +1,5 @@
+"""`python -m evaluate` is `grasp-eval`."""
+
+from evaluate.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,1 @@
+"""Torch datasets over unified grasp files, one per kind of network input."""

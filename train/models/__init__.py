@@ -1,0 +1,1 @@
+"""The networks: the detector (torchvision Mask R-CNN), Y-Net, Q-Net and the peer baselines."""
