@@ -12,10 +12,10 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from graspdata.convert.engine import check_writable
 from graspdata.errors import GraspDataError
 from graspdata.format import SAMPLE_FIELDS, GraspFile, GraspWriter
 from graspdata.info import CORE_ATTRS, NOTE_PREFIX, mask_method
+from graspdata.output import check_writable
 
 MUST_MATCH = ("image_size", "depth_kind", "quality_mode")
 

@@ -9,10 +9,11 @@ import pkgutil
 from pathlib import Path
 
 from graspdata import convert as converters
-from graspdata.convert.engine import ConvertOptions, check_writable
+from graspdata.convert.engine import ConvertOptions
 from graspdata.errors import GraspDataError
 from graspdata.format import COMPRESSIONS
 from graspdata.labels import QUALITY_MODES
+from graspdata.output import check_writable
 from graspdata.registry import DEFAULT_REGISTRY, Dataset, get_dataset
 from graspdata.splits import add_splits
 

@@ -26,9 +26,10 @@ from graspdata.convert.cornell_files import (
     read_z_txt,
 )
 from graspdata.convert.dlt import CameraFit
-from graspdata.convert.engine import ConvertOptions, Loaded, Report, Target
+from graspdata.convert.engine import ConvertOptions, Loaded, Target
 from graspdata.convert.pcd import camera_z_image, range_image, read_pcd
 from graspdata.errors import GraspDataError, SampleError
+from graspdata.output import Report
 from graspdata.sample import Grasps, Sample
 
 KIND = "cornell"

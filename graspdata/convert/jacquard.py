@@ -20,9 +20,10 @@ import numpy as np
 import pandas as pd
 import tifffile
 
-from graspdata.convert.engine import ConvertOptions, Loaded, Report, Target, run
+from graspdata.convert.engine import ConvertOptions, Loaded, Target, run
 from graspdata.errors import GraspDataError, SampleError
 from graspdata.geometry import normalize_angle
+from graspdata.output import Report
 from graspdata.sample import Grasps, Sample
 
 KIND = "jacquard"

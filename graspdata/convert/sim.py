@@ -13,8 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from graspdata.convert.engine import ConvertOptions, Loaded, Report, Target, run
+from graspdata.convert.engine import ConvertOptions, Loaded, Target, run
 from graspdata.errors import GraspDataError, SampleError
+from graspdata.output import Report
 from graspdata.rawcapture import CAMERA, read
 from graspdata.sample import Grasps, Sample
 

@@ -9,7 +9,6 @@ from types import ModuleType
 import numpy as np
 from tqdm import tqdm
 
-from graspdata.convert.engine import Report, check_writable
 from graspdata.errors import GraspDataError
 from graspdata.expand import scene, ynet
 from graspdata.expand.base import Base, materialise, rotations, skeleton
@@ -19,6 +18,7 @@ from graspdata.expand.options import ExpandOptions
 from graspdata.expand.transform import WARPED_FIELDS
 from graspdata.format import GraspFile, GraspWriter
 from graspdata.info import mask_method
+from graspdata.output import Report, check_writable
 from graspdata.sample import Sample
 
 SCHEMES: dict[str, ModuleType] = {scene.NAME: scene, ynet.NAME: ynet}
