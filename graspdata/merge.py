@@ -2,7 +2,8 @@
 
 The inputs must agree on image size, depth kind and quality mode, and their sample ids must be unique.
 Logs are concatenated; extra per-sample fields and extra root attributes are kept where every input has
-them (equal, for attributes); splits are dropped (indices change), which /log notes.
+them (equal, for attributes); splits are dropped (indices change), which /log notes. Lazy inputs
+(`expand --lazy`) are read through their renderer and written out in full: the output is a plain file.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from graspdata.info import CORE_ATTRS, NOTE_PREFIX, mask_method
 from graspdata.output import check_writable
 
 MUST_MATCH = ("image_size", "depth_kind", "quality_mode")
+STORAGE_ATTRS = {"lazy"}  # how an input stores its samples; the output stores every sample in full
 
 
 def merge(
@@ -68,7 +70,7 @@ def _common_extras(files: list[GraspFile]) -> list[str]:
 
 def _common_attrs(files: list[GraspFile]) -> dict:
     first = files[0].h5.attrs
-    keys = set(first.keys()) - CORE_ATTRS
+    keys = set(first.keys()) - CORE_ATTRS - STORAGE_ATTRS
     return {
         k: first[k]
         for k in sorted(keys)
@@ -94,9 +96,12 @@ def _notes(files: list[GraspFile], extras: list[str], attrs: dict) -> list[str]:
         notes.append(
             f"per-sample fields not in every input dropped: {', '.join(sorted(every - set(extras)))}"
         )
-    lost = {k for f in files for k in set(f.h5.attrs.keys()) - CORE_ATTRS} - set(attrs)
+    lost = {k for f in files for k in set(f.h5.attrs.keys()) - CORE_ATTRS - STORAGE_ATTRS} - set(attrs)
     if lost:
         notes.append(f"root attributes that differ between inputs dropped: {', '.join(sorted(lost))}")
+    lazy = [str(f.path) for f in files if f.lazy is not None]
+    if lazy:
+        notes.append(f"{NOTE_PREFIX}lazy inputs written out in full: {', '.join(lazy)}")
     return notes
 
 
