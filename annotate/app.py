@@ -114,8 +114,7 @@ class Annotator:
     def _disconnect(self, client: viser.ClientHandle) -> None:
         view = self.views.pop(client.client_id, None)
         if view is not None:
-            with contextlib.suppress(EditError):
-                view.pending.flush()  # what was typed just before the tab closed still counts
+            _apply_typed(view)  # what was typed just before the tab closed still counts
 
     def _changed(self, i: int) -> None:
         for view in list(self.views.values()):
@@ -127,9 +126,20 @@ class Annotator:
         for view in list(self.views.values()):
             view.saved(report, error)
 
+    def _apply_all_typed(self) -> None:
+        for view in list(self.views.values()):
+            _apply_typed(view)
+
     def close(self, save: bool = True) -> SaveReport | None:
         """Stop serving, then save what is left (unless told not to) and close the file."""
+        self.submit(self._apply_all_typed)  # a value typed just before Ctrl-C still counts
         self.queue.stop()  # finish the queued work while the browsers are still connected
         with contextlib.redirect_stdout(io.StringIO()):
             self.server.stop()
         return self.session.close(save)
+
+
+def _apply_typed(view: ClientView) -> None:
+    """Apply the values a browser typed that still wait for the pause in typing (on the edit queue)."""
+    with contextlib.suppress(EditError):
+        view.pending.flush()

@@ -75,14 +75,23 @@ class Session:
         report, error = None, None
         try:
             report = self.save()
-        except GraspDataError as exc:
-            error = str(exc)
-            log.error("%s", error)
+        except Exception as exc:  # the saver must outlive any failure: the page hears of it, the edits stay
+            error = str(self._failure(exc))
         with self._done:
             self.saves += 1
             self._done.notify_all()
         for callback in self._listeners:
             callback(report, error)
+
+    def _failure(self, exc: Exception) -> GraspDataError:
+        """A failed save as a one-line error (an unexpected exception's traceback goes to the log)."""
+        if isinstance(exc, GraspDataError):
+            log.error("%s", exc)
+            return exc
+        log.exception("save failed")
+        return GraspDataError(
+            f"save failed ({type(exc).__name__}: {exc}; details in the server's log)", self.store.path
+        )
 
     def close(self, save: bool = True) -> SaveReport | None:
         """Stop the saver thread, save what is left (unless told not to) and close the file."""
@@ -92,5 +101,9 @@ class Session:
             self._saver.join()
         try:
             return self.save() if save else None
+        except GraspDataError:
+            raise
+        except Exception as exc:
+            raise self._failure(exc) from exc
         finally:
             self.store.close()

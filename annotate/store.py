@@ -47,6 +47,8 @@ class Store:
 
     def __init__(self, path: str | Path, readonly: bool = False):
         self.path = Path(path)
+        if self.path.is_dir():
+            raise GraspDataError("is a directory; give a unified grasp file (.h5)", self.path)
         self._lock = threading.RLock()
         self.file = GraspFile(self.path)
         self._check_layout()
@@ -71,6 +73,12 @@ class Store:
                     raise FormatError(f"/{ANNOTATIONS}/{name} must hold {n} entries", self.path)
 
     def _readonly_reason(self) -> str | None:
+        if "lazy" in self.file.attrs:
+            return (
+                "a lazy expansion (graspdata expand --lazy) renders its images and labels from its base, so "
+                "edits could not be saved into it; annotate the base file, or a plain copy (graspdata merge "
+                f"{self.path.name} -o PLAIN.h5)"
+            )
         mode = stat.S_IMODE(self.path.stat().st_mode)
         if not os.access(self.path, os.W_OK) or not mode & 0o222:
             return "the file is not writable"

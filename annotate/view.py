@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 import threading
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 import viser
@@ -34,11 +34,10 @@ from annotate.model import (
     Toggle,
     params_of,
 )
+from annotate.scene import ImageFrame
+from annotate.session import Session
 from annotate.store import SaveReport
 from graspdata.labels import label_maps
-
-if TYPE_CHECKING:
-    from annotate.app import Annotator
 
 TYPING_PAUSE = 0.6  # seconds without a keystroke before a typed value is applied
 THICKNESS = {"edges": 3.0, "fingers": 6.0, "axis": 2.0}
@@ -60,6 +59,19 @@ HOTKEYS = (
     ("Redo (Shift)", "Z", "cmd/ctrl+shift", "redo"),
     ("Save", "enter", "cmd/ctrl", "save"),
 )
+
+
+class Host(Protocol):
+    """What a view uses of the server that shows it (annotate.app.Annotator); the view never imports the app."""
+
+    session: Session
+    frame: ImageFrame
+    default_jaw: float
+    id_index: dict[str, int]
+    autosave: float | None
+    last_save_at: str
+
+    def submit(self, task: Callable[[], None]) -> None: ...
 
 
 class Pending:
@@ -98,7 +110,7 @@ class Pending:
 class ClientView:
     """The state and widgets of one connected browser."""
 
-    def __init__(self, app: Annotator, client: viser.ClientHandle):
+    def __init__(self, app: Host, client: viser.ClientHandle):
         self.app = app
         self.client = client
         self.model = app.session.model
@@ -424,7 +436,9 @@ class ClientView:
     def saved(self, report: SaveReport | None, error: str | None) -> None:
         self.sync_summary()
         if error is not None:
-            self.notify("Save failed", error, "red", close=None)
+            self.notify(
+                "Save failed", f"{error}. The edits are kept here; the next save writes them.", "red", None
+            )
         elif report is not None and report.samples + report.entries:
             self.notify("Saved", f"{report.samples} samples in {report.seconds:.2f} s", "green", close=2.5)
 

@@ -211,3 +211,41 @@ def test_select_move_type_keys_filter_and_review(browser, serve, make_file, tmp_
         "redo:",
         "create",
     ]
+
+
+def test_a_failing_save_shows_in_the_page_and_keeps_the_edits(browser, serve, grasp_file, monkeypatch):
+    app = serve(grasp_file)
+    page, view = open_view(app, browser)
+    n = count(app, 0)
+    drag(page, view, (30, 30), (60, 40))
+    assert app.wait_for(lambda: count(app, 0) == n + 1, 15)
+
+    def broken(snapshot):
+        raise KeyError("quality")  # what saving a lazy file used to raise in the saver thread
+
+    monkeypatch.setattr(app.session.store, "save", broken)
+    page.get_by_role("button", name="Save").click()
+    assert app.session.wait_saved(1, 30)
+    expect(page.get_by_text("Save failed", exact=True)).to_be_visible()
+    expect(page.get_by_text("save failed (KeyError: 'quality'", exact=False)).to_be_visible()
+    assert app.session.model.dirty and count(app, 0) == n + 1
+
+    monkeypatch.undo()
+    page.get_by_role("button", name="Save").click()  # the saver is still alive
+    assert app.session.wait_saved(2, 30)
+    expect(page.get_by_text("all changes saved")).to_be_visible()
+    with GraspFile(grasp_file) as f:
+        assert len(f.grasps(0)) == n + 1
+
+
+def test_a_lazy_file_opens_read_only_with_its_reason_in_the_page(browser, serve, grasp_file, tmp_path):
+    from graspdata.cli import main
+
+    lazy = tmp_path / "lazy.h5"
+    expand = ["expand", str(grasp_file), "--scheme", "scene-5deg", "--step", "90", "--lazy", "-o", str(lazy)]
+    assert main([*expand, "--quiet"]) == 0
+    app = serve(lazy)
+    page, _ = open_view(app, browser)
+    expect(page.get_by_text("Read-only", exact=True)).to_be_visible()
+    expect(page.get_by_text("lazy expansion", exact=False).first).to_be_visible()
+    expect(page.get_by_role("button", name="Save")).to_be_disabled()

@@ -35,6 +35,14 @@ def test_not_an_hdf5_file(tmp_path, capsys):
     assert error_line(capsys) == f"grasp-annotate: error: {bad}: not an HDF5 file (or it is truncated)\n"
 
 
+def test_a_directory(tmp_path, capsys):
+    assert main([str(tmp_path), "--port", str(free_port())]) == 2
+    assert (
+        error_line(capsys)
+        == f"grasp-annotate: error: {tmp_path}: is a directory; give a unified grasp file (.h5)\n"
+    )
+
+
 def test_missing_file(tmp_path, capsys):
     assert main([str(tmp_path / "nope.h5"), "--port", str(free_port())]) == 2
     assert "no such file" in error_line(capsys)

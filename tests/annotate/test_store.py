@@ -108,3 +108,20 @@ def test_kill_during_save_keeps_the_previous_file(grasp_file):
     assert len(leftovers) == 1 and leftovers[0].startswith(
         f".{grasp_file.name}.tmp-"
     )  # never mistaken for the file
+
+
+def test_a_lazy_expansion_opens_read_only_with_the_reason(grasp_file, tmp_path):
+    from graspdata.cli import main
+
+    lazy = tmp_path / "lazy.h5"
+    expand = ["expand", str(grasp_file), "--scheme", "scene-5deg", "--step", "90", "--lazy", "-o", str(lazy)]
+    assert main([*expand, "--quiet"]) == 0
+    before = _bytes(lazy)
+    session = Session(lazy)
+    assert session.readonly
+    notice = session.store.notice
+    assert "\n" not in notice and "lazy expansion" in notice and "graspdata merge" in notice
+    with pytest.raises(EditError, match="read-only"):
+        session.model.apply(0, Create(Grasp.make(5, 5, 0, 10, 4)))
+    assert session.close() is None
+    assert _bytes(lazy) == before

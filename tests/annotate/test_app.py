@@ -1,0 +1,29 @@
+"""The annotator's server without a browser: what it does when it stops."""
+
+from __future__ import annotations
+
+from annotate import view
+from annotate.app import Annotator
+from annotate.model import Set
+from annotate.session import Session
+from annotate.view import Pending
+from graspdata.format import GraspFile
+
+
+class TypingView:
+    """A browser's view reduced to what the server's close uses: values waiting for the pause in typing."""
+
+    def __init__(self, app: Annotator):
+        self.pending = Pending(app.submit)
+
+
+def test_a_value_typed_just_before_stopping_is_applied_and_saved(grasp_file, monkeypatch):
+    monkeypatch.setattr(view, "TYPING_PAUSE", 3600.0)  # the pause never ends before the server stops
+    app = Annotator(Session(grasp_file), port=0, autosave=None)
+    uid = app.session.model.state(0).grasps[0].uid
+    typing = app.views[-1] = TypingView(app)
+    typing.pending.put("opening", lambda: app.session.model.apply(0, Set(uid, opening=41.0)))
+    report = app.close()
+    assert report is not None and report.samples == 1
+    with GraspFile(grasp_file) as f:
+        assert f.grasps(0).params[0, 3] == 41.0
