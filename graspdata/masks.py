@@ -1,0 +1,52 @@
+"""Grasp geometry of an object mask: its minimum-area rectangle and the mask heuristic grasp.
+
+An object's rectangle closes across its SHORT side, as a parallel gripper takes a long object: theta is the
+direction of the short side (our convention: from +u, counter-clockwise on screen, in [0, pi)), opening the
+short side's length and jaw the long side's. Both lengths count whole pixels (OpenCV measures between pixel
+centres; one pixel is added, as `graspdata.sim.labels.span` counts a chord). A square has no short side: its
+theta is one of its two side directions.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from graspdata.geometry import normalize_angle
+
+
+def min_area_rect(mask: np.ndarray) -> np.ndarray | None:
+    """(5,) grasp rectangle (cx, cy, theta, opening, jaw) of the mask's minimum-area rectangle; None if empty."""
+    rows, cols = np.nonzero(mask)
+    if len(rows) == 0:
+        return None
+    return points_rect(np.stack([cols, rows], axis=-1), pad=1.0)
+
+
+def points_rect(points: np.ndarray, pad: float = 0.0) -> np.ndarray:
+    """(5,) grasp rectangle across the short side of the minimum-area rectangle of (K, 2) (u, v) points.
+
+    The angle comes from the corners of `cv2.boxPoints`, never from `cv2.minAreaRect`'s angle, whose range
+    and sign changed between OpenCV versions; `pad` is added to both side lengths.
+    """
+    box = cv2.minAreaRect(np.asarray(points, dtype=np.float32).reshape(-1, 2))
+    corners = cv2.boxPoints(box).astype(np.float64)
+    edges = corners[1:3] - corners[0:2]
+    lengths = np.hypot(edges[:, 0], edges[:, 1])
+    du, dv = edges[int(np.argmax(lengths))]
+    theta = normalize_angle(np.arctan2(-dv, du) + np.pi / 2)  # perpendicular to the long side
+    (cx, cy), _, _ = box
+    return np.array([cx, cy, theta, lengths.min() + pad, lengths.max() + pad])
+
+
+def mask_heuristic_grasp(mask: np.ndarray) -> tuple[float, float, float] | None:
+    """(u, v, theta): the centroid snapped to the nearest mask pixel, closing across the short side; None if empty.
+
+    The baseline of Y-Net's validation and of the simulated trials (a centroid can fall outside a bent object).
+    """
+    rect = min_area_rect(mask)
+    if rect is None:
+        return None
+    rows, cols = np.nonzero(mask)
+    k = int(np.argmin((cols - cols.mean()) ** 2 + (rows - rows.mean()) ** 2))
+    return float(cols[k]), float(rows[k]), float(rect[2])
