@@ -7,9 +7,10 @@
                  depth_file, depth_units ("mm" | "m"), depth_kind ("camera_z" | "range")
     grasps.json  {"objects": [{"id", "name"}], "grasps": [{"cx", "cy", "theta", "opening", "jaw", "score",
                  "object", ...}]}  rectangles in the dataset convention; "object" is a mask id (-1 unknown)
-    scene.json   optional: how the scene was made (kind, seed, index, object poses ...)
+    scene.json   optional: how the scene was made (kind, seed, index, renderer, object poses ...)
 
-docs/capture.md is the full description. Folders are written to a hidden temporary name and renamed.
+The capture folder above the scene folders may hold capture.json: the settings of `graspdata capture` and the
+renderer that drew every scene of it. docs/capture.md is the full description. Folders are written to a hidden temporary name and renamed.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from graspdata.errors import SampleError
 
 RGB, DEPTH_PNG, DEPTH_NPY, MASK = "rgb.png", "depth.png", "depth.npy", "mask.png"
 CAMERA, GRASPS, SCENE = "camera.json", "grasps.json", "scene.json"
+CAPTURE = "capture.json"  # in the capture folder, next to the scene folders
 DEPTH_FILES = {DEPTH_PNG: "mm", DEPTH_NPY: "m"}
 GRASP_KEYS = ("cx", "cy", "theta", "opening", "jaw")
 
@@ -123,7 +125,7 @@ def _dump(path: Path, value: dict[str, Any]) -> None:
 def read(folder: str | Path) -> tuple[RawScene, list[str]]:
     """Read a scene folder; a bad folder raises SampleError naming the file (and line), bad rectangles warn."""
     folder = Path(folder)
-    camera = _load_json(folder / CAMERA)
+    camera = read_json(folder / CAMERA)
     size = _size(camera, folder / CAMERA)
     depth_kind = camera.get("depth_kind", "camera_z")
     if depth_kind not in ("camera_z", "range"):
@@ -134,10 +136,10 @@ def read(folder: str | Path) -> tuple[RawScene, list[str]]:
     K = _matrix(camera, "K", (3, 3), folder / CAMERA)
     pose = None if camera.get("pose") is None else _matrix(camera, "pose", (4, 4), folder / CAMERA)
     grasps_path = folder / GRASPS
-    grasps = _load_json(grasps_path)
+    grasps = read_json(grasps_path)
     objects = _objects(grasps, grasps_path)
     params, score, positive, instance, warnings = _grasps(grasps, grasps_path, objects)
-    scene = _load_json(folder / SCENE) if (folder / SCENE).exists() else None
+    scene = read_json(folder / SCENE) if (folder / SCENE).exists() else None
     raw = RawScene(
         rgb,
         depth,
@@ -155,7 +157,8 @@ def read(folder: str | Path) -> tuple[RawScene, list[str]]:
     return raw, warnings
 
 
-def _load_json(path: Path) -> Any:
+def read_json(path: Path) -> Any:
+    """A JSON object; SampleError naming the file (and line) when it is missing, unreadable or invalid."""
     try:
         text = path.read_text()
     except FileNotFoundError:
@@ -169,6 +172,15 @@ def _load_json(path: Path) -> Any:
     if not isinstance(value, dict):
         raise SampleError("expected a JSON object", path, 1)
     return value
+
+
+def scene_renderer(folder: Path) -> str | None:
+    """The renderer a scene folder's scene.json names (None: not recorded, or no readable scene.json)."""
+    try:
+        value = read_json(folder / SCENE).get("renderer")
+    except SampleError:
+        return None  # reading the scene reports the problem
+    return value if isinstance(value, str) else None
 
 
 def _line_of(path: Path, key: str) -> int | None:

@@ -13,14 +13,12 @@ from tqdm import tqdm
 
 from graspdata.atomic import temporary_path
 from graspdata.errors import GraspDataError
-from graspdata.rawcapture import write
+from graspdata.rawcapture import CAPTURE, write
 from graspdata.sim.camera import CameraConfig
 from graspdata.sim.capture import CAPTURE_KINDS, CaptureConfig, capture_scene
 from graspdata.sim.labels import LabelConfig
 from graspdata.sim.objects import SPLITS
 from graspdata.sim.world import RENDERERS, World
-
-CAPTURE_JSON = "capture.json"
 
 
 def _shard(text: str) -> tuple[int, int]:
@@ -98,7 +96,8 @@ def run(args: argparse.Namespace) -> int:
     _check(args)
     config = config_from(args)
     out: Path = args.output
-    _claim(out, config, args.scenes)
+    renderer = _renderer(args.renderer)
+    _claim(out, {"scenes": args.scenes, "config": config.to_json(), "renderer": renderer})
     shard, shards = args.shard
     mine = range(shard, args.scenes, shards)  # this shard's scenes
     todo = [i for i in mine if not (out / config.folder_name(i)).is_dir()]
@@ -106,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
     workers = max(1, min(args.workers or os.cpu_count() or 1, len(todo) or 1))
     grasps = positives = 0
     bar = tqdm(total=len(todo), desc="capture", unit="scene", disable=args.quiet)
-    for n, pos in _results(todo, config, out, args.renderer, workers):
+    for n, pos in _results(todo, config, out, renderer, workers):
         grasps, positives = grasps + n, positives + pos
         bar.update()
     bar.close()
@@ -115,15 +114,25 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _claim(out: Path, config: CaptureConfig, scenes: int) -> None:
+def _renderer(requested: str) -> str:
+    """The renderer this machine draws with ("auto" resolved), so that capture.json can record it."""
+    try:
+        world = World(requested)
+    except RuntimeError as exc:
+        raise GraspDataError(f"--renderer {requested}: {exc}") from None
+    try:
+        return world.renderer
+    finally:
+        world.close()
+
+
+def _claim(out: Path, record: dict) -> None:
     """Write DIR/capture.json, or check that an existing one describes the same capture."""
-    record = {"scenes": scenes, "config": config.to_json()}
-    path = out / CAPTURE_JSON
+    path = out / CAPTURE
     try:
         out.mkdir(parents=True, exist_ok=True)
         if path.exists():
-            if json.loads(path.read_text()) != json.loads(json.dumps(record)):
-                raise GraspDataError("holds a capture with other settings; use another folder", path)
+            _check_same(json.loads(path.read_text()), json.loads(json.dumps(record)), path)
             return
         tmp = temporary_path(path)
         tmp.write_text(json.dumps(record, indent=2) + "\n")
@@ -132,6 +141,19 @@ def _claim(out: Path, config: CaptureConfig, scenes: int) -> None:
         raise GraspDataError(f"cannot write the capture folder ({exc.strerror or exc})", out) from None
     except ValueError:
         raise GraspDataError("is not valid JSON", path) from None
+
+
+def _check_same(old: dict, new: dict, path: Path) -> None:
+    """Resuming must capture the same scenes with the same renderer as the folder already holds."""
+    if {**old, "renderer": None} != {**new, "renderer": None}:
+        raise GraspDataError("holds a capture with other settings; use another folder", path)
+    if old.get("renderer") != new["renderer"]:
+        was = old.get("renderer") or "an unrecorded renderer"
+        raise GraspDataError(
+            f"holds a capture rendered with {was}, this run renders with {new['renderer']} (--renderer); "
+            "one capture keeps one renderer: use another folder",
+            path,
+        )
 
 
 _WORLD: World | None = None

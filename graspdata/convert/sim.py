@@ -16,11 +16,10 @@ import numpy as np
 from graspdata.convert.engine import ConvertOptions, Loaded, Target, run
 from graspdata.errors import GraspDataError, SampleError
 from graspdata.output import Report
-from graspdata.rawcapture import CAMERA, read
+from graspdata.rawcapture import CAMERA, CAPTURE, read, read_json, scene_renderer
 from graspdata.sample import Grasps, Sample
 
 KIND = "sim"
-CAPTURE_JSON = "capture.json"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -50,11 +49,37 @@ def convert(
         raise GraspDataError("no scene folders found", src)
     depth_kind = _depth_kind(folders)
     source = {"kind": KIND, "root": str(src.resolve()), "options": {"mask_method": mask_method}}
-    if (src / CAPTURE_JSON).exists():
-        source["capture"] = json.loads((src / CAPTURE_JSON).read_text())
+    if (src / CAPTURE).exists():
+        source["capture"] = read_json(src / CAPTURE)
+    renderer = _renderer(source.get("capture", {}), src, folders)
+    if renderer is not None:
+        source["renderer"] = renderer
     target = Target(depth_kind=depth_kind, sources=[source], instance_mask_method=mask_method)
     tasks = [(str(folder), depth_kind) for folder in folders]
     return run(tasks, load, out, target, options, desc=KIND)
+
+
+def _renderer(capture: dict, src: Path, folders: list[Path]) -> str | None:
+    """The one renderer that drew the scenes (capture.json, each scene.json), None if unrecorded.
+
+    Renderers differ in their pixels (the tiny renderer samples pixel corners, EGL pixel centres; shading
+    differs), so one file never mixes them.
+    """
+    seen: dict[str, Path] = {}
+    if isinstance(capture.get("renderer"), str):
+        seen[capture["renderer"]] = src / CAPTURE
+    for folder in folders:
+        name = scene_renderer(folder)
+        if name is not None:
+            seen.setdefault(name, folder)
+    if len(seen) > 1:
+        (a, where_a), (b, where_b) = list(seen.items())[:2]
+        raise GraspDataError(
+            f"scenes rendered with {a} ({where_a}) and with {b} ({where_b}) in one folder; "
+            "convert each renderer's scenes into a file of its own",
+            src,
+        )
+    return next(iter(seen), None)
 
 
 def _depth_kind(folders: list[Path]) -> str:

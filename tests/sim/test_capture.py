@@ -120,3 +120,33 @@ def test_invalid_json_names_the_line(capture, tmp_path):
     assert convert(src, tmp_path / "x.h5") == 2  # no usable scene left
     with pytest.raises(SampleError, match=r"grasps\.json:4: invalid JSON"):
         read(src / "s3-000000-single")
+
+
+def test_capture_json_records_the_renderer_and_a_resume_keeps_it(capture, capsys):
+    record = json.loads((capture / "capture.json").read_text())
+    assert record["renderer"] in ("egl", "tiny")  # "auto" resolved to what drew the scenes
+    for folder in capture.iterdir():
+        if folder.is_dir():
+            assert json.loads((folder / "scene.json").read_text())["renderer"] == record["renderer"]
+    other = "tiny" if record["renderer"] == "egl" else "egl"
+    assert main([*CAPTURE, "-o", str(capture), "--renderer", other]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "render" in err[0]
+
+
+def test_convert_refuses_scenes_of_two_renderers_in_one_folder(capture, tmp_path, capsys):
+    src = tmp_path / "mixed"
+    shutil.copytree(capture, src)
+    (src / "capture.json").unlink()  # scenes gathered from two captures
+    scene = src / "s3-000002-occluded" / "scene.json"
+    record = json.loads(scene.read_text())
+    record["renderer"] = "tiny" if record["renderer"] == "egl" else "egl"
+    scene.write_text(json.dumps(record))
+    assert convert(src, tmp_path / "mixed.h5") == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "rendered with" in err[0] and "s3-000002-occluded" in err[0]
+    assert not (tmp_path / "mixed.h5").exists()
+    assert convert(capture, tmp_path / "one.h5") == 0
+    with GraspFile(tmp_path / "one.h5") as f:
+        source = f.attrs["sources"][0]
+    assert source["renderer"] == json.loads((capture / "capture.json").read_text())["renderer"]
