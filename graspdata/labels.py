@@ -9,11 +9,10 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from graspdata.geometry import angle_bin, params_to_corners
+from graspdata.geometry import angle_bin, params_to_corners, rasterise_convex
 
 QUALITY_MODES = ("full", "center-third")
 NO_ANGLE = 255
-_SHIFT = 4  # sub-pixel bits for cv2.fillPoly: rectangles keep their float corners when drawn
 
 
 def label_maps(
@@ -22,7 +21,8 @@ def label_maps(
     """Quality (uint8), angle bin (uint8, 255 = none) and opening (float16, px) maps of shape `size`.
 
     `full` fills each positive rectangle (the paper's label); `center-third` fills only the middle third of
-    its opening (GG-CNN's). Where positive rectangles overlap, the one listed last sets angle and width.
+    its opening (GG-CNN's). A pixel is drawn when its centre lies inside the rectangle or on its boundary
+    (`geometry.rasterise_convex`). Where positive rectangles overlap, the one listed last sets angle and width.
     """
     if mode not in QUALITY_MODES:
         raise ValueError(f"unknown quality mode {mode!r} (choose from {', '.join(QUALITY_MODES)})")
@@ -37,27 +37,16 @@ def label_maps(
     if mode == "center-third":
         drawn[:, 3] /= 3.0
     bins = angle_bin(params[:, 2])
-    for corners, k, opening in zip(params_to_corners(drawn), bins, params[:, 3], strict=True):
-        window = _rasterise(corners, h, w)
+    openings = params[:, 3].astype(np.float16)
+    for corners, k, opening in zip(params_to_corners(drawn), bins, openings, strict=True):
+        window = rasterise_convex(corners, (h, w))
         if window is None:
             continue
         rows, cols, inside = window
-        quality[rows, cols][inside] = 1
-        angle[rows, cols][inside] = k
-        width[rows, cols][inside] = opening
+        np.putmask(quality[rows, cols], inside, 1)
+        np.putmask(angle[rows, cols], inside, k)
+        np.putmask(width[rows, cols], inside, opening)
     return quality, angle, width
-
-
-def _rasterise(corners: np.ndarray, h: int, w: int) -> tuple[slice, slice, np.ndarray] | None:
-    """The pixels a polygon covers, as a window of the image and a boolean mask over that window."""
-    x0, y0 = np.maximum(np.floor(corners.min(axis=0)).astype(int) - 1, 0)
-    x1, y1 = np.minimum(np.ceil(corners.max(axis=0)).astype(int) + 2, (w, h))
-    if x1 <= x0 or y1 <= y0:
-        return None
-    patch = np.zeros((y1 - y0, x1 - x0), np.uint8)
-    poly = np.rint((corners - (x0, y0)) * (1 << _SHIFT)).astype(np.int32)
-    cv2.fillPoly(patch, [poly], 1, lineType=cv2.LINE_8, shift=_SHIFT)
-    return slice(y0, y1), slice(x0, x1), patch.astype(bool)
 
 
 def fill_depth(depth: np.ndarray) -> np.ndarray:

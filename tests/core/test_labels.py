@@ -1,7 +1,10 @@
 import numpy as np
 import pytest
 
+from graspdata.geometry import angle_bin
 from graspdata.labels import NO_ANGLE, fill_depth, label_maps
+from graspdata.sample import Grasps
+from tests.core.pixel_rule import inside, random_rects
 
 
 def test_full_mode_fills_the_rectangle():
@@ -34,6 +37,59 @@ def test_rectangles_outside_the_image_are_clipped():
     params = np.array([[-50, -50, 0.3, 20, 10], [98, 78, 0.3, 30, 10]])
     q, _, _ = label_maps(params, [True, True], (80, 100))
     assert q[79, 99] == 1 and q[:10, :10].sum() == 0
+
+
+def brute_force_maps(params: np.ndarray, size: tuple[int, int], mode: str):
+    """The label maps by the documented rule, pixel by pixel from the parameters (tests/core/pixel_rule.py)."""
+    quality, angle, width = (
+        np.zeros(size, np.uint8),
+        np.full(size, NO_ANGLE, np.uint8),
+        np.zeros(size, np.float16),
+    )
+    for p in params:
+        drawn = p.copy()
+        drawn[3] /= 3 if mode == "center-third" else 1
+        covered = inside(drawn, size)
+        quality[covered] = 1
+        angle[covered] = round(np.degrees(p[2])) % 180
+        width[covered] = p[3]
+    return quality, angle, width
+
+
+@pytest.mark.parametrize("mode", ["full", "center-third"])
+def test_maps_follow_the_pixel_centre_rule(mode):
+    """Random rotated rectangles, thin jaws, boundary ties and the image border: the rule, exactly."""
+    size = (60, 80)
+    rng = np.random.default_rng(3)
+    for _ in range(60):
+        params = random_rects(rng, 5, size)
+        got = label_maps(params, np.ones(5, bool), size, mode)
+        for name, a, b in zip(
+            ("quality", "angle", "width"), got, brute_force_maps(params, size, mode), strict=True
+        ):
+            assert np.array_equal(a, b), (name, params)
+
+
+def test_thin_jaw_draws_only_centres_it_covers():
+    size = (80, 100)
+    between_rows = np.array([[50, 40.25, 0.0, 20, 0.4]])  # v in [40.05, 40.45]: no pixel centre
+    assert label_maps(between_rows, [True], size)[0].sum() == 0
+    one_row = np.array([[50, 40.25, 0.0, 20, 0.6]])  # v in [39.95, 40.55]: row 40, u 40..60
+    q = label_maps(one_row, [True], size)[0]
+    assert q.sum() == 21 and q[40, 40:61].all()
+
+
+def test_angle_map_and_angle_bin_agree_near_half_degrees():
+    """The /samples/angle map and /grasps/angle_bin are one computation, even for float32 thetas at x.5 deg."""
+    rng = np.random.default_rng(4)
+    theta = np.deg2rad(np.arange(180) + 0.5 + rng.uniform(-2e-5, 2e-5, 180))
+    params = np.column_stack(
+        [np.full(180, 20.0), np.full(180, 20.0), theta, np.full(180, 8.0), np.full(180, 4.0)]
+    )
+    grasps = Grasps.from_params(params, np.ones(180, bool))
+    for i in range(180):
+        _, angle, _ = label_maps(grasps.params[i : i + 1], [True], (40, 40))
+        assert angle[20, 20] == grasps.angle_bin[i] == angle_bin(float(grasps.params[i, 2]))
 
 
 def test_unknown_mode():
