@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import ast
+from pathlib import Path
+
 from annotate import view
 from annotate.app import Annotator
 from annotate.model import Set
@@ -27,3 +30,14 @@ def test_a_value_typed_just_before_stopping_is_applied_and_saved(grasp_file, mon
     assert report is not None and report.samples == 1
     with GraspFile(grasp_file) as f:
         assert f.grasps(0).params[0, 3] == 41.0
+
+
+def test_the_views_never_import_the_app():
+    """One direction: the app builds views and hands them a Host; no view module knows annotate.app."""
+    package = Path(__file__).resolve().parents[2] / "annotate"
+    for path in package.rglob("*.py"):
+        if path.name in ("app.py", "cli.py"):
+            continue
+        tree = ast.parse(path.read_text())
+        imported = {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
+        assert "annotate.app" not in imported, path

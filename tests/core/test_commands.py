@@ -1,4 +1,6 @@
+import ast
 import json
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -46,3 +48,18 @@ def test_user_errors_are_one_line(tmp_path, capsys):
     path = make_file(tmp_path / "a.h5", n=1)
     assert main(["preview", str(path), "--id", "missing", "-o", str(tmp_path / "x.png")]) == 2
     assert "no sample with id 'missing'" in capsys.readouterr().err
+
+
+def imported_modules(path: Path) -> set[str]:
+    """The modules a source file imports (function-level and TYPE_CHECKING imports included)."""
+    tree = ast.parse(path.read_text())
+    found = {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.module}
+    return found | {a.name for node in ast.walk(tree) if isinstance(node, ast.Import) for a in node.names}
+
+
+def test_merge_and_expand_take_the_shared_output_helpers_from_below_the_converters():
+    root = Path(__file__).resolve().parents[2]
+    for name in ("graspdata/merge.py", "graspdata/expand/run.py"):
+        imported = imported_modules(root / name)
+        assert "graspdata.output" in imported, name
+        assert not any(m.startswith("graspdata.convert") for m in imported), name
