@@ -1,0 +1,63 @@
+"""Q-Net samples: hole-filled depth crops of objects with the quality label over the same crop.
+
+An item is one object (an instance with at least one positive grasp). Its crop is the square around the
+centre of the object's minimum-area rectangle, `crop_margin` times the rectangle's long side (at least
+`crop_min` px), resized to crop_size; training rotates it by a random angle and jitters the centre. The input is
+the height above the crop's median surface (metres / HEIGHT_SCALE), with the object's mask as a second channel
+when `inputs` is depth+mask. The cascade cuts the same crop around a detected object's rectangle at inference.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from train.data.reader import Reader, crop_matrix, height_tensor
+
+VAL_STREAM = 1 << 40
+FIELDS = ("depth_filled", "instance_mask", "quality")
+
+
+def object_crop_side(rect: np.ndarray, margin: float, minimum: float) -> float:
+    """The side (px) of the square crop around an object's minimum-area rectangle."""
+    return max(float(max(rect[3], rect[4])) * margin, float(minimum))
+
+
+def qnet_input(depth: np.ndarray, mask: np.ndarray | None) -> torch.Tensor:
+    """(C, S, S): the height map, and the object mask when given."""
+    height = height_tensor(depth)
+    if mask is None:
+        return height
+    return torch.cat([height, torch.from_numpy(mask.astype(np.float32))[None]])
+
+
+class QNetCrops(Dataset):
+    """Items are objects (file, sample, instance); `__getitem__` takes (item, stream position) keys."""
+
+    def __init__(self, reader: Reader, rows: np.ndarray, config: Any, augment: bool):
+        self.reader, self.rows, self.config, self.augment = reader, rows, config, augment
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def __getitem__(self, key: tuple[int, int]) -> dict[str, Any]:
+        k, position = key
+        c = self.config
+        f, i, instance = (int(v) for v in self.rows[k])
+        rng = np.random.default_rng([c.seed, position if self.augment else VAL_STREAM + k])
+        rect = self.reader.object_rect(f, i, instance)
+        side = object_crop_side(rect, c.crop_margin, c.crop_min)
+        angle = float(rng.uniform(0, 360)) if self.augment and c.rotate else 0.0
+        shift = rng.uniform(-c.jitter, c.jitter, 2) * side if self.augment else np.zeros(2)
+        matrix = crop_matrix(rect[0] + shift[0], rect[1] + shift[1], side, c.crop_size, angle)
+        out = self.reader.warped(f, i, FIELDS, matrix, (c.crop_size, c.crop_size))
+        mask = out["instance_mask"] == instance
+        x = qnet_input(out["depth_filled"], mask if c.inputs == "depth+mask" else None)
+        return {
+            "input": x,
+            "quality": torch.from_numpy(out["quality"].astype(np.float32))[None],
+            "mask": torch.from_numpy(mask),
+        }

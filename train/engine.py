@@ -1,0 +1,341 @@
+"""The training loop shared by every network: steps, logging, validation, checkpoints, resume, DDP, AMP.
+
+Schedules are in optimiser steps. Data order and augmentation are functions of (seed, step) (train.data.sampler),
+and every RNG state is checkpointed, so a run reproduces byte for byte on the CPU and a resumed run continues
+exactly where the checkpoint left it. Ctrl-C finishes the current step, writes a checkpoint and stops.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import torch
+from torch import nn
+from torch.nn.parallel import DistributedDataParallel
+from torch.utils.data import DataLoader
+from tqdm import tqdm
+
+from graspdata.errors import GraspDataError
+from train import checkpoint, distributed
+from train.data.sampler import StepBatches, fixed_batches
+from train.runs import METRICS, TIMING_COLUMNS, TIMINGS, CsvLog, RunDir
+from train.tasks.base import Task
+
+EXIT_INTERRUPTED = 130
+
+
+class TrainingStopped(GraspDataError):
+    """The run cannot go on (a non-finite loss); its last good checkpoint is kept."""
+
+    exit_code = 1
+
+
+@dataclass
+class State:
+    """What the loop carries from step to step (all of it checkpointed)."""
+
+    step: int = 0
+    best: float | None = None
+    best_step: int = -1
+    stale: int = 0
+    sums: dict[str, float] = field(default_factory=dict)
+    count: int = 0
+    last_val: dict[str, float] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dict(self.__dict__)
+
+
+def optimizer_for(config, params) -> torch.optim.Optimizer:
+    if config.optimizer == "sgd":
+        return torch.optim.SGD(params, lr=config.lr, momentum=0.9, weight_decay=config.weight_decay)
+    cls = torch.optim.AdamW if config.optimizer == "adamw" else torch.optim.Adam
+    return cls(params, lr=config.lr, weight_decay=config.weight_decay)
+
+
+def scheduler_for(config, optimizer: torch.optim.Optimizer) -> torch.optim.lr_scheduler.LambdaLR:
+    """Linear warm-up over warmup_steps, then constant or cosine decay to zero at `steps`."""
+    warm, total, cosine = config.warmup_steps, config.steps, config.scheduler == "cosine"
+
+    def factor(step: int) -> float:
+        if step < warm:
+            return (step + 1) / warm
+        if not cosine:
+            return 1.0
+        return 0.5 * (1 + math.cos(math.pi * min(step - warm, total - warm) / max(total - warm, 1)))
+
+    return torch.optim.lr_scheduler.LambdaLR(optimizer, factor)
+
+
+def _ignore_sigint(_: int) -> None:
+    """DataLoader workers leave Ctrl-C to the main process, which checkpoints before it stops."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+class Trainer:
+    """Runs one task to `config.steps` in a run directory, from scratch or from a checkpoint."""
+
+    def __init__(self, task: Task, run: RunDir, device: torch.device, dist: distributed.Dist):
+        self.task, self.run, self.device, self.dist = task, run, device, dist
+        self.config = task.config
+        self.amp = device.type == "cuda" and self.config.amp
+        torch.manual_seed(self.config.seed)
+        self.model = task.model().to(device)
+        self.optimizer = optimizer_for(self.config, [p for p in self.model.parameters() if p.requires_grad])
+        self.scheduler = scheduler_for(self.config, self.optimizer)
+        self.scaler = torch.amp.GradScaler("cuda", enabled=self.amp)
+        self.state = State()
+        self.metric, self.mode = self.config.best_metric or task.best[0], task.best[1]
+        if self.metric not in task.val_metrics:
+            raise GraspDataError(f"best_metric {self.metric!r} is not one of {', '.join(task.val_metrics)}")
+        self.train_set, self.val_set = task.datasets()
+        self._stop = False
+
+    @property
+    def net(self) -> nn.Module:
+        """The model without its DDP wrapper."""
+        return self.model.module if isinstance(self.model, DistributedDataParallel) else self.model
+
+    def resume(self, saved: dict[str, Any]) -> None:
+        self.net.load_state_dict(saved["model"])
+        self.optimizer.load_state_dict(saved["optimizer"])
+        self.scheduler.load_state_dict(saved["scheduler"])
+        self.scaler.load_state_dict(saved["scaler"])
+        self.state = State(**saved["state"])
+        checkpoint.set_rng_state(saved["rng"])
+
+    def fit(self) -> int:
+        """Train to the configured step count; returns the exit code (0, or 130 after Ctrl-C)."""
+        if self.dist.active:
+            self.model = DistributedDataParallel(self.model, find_unused_parameters=False)
+        columns = ("step", "epoch", "phase", "lr", *self.task.train_metrics, *self.task.val_metrics)
+        logs = self._logs(columns)
+        previous = signal.signal(signal.SIGINT, self._request_stop)
+        try:
+            return self._loop(*logs)
+        finally:
+            signal.signal(signal.SIGINT, previous)
+            for log in logs:
+                if log is not None:
+                    log.close()
+
+    def _logs(self, columns) -> tuple[CsvLog | None, CsvLog | None]:
+        if not self.dist.main:
+            return None, None
+        keep = self.state.step if self.state.step else None
+        metrics = CsvLog(self.run.path / METRICS, columns, keep_until=keep)
+        timings = CsvLog(self.run.path / TIMINGS, TIMING_COLUMNS, keep_until=keep)
+        return metrics, timings
+
+    def _request_stop(self, signum, frame) -> None:
+        if self._stop:
+            raise KeyboardInterrupt
+        self._stop = True
+
+    def _loader(self) -> DataLoader:
+        c = self.config
+        per_rank = c.batch_size // self.dist.world
+        sampler = StepBatches(
+            len(self.train_set),
+            c.batch_size,
+            c.seed,
+            c.steps,
+            self.state.step,
+            self.dist.rank,
+            self.dist.world,
+        )
+        assert per_rank * self.dist.world == c.batch_size
+        return DataLoader(
+            self.train_set,
+            batch_sampler=sampler,
+            num_workers=c.workers,
+            collate_fn=self.task.collate,
+            worker_init_fn=_ignore_sigint if c.workers else None,
+            generator=torch.Generator().manual_seed(c.seed),
+            pin_memory=self.device.type == "cuda",
+            persistent_workers=False,
+        )
+
+    def _loop(self, metrics: CsvLog | None, timings: CsvLog | None) -> int:
+        c, s = self.config, self.state
+        bar = tqdm(total=c.steps, initial=s.step, desc=f"train {self.task.name}", disable=not self.dist.main)
+        clock = _Clock(s.step)
+        self.model.train()
+        for batch in clock.wrap(self._loader()):
+            values = self._step(batch)
+            s.step += 1
+            bar.update(1)
+            self._accumulate(values)
+            if s.step % c.log_every == 0 or s.step == c.steps:
+                row = self._train_row()
+                bar.set_postfix(loss=f"{row['loss']:.4g}")
+                self._write(metrics, row)
+                self._write(timings, clock.row(s.step, c.batch_size))
+            stop_early = self._maybe_validate(metrics)
+            stop = distributed.broadcast_flag(self.dist, self._stop or stop_early, self.device)
+            if stop or (c.checkpoint_every and s.step % c.checkpoint_every == 0) or s.step == c.steps:
+                self._save()
+            if stop:
+                break
+        bar.close()
+        self._finish()
+        if self._stop:
+            print(
+                f"grasp-train: interrupted at step {s.step}; resume with --resume {self.run.path}", flush=True
+            )
+            return EXIT_INTERRUPTED
+        return 0
+
+    def _step(self, batch: Any) -> dict[str, float]:
+        c = self.config
+        with torch.autocast(self.device.type, dtype=torch.float16, enabled=self.amp):
+            loss, values = self.task.loss(self.model, batch, self.device)
+        finite = distributed.all_true(self.dist, bool(torch.isfinite(loss.detach()).item()), self.device)
+        if not finite:
+            self._non_finite(values)
+        self.scaler.scale(loss).backward()
+        if c.grad_clip > 0:
+            self.scaler.unscale_(self.optimizer)
+            nn.utils.clip_grad_norm_(self.model.parameters(), c.grad_clip)
+        self.scaler.step(self.optimizer)
+        self.scaler.update()
+        self.optimizer.zero_grad(set_to_none=True)
+        self.scheduler.step()
+        return {"loss": float(loss.detach()), **values}
+
+    def _non_finite(self, values: dict[str, float]) -> None:
+        last = self.run.checkpoints / checkpoint.LAST
+        kept = f"the last good checkpoint is {last}" if last.is_file() else "no checkpoint was written yet"
+        raise TrainingStopped(
+            f"step {self.state.step + 1}: the loss is not finite ({values}); stopped, {kept}", self.run.path
+        )
+
+    def _accumulate(self, values: dict[str, float]) -> None:
+        s = self.state
+        for key, value in values.items():
+            s.sums[key] = s.sums.get(key, 0.0) + value
+        s.count += 1
+
+    def _train_row(self) -> dict[str, Any]:
+        s = self.state
+        means = distributed.mean(self.dist, {k: v / s.count for k, v in s.sums.items()}, self.device)
+        s.sums, s.count = {}, 0
+        return {**self._where("train"), "lr": self.scheduler.get_last_lr()[0], **means}
+
+    def _where(self, phase: str) -> dict[str, Any]:
+        epoch = self.state.step * self.config.batch_size / len(self.train_set)
+        return {"step": self.state.step, "epoch": epoch, "phase": phase}
+
+    def _write(self, log: CsvLog | None, row: dict[str, Any]) -> None:
+        if log is not None:
+            log.write(row)
+
+    def _maybe_validate(self, metrics: CsvLog | None) -> bool:
+        """Validate when due; returns whether early stopping says to stop."""
+        c, s = self.config, self.state
+        if s.step % c.val_every and s.step != c.steps:
+            return False
+        if self.dist.main:
+            values = self.validate()
+            s.last_val = values
+            self._write(metrics, {**self._where("val"), **values})
+            self._track_best(values[self.metric])
+        distributed.barrier(self.dist)
+        return bool(c.early_stop) and s.stale >= c.early_stop
+
+    def validate(self) -> dict[str, float]:
+        batches = fixed_batches(len(self.val_set), self.config.batch_size, self.config.val_limit)
+        loader = DataLoader(
+            self.val_set,
+            batch_sampler=batches,
+            num_workers=self.config.workers,
+            collate_fn=self.task.collate,
+            worker_init_fn=_ignore_sigint if self.config.workers else None,
+        )
+        self.net.eval()
+        with torch.no_grad(), torch.autocast(self.device.type, dtype=torch.float16, enabled=self.amp):
+            values = self.task.validate(self.net, loader, self.device)
+        self.model.train()
+        return values
+
+    def _track_best(self, value: float) -> None:
+        s = self.state
+        better = s.best is None or (value > s.best if self.mode == "max" else value < s.best)
+        if not better:
+            s.stale += 1
+            return
+        s.best, s.best_step, s.stale = float(value), s.step, 0
+        if self.config.keep_best:
+            payload = {"net": self.task.name, "step": s.step, "metric": self.metric, "value": float(value)}
+            checkpoint.save(
+                {**payload, "model": self.net.state_dict()}, self.run.checkpoints, checkpoint.BEST
+            )
+
+    def _save(self) -> None:
+        if not self.dist.main:
+            return
+        checkpoint.save(
+            {
+                "net": self.task.name,
+                "step": self.state.step,
+                "model": self.net.state_dict(),
+                "optimizer": self.optimizer.state_dict(),
+                "scheduler": self.scheduler.state_dict(),
+                "scaler": self.scaler.state_dict(),
+                "state": self.state.to_dict(),
+                "rng": checkpoint.rng_state(),
+            },
+            self.run.checkpoints,
+        )
+
+    def _finish(self) -> None:
+        if not self.dist.main:
+            return
+        s = self.state
+        self.run.write_summary(
+            {
+                "net": self.task.name,
+                "step": s.step,
+                "steps": self.config.steps,
+                "best_metric": self.metric,
+                "best_value": s.best,
+                "best_step": s.best_step,
+                "last_val": s.last_val,
+            }
+        )
+
+
+class _Clock:
+    """Wall-clock of steps and of the time spent waiting for data (for timings.csv only)."""
+
+    def __init__(self, step: int):
+        self.start = self.mark = time.perf_counter()
+        self.step_mark, self.wait = step, 0.0
+
+    def wrap(self, loader: DataLoader):
+        it = iter(loader)
+        while True:
+            t0 = time.perf_counter()
+            try:
+                batch = next(it)
+            except StopIteration:
+                return
+            self.wait += time.perf_counter() - t0
+            yield batch
+
+    def row(self, step: int, batch_size: int) -> dict[str, Any]:
+        now = time.perf_counter()
+        span, steps = now - self.mark, step - self.step_mark
+        row = {
+            "step": step,
+            "elapsed_s": now - self.start,
+            "steps_per_s": steps / span if span else None,
+            "samples_per_s": steps * batch_size / span if span else None,
+            "data_fraction": self.wait / span if span else None,
+        }
+        self.mark, self.step_mark, self.wait = now, step, 0.0
+        return row

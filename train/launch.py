@@ -1,0 +1,88 @@
+"""Start or resume one training run: config, device, process group, run directory, data, trainer."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from graspdata.errors import GraspDataError
+from train import checkpoint, distributed
+from train.config import ConfigError, RunConfig, build
+from train.data.sources import select
+from train.engine import Trainer
+from train.runs import RunDir
+from train.tasks import task_class
+
+
+def train(
+    net: str,
+    config: RunConfig | None,
+    origin: str | None,
+    out: Path,
+    changes: dict[str, Any] | None = None,
+    changeable: tuple[str, ...] = (),
+) -> int:
+    """Train `net` with `config` into a new run `out`; with config None, resume the run (or checkpoint) `out`."""
+    saved = None
+    if config is None:
+        run, saved, config = _reopen(net, out, changes or {}, changeable)
+    device = distributed.pick_device(config.device)
+    dist = distributed.setup(device)
+    try:
+        _check_batch(config, dist.world)
+        _threads(config, device)
+        if saved is None:
+            run = _create(out, net, config, origin or "", dist)
+        task = task_class(net)(config, select(config.data, config.split, config.val_data, config.val_split))
+        trainer = Trainer(task, run, device, dist)
+        if saved is not None:
+            trainer.resume(saved)
+        if dist.main:
+            run.write_env({"seed": config.seed, "device": str(device), "world_size": dist.world})
+        return trainer.fit()
+    finally:
+        distributed.cleanup(dist)
+
+
+def _reopen(net: str, path: Path, changes: dict[str, Any], changeable: tuple[str, ...]):
+    """The run, its last checkpoint and its config (with the changes a resume may make)."""
+    ckpt = path if path.is_file() else path / "checkpoints" / checkpoint.LAST
+    run = RunDir.open(ckpt.parent.parent)
+    record = run.record()
+    if record["net"] != net:
+        raise GraspDataError(f"this run trains {record['net']}, not {net}", run.path)
+    refused = sorted(set(changes) - set(changeable))
+    if refused:
+        raise ConfigError(
+            f"--set {', '.join(refused)} cannot change on --resume (allowed: {', '.join(changeable)})"
+        )
+    config = build(task_class(net).Config, {**record["config"], **changes})
+    saved = checkpoint.load(ckpt)
+    if saved.get("net") != net:
+        raise GraspDataError(f"checkpoint of {saved.get('net')}, not {net}", ckpt)
+    return run, saved, config
+
+
+def _create(out: Path, net: str, config: RunConfig, origin: str, dist: distributed.Dist) -> RunDir:
+    """Rank 0 makes the run directory; the other ranks wait for it."""
+    if dist.main:
+        run = RunDir.create(out, net, config.to_dict(), origin)
+    distributed.barrier(dist)
+    return run if dist.main else RunDir.open(out)
+
+
+def _check_batch(config: RunConfig, world: int) -> None:
+    if config.batch_size % world:
+        raise ConfigError(f"batch_size: {config.batch_size} is not divisible by the {world} processes")
+
+
+def _threads(config: RunConfig, device: torch.device) -> None:
+    if config.threads:
+        torch.set_num_threads(config.threads)
+    if config.deterministic:
+        if device.type == "cuda":
+            os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", ":4096:8")
+        torch.use_deterministic_algorithms(True, warn_only=True)

@@ -1,0 +1,73 @@
+# What trains to a useful level in minutes on 2 CPU cores (measured: docs/train.md, "What the presets reach").
+# The detector is the probe's recipe from scratch: ResNet-18 with BatchNorm, layers 1-3 into a 128-channel FPN,
+# 320x240 RGB-D input, small anchors, a short AdamW schedule with warm-up and cosine decay.
+detector:
+  backbone: resnet18_fpn
+  input: rgbd
+  image_size: [240, 320]
+  norm: batch
+  returned_layers: [1, 2, 3]
+  fpn_channels: 128
+  anchor_sizes: [[14, 20], [28, 40], [56, 80], [112, 160]]
+  rpn_pre_nms_top_n_train: 600
+  rpn_post_nms_top_n_train: 300
+  rpn_pre_nms_top_n_test: 300
+  rpn_post_nms_top_n_test: 100
+  box_batch_size_per_image: 64
+  optimizer: adamw
+  lr: 0.002
+  weight_decay: 0.0001
+  scheduler: cosine
+  warmup_steps: 30
+  batch_size: 4
+  steps: 320
+  log_every: 10
+  val_every: 80
+  checkpoint_every: 80
+  val_limit: 60
+  workers: 1
+ynet:
+  fc_width: 512
+  label_sigma: 4.0
+  optimizer: adam
+  lr: 0.001
+  weight_decay: 0.0001
+  batch_size: 64
+  steps: 300
+  log_every: 10
+  val_every: 100
+  checkpoint_every: 100
+  val_limit: 1500
+  workers: 1
+qnet:
+  optimizer: adam
+  lr: 0.001
+  batch_size: 32
+  steps: 300
+  log_every: 10
+  val_every: 100
+  checkpoint_every: 100
+  workers: 1
+ggcnn2:
+  input: depth
+  crop_size: 224
+  optimizer: adam
+  lr: 0.001
+  batch_size: 8
+  steps: 400
+  log_every: 10
+  val_every: 100
+  checkpoint_every: 100
+  workers: 1
+grconvnet:
+  input: rgbd
+  crop_size: 224
+  channel_size: 16
+  optimizer: adam
+  lr: 0.001
+  batch_size: 8
+  steps: 300
+  log_every: 10
+  val_every: 100
+  checkpoint_every: 100
+  workers: 1

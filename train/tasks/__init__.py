@@ -1,0 +1,20 @@
+"""One task per trainable network: its config, model, datasets, loss and validation metrics."""
+
+from __future__ import annotations
+
+import importlib
+
+from train.tasks.base import Task
+
+NETS = {
+    "detector": "train.tasks.detector:DetectorTask",
+    "ynet": "train.tasks.ynet:YNetTask",
+    "qnet": "train.tasks.qnet:QNetTask",
+    "ggcnn2": "train.tasks.generative:GGCNN2Task",
+    "grconvnet": "train.tasks.generative:GRConvNetTask",
+}
+
+
+def task_class(net: str) -> type[Task]:
+    module, _, name = NETS[net].partition(":")
+    return getattr(importlib.import_module(module), name)

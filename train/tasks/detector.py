@@ -1,0 +1,135 @@
+"""The detector: torchvision's Mask R-CNN with two classes (background, graspable object).
+
+Validation: box and mask AP@0.5 and AP@[.5:.95] by torchmetrics' MeanAveragePrecision (pycocotools backend).
+"""
+
+from __future__ import annotations
+
+import typing
+from dataclasses import dataclass, field
+
+from torch import nn
+from torchmetrics.detection import MeanAveragePrecision
+
+from train.config import RunConfig
+from train.data.detector import DETECTOR_HEIGHT_SCALE, DetectorScenes
+from train.data.items import samples_of
+from train.data.reader import Reader
+from train.models.detector import build_detector
+from train.tasks.base import Task
+
+LOSSES = ("loss_classifier", "loss_box_reg", "loss_mask", "loss_objectness", "loss_rpn_box_reg")
+AP_KEYS = {"box_ap50": "bbox_map_50", "box_ap": "bbox_map", "mask_ap50": "segm_map_50", "mask_ap": "segm_map"}
+
+
+@dataclass
+class DetectorConfig(RunConfig):
+    backbone: str = "resnet50_fpn"
+    input: str = "rgb"
+    image_size: list[int] = field(default_factory=list)
+    norm: str = "batch"
+    trainable_layers: int = 5
+    returned_layers: list[int] = field(default_factory=list)
+    fpn_channels: int = 256
+    anchor_sizes: list[list[int]] = field(default_factory=list)
+    rpn_pre_nms_top_n_train: int = 2000
+    rpn_post_nms_top_n_train: int = 2000
+    rpn_pre_nms_top_n_test: int = 1000
+    rpn_post_nms_top_n_test: int = 1000
+    box_batch_size_per_image: int = 512
+    box_detections_per_img: int = 100
+    weights: str = ""
+    flips: bool = True
+    min_object_pixels: int = 20
+    mask_threshold: float = 0.5
+    batch_size: int = 2
+    best_metric: str = "box_ap50"
+
+    CHOICES: typing.ClassVar[dict[str, tuple[str, ...]]] = {
+        "input": ("rgb", "rgbd"),
+        "norm": ("batch", "group"),
+        "backbone": ("resnet50_fpn", "resnet18_fpn", "resnet34_fpn", "mobilenet_v3_fpn"),
+    }
+
+
+def to_device(images, targets, device):
+    images = [im.to(device, non_blocking=True) for im in images]
+    targets = [{k: v.to(device, non_blocking=True) for k, v in t.items()} for t in targets]
+    return images, targets
+
+
+class DetectorTask(Task):
+    name = "detector"
+    Config = DetectorConfig
+    train_metrics = ("loss", *LOSSES)
+    val_metrics = tuple(AP_KEYS)
+    best = ("box_ap50", "max")
+
+    def model(self) -> nn.Module:
+        c = self.config
+        size = c.image_size or None
+        return build_detector(
+            c.backbone,
+            in_channels=4 if c.input == "rgbd" else 3,
+            norm=c.norm,
+            trainable_layers=c.trainable_layers,
+            returned_layers=tuple(c.returned_layers) or None,
+            fpn_channels=c.fpn_channels,
+            anchor_sizes=tuple(tuple(a) for a in c.anchor_sizes) or None,
+            min_size=min(size) if size else 800,
+            max_size=max(size) if size else 1333,
+            rpn_pre_nms_top_n_train=c.rpn_pre_nms_top_n_train,
+            rpn_post_nms_top_n_train=c.rpn_post_nms_top_n_train,
+            rpn_pre_nms_top_n_test=c.rpn_pre_nms_top_n_test,
+            rpn_post_nms_top_n_test=c.rpn_post_nms_top_n_test,
+            box_batch_size_per_image=c.box_batch_size_per_image,
+            box_detections_per_img=c.box_detections_per_img,
+            weights=c.weights or None,
+        )
+
+    def datasets(self):
+        reader = Reader(self.selection.files)
+        train = DetectorScenes(reader, samples_of(self.selection, "train"), self.config, augment=True)
+        val = DetectorScenes(reader, samples_of(self.selection, "val"), self.config, augment=False)
+        return train, val
+
+    def collate(self, batch):
+        return tuple(zip(*batch, strict=True))
+
+    def loss(self, model, batch, device):
+        images, targets = to_device(*batch, device)
+        losses = model(images, targets)
+        total = sum(losses.values())
+        return total, {k: float(losses[k].detach()) for k in LOSSES if k in losses}
+
+    def validate(self, model, batches, device):
+        metric = MeanAveragePrecision(iou_type=("bbox", "segm"), backend="pycocotools")
+        for images, targets in batches:
+            outputs = model([im.to(device) for im in images])
+            preds = [
+                {
+                    "boxes": o["boxes"].float().cpu(),
+                    "scores": o["scores"].float().cpu(),
+                    "labels": o["labels"].cpu(),
+                    "masks": (o["masks"][:, 0] > self.config.mask_threshold).cpu(),
+                }
+                for o in outputs
+            ]
+            truth = [
+                {"boxes": t["boxes"], "labels": t["labels"], "masks": t["masks"].bool()} for t in targets
+            ]
+            metric.update(preds, truth)
+        result = metric.compute()
+        return {name: float(result[key]) for name, key in AP_KEYS.items()}
+
+    def conventions(self):
+        c = self.config
+        return {
+            "input": c.input,
+            "image_size": list(c.image_size),
+            "rgb": "rgb / 255",
+            "height": f"median depth of the image minus depth_filled, divided by {DETECTOR_HEIGHT_SCALE} m, "
+            "clamped to [-1, 3]",
+            "mask_threshold": c.mask_threshold,
+            "classes": ["background", "object"],
+        }
