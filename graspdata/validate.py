@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Iterator
+from datetime import datetime, timedelta
 from pathlib import Path
 
 import h5py
@@ -15,7 +16,17 @@ from graspdata.geometry import angle_bin, angle_diff, corners_to_params
 from graspdata.labels import QUALITY_MODES, label_maps
 
 MAX_PER_CHECK = 20
-ROOT_ATTRS = ("format", "format_version", "created", "producer", "image_size", "depth_kind", "quality_mode")
+ROOT_ATTRS = (
+    "format",
+    "format_version",
+    "created",
+    "producer",
+    "image_size",
+    "depth_kind",
+    "quality_mode",
+    "angle_bins",
+    "sources",
+)
 PIXEL_TOL = 1e-2
 ANGLE_TOL = 1e-3
 
@@ -45,8 +56,13 @@ class _Checker:
         ):
             for problem in check():
                 yield from self._capped(check.__name__, problem)
-            if check in (self.sample_arrays, self.grasp_arrays) and self.counts:
-                return
+            if (check in (self.sample_arrays, self.grasp_arrays) and self.counts) or not self.size_ok:
+                return  # the per-sample checks need sound arrays and an image size
+
+    @property
+    def size_ok(self) -> bool:
+        size = self.f.attrs.get("image_size")
+        return isinstance(size, list) and len(size) == 2 and all(isinstance(x, int) and x > 0 for x in size)
 
     def _capped(self, check: str, problem: str) -> Iterator[str]:
         n = self.counts.get(check, 0) + 1
@@ -67,12 +83,21 @@ class _Checker:
             yield f"/: depth_kind {self.f.attrs.get('depth_kind')!r} not one of {DEPTH_KINDS}"
         if self.f.attrs.get("quality_mode") not in QUALITY_MODES:
             yield f"/: quality_mode {self.f.attrs.get('quality_mode')!r} not one of {QUALITY_MODES}"
-        if attrs.get("angle_bins") != 180:
+        if "angle_bins" in attrs and attrs["angle_bins"] != 180:
             yield f"/: angle_bins is {attrs.get('angle_bins')}, expected 180"
-        if len(self.f.attrs.get("image_size", [])) != 2:
-            yield "/: image_size must be [H, W]"
-        if not isinstance(self.f.attrs.get("sources"), list):
-            yield "/: sources must be a JSON list"
+        yield from self._root_values()
+
+    def _root_values(self) -> Iterator[str]:
+        """image_size, created, producer and sources hold what FORMAT.md says (when present)."""
+        attrs = self.h5.attrs
+        if "image_size" in attrs and not self.size_ok:
+            yield f"/: image_size must be [H, W], two positive integers, not {self.f.attrs['image_size']!r}"
+        if "created" in attrs and not _utc_iso(self.f.attrs["created"]):
+            yield f"/: created {self.f.attrs['created']!r} is not a UTC ISO 8601 time"
+        if "producer" in attrs and not _text(self.f.attrs["producer"]):
+            yield "/: producer must be a non-empty string"
+        if "sources" in attrs:
+            yield from _source_problems(attrs["sources"])
 
     def sample_arrays(self) -> Iterator[str]:
         samples = self.h5["samples"]
@@ -96,11 +121,20 @@ class _Checker:
         for name, ds in samples.items():
             if name not in SAMPLE_FIELDS and ds.shape[:1] != (n,):
                 yield f"/samples/{name}: first axis {ds.shape[:1]}, expected ({n},)"
+        yield from self._field_attributes()
         ids = self.f.ids
         if len(set(ids)) != len(ids):
             yield "/samples/id: ids are not unique"
         if any(not s for s in ids):
             yield "/samples/id: empty id"
+
+    def _field_attributes(self) -> Iterator[str]:
+        """depth's units ("m") and instance_mask's method (any name), where the arrays are (/lazy if lazy)."""
+        for name, key in (("depth", "units"), ("instance_mask", "method")):
+            path = next((p for p in (f"samples/{name}", f"lazy/{name}") if p in self.h5), None)
+            value = None if path is None else _decode_attr(self.h5[path].attrs.get(key))
+            if path is not None and not (value == "m" if key == "units" else _text(value)):
+                yield f"/{path}: attribute {key!r} is {value!r}"
 
     def grasp_arrays(self) -> Iterator[str]:
         g = self.h5["grasps"]
@@ -140,6 +174,7 @@ class _Checker:
             & (derived[:, 3] > 1e-3),
             "angle_bin differs from theta": g["angle_bin"][:] != angle_bin(stored[:, 2]),
             "non-finite score": ~np.isfinite(g["score"][:]),
+            "instance below -1": g["instance"][:] < -1,
         }
         for what, bad in checks.items():
             for i in np.flatnonzero(bad)[:MAX_PER_CHECK]:
@@ -187,9 +222,15 @@ class _Checker:
         if group is None:
             return
         n = len(self.f)
-        for name in ("reviewed", "flagged", "note"):
+        for name, dtype, kind in (
+            ("reviewed", np.bool_, "bool"),
+            ("flagged", np.bool_, "bool"),
+            ("note", STR, "str"),
+        ):
             if name in group and group[name].shape != (n,):
                 yield f"/annotations/{name}: shape {group[name].shape}, expected ({n},)"
+            if name in group and not _same_dtype(group[name].dtype, dtype):
+                yield f"/annotations/{name}: dtype {group[name].dtype}, expected {kind}"
         log = group.get("log")
         if log is not None and len({ds.shape for ds in log.values()}) > 1:
             yield "/annotations/log: its arrays differ in length"
@@ -199,10 +240,40 @@ class _Checker:
             yield "/log: missing"
         elif not _same_dtype(self.h5["log"].dtype, STR):
             yield "/log: must be strings"
-        try:
-            json.loads(self.h5.attrs.get("sources", "[]"))
-        except (TypeError, ValueError):
-            yield "/: sources is not valid JSON"
+
+
+def _source_problems(raw) -> Iterator[str]:
+    """The `sources` attribute: JSON text of a list of objects, each naming its kind."""
+    raw = _decode_attr(raw)
+    if not isinstance(raw, str):
+        yield f"/: sources must be JSON text, not {type(raw).__name__}"
+        return
+    try:
+        sources = json.loads(raw)
+    except ValueError as exc:
+        yield f"/: sources is not valid JSON ({exc})"
+        return
+    if not isinstance(sources, list):
+        yield f"/: sources must be a JSON list, not {type(sources).__name__}"
+        return
+    for i, source in enumerate(sources):
+        if not (isinstance(source, dict) and _text(source.get("kind"))):
+            yield f"/: sources[{i}] must be an object with a 'kind' string"
+
+
+def _utc_iso(value) -> bool:
+    try:
+        return datetime.fromisoformat(value).utcoffset() == timedelta(0)
+    except (TypeError, ValueError):
+        return False
+
+
+def _decode_attr(value):
+    return value.decode() if isinstance(value, bytes) else value
+
+
+def _text(value) -> bool:
+    return isinstance(value, str) and bool(value)
 
 
 def _same_dtype(actual: np.dtype, expected) -> bool:
