@@ -1,0 +1,190 @@
+"""Predictions files: the streaming writer (ranking, atomic rename) and the checking reader."""
+
+from __future__ import annotations
+
+import h5py
+import numpy as np
+import pytest
+
+from evaluate import predictions as pred_mod
+from evaluate.predictions import FORMAT_NAME, PredictionWriter, read_predictions
+from graspdata.errors import FormatError, GraspDataError
+from tests.factories import make_file
+
+ATTRS = {"model": "bundles/cascade", "data": "data/cornell.h5", "split": "image/test", "options": {"top": 5}}
+
+
+def _rect(cx: float, theta: float = 0.5) -> list[float]:
+    return [cx, 40.0, theta, 30.0, 10.0]
+
+
+def _write(path, samples=None, attrs=ATTRS):
+    samples = samples or {"a/1": ([_rect(10), _rect(20), _rect(30)], [0.2, 0.9, 0.5]), "a/2": ([], [])}
+    with PredictionWriter(path, attrs) as writer:
+        for sample_id, (params, scores) in samples.items():
+            writer.add(sample_id, params, scores)
+    return path
+
+
+def test_round_trip_ranks_best_first_and_keeps_attrs(tmp_path):
+    pred = read_predictions(_write(tmp_path / "p.h5"))
+    assert pred.sample_id == ["a/1", "a/2"]
+    assert pred.offsets.tolist() == [0, 3, 3] and pred.counts.tolist() == [3, 0]
+    assert pred.score.tolist() == pytest.approx([0.9, 0.5, 0.2])
+    assert pred.params[:, 0].tolist() == [20, 30, 10]  # the params follow their scores
+    assert pred.rank.tolist() == [0, 1, 2] and pred.row_sample.tolist() == [0, 0, 0]
+    assert pred.params.dtype == np.float32 and pred.score.dtype == np.float32
+    attrs = pred.attrs
+    assert attrs["format"] == FORMAT_NAME and attrs["format_version"] == 1
+    assert attrs["model"] == "bundles/cascade" and attrs["data"] == "data/cornell.h5"
+    assert attrs["split"] == "image/test" and attrs["options"] == {"top": 5}
+    assert attrs["producer"].startswith("graspkit ") and attrs["created"].endswith("+00:00")
+    params, scores = pred.grasps(1)
+    assert params.shape == (0, 5) and scores.shape == (0,)
+
+
+def test_ties_keep_the_given_order_and_theta_is_reduced(tmp_path):
+    samples = {"s": ([_rect(1, -0.25), _rect(2, np.pi + 0.5), _rect(3, np.pi - 1e-9)], [0.5, 0.5, 0.5])}
+    pred = read_predictions(_write(tmp_path / "p.h5", samples))
+    assert pred.params[:, 0].tolist() == [1, 2, 3]
+    assert pred.params[:, 2] == pytest.approx([np.pi - 0.25, 0.5, 0.0], abs=1e-6)
+    assert (pred.params[:, 2] < np.pi).all()
+
+
+def test_streams_in_blocks(tmp_path, monkeypatch):
+    monkeypatch.setattr(pred_mod, "_FLUSH_EVERY", 2)
+    samples = {f"s/{i}": ([_rect(i)] * (i % 3), list(range(i % 3))) for i in range(7)}
+    pred = read_predictions(_write(tmp_path / "p.h5", samples))
+    assert pred.sample_id == list(samples) and pred.counts.tolist() == [i % 3 for i in range(7)]
+    assert pred.params[:, 0].tolist() == [1, 2, 2, 4, 5, 5]
+
+
+def test_an_exception_leaves_nothing_at_the_path(tmp_path):
+    path = tmp_path / "p.h5"
+    with pytest.raises(RuntimeError), PredictionWriter(path, ATTRS) as writer:
+        writer.add("a/1", [_rect(1)], [1.0])
+        raise RuntimeError("model crashed")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_nothing_is_visible_until_close(tmp_path):
+    path = tmp_path / "p.h5"
+    writer = PredictionWriter(path, ATTRS)
+    writer.add("a/1", [_rect(1)], [1.0])
+    assert not path.exists() and writer.tmp.exists()
+    writer.close()
+    assert path.exists() and not writer.tmp.exists() and len(read_predictions(path)) == 1
+
+
+@pytest.mark.parametrize(
+    "sample_id, params, scores, message",
+    [
+        ("", [_rect(1)], [1.0], "non-empty string"),
+        ("a/1", [_rect(1)[:4]], [1.0], r"expected \(K, 5\)"),
+        ("a/1", [_rect(1)], [1.0, 2.0], r"expected \(K, 5\)"),
+        ("a/1", [[np.nan, 1, 0, 1, 1]], [1.0], "non-finite"),
+        ("a/1", [_rect(1)], [np.inf], "non-finite"),
+        ("a/1", [[1, 1, 0, -1, 1]], [1.0], "negative opening or jaw"),
+    ],
+)
+def test_writer_refuses_bad_grasps(tmp_path, sample_id, params, scores, message):
+    with PredictionWriter(tmp_path / "p.h5", ATTRS) as writer, pytest.raises(ValueError, match=message):
+        writer.add(sample_id, params, scores)
+
+
+def test_writer_refuses_a_repeated_id(tmp_path):
+    with PredictionWriter(tmp_path / "p.h5", ATTRS) as writer:
+        writer.add("a/1", [_rect(1)], [1.0])
+        with pytest.raises(ValueError, match="already added"):
+            writer.add("a/1", [_rect(2)], [1.0])
+
+
+def _edit(path, fn):
+    with h5py.File(path, "r+") as h5:
+        fn(h5)
+    return path
+
+
+def _replace(name, value):
+    def edit(h5):
+        del h5["predictions"][name]
+        h5["predictions"].create_dataset(name, data=value)
+
+    return edit
+
+
+def _set_row(name, row, column, value):
+    def edit(h5):
+        data = h5["predictions"][name][()]
+        if column is None:
+            data[row] = value
+        else:
+            data[row, column] = value
+        h5["predictions"][name][...] = data
+
+    return edit
+
+
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (lambda h5: h5.attrs.__setitem__("format", "other"), "not a predictions file"),
+        (
+            lambda h5: h5.attrs.__setitem__("format_version", 2),
+            "predictions format version 2 is not supported",
+        ),
+        (lambda h5: h5.__delitem__("predictions/score"), "missing /predictions/score"),
+        (
+            _replace("params", np.zeros((3, 4), np.float32)),
+            r"/predictions/params has shape \(3, 4\); expected \(3, 5\)",
+        ),
+        (
+            _replace("offsets", np.array([0, 2], np.int64)),
+            r"/predictions/offsets has shape \(2,\); expected \(3,\)",
+        ),
+        (
+            _replace("offsets", np.array([0, 2, 2], np.int64)),
+            "must start at 0, never decrease and end at M=3",
+        ),
+        (_replace("offsets", np.array([0, 3.0, 3.0])), "offsets has dtype float64"),
+        (_replace("sample_id", np.array(["a/1", "a/1"], dtype=object)), "holds 'a/1' twice"),
+        (_set_row("params", 1, 0, np.nan), r"params row 1 \(sample 'a/1'\): non-finite params"),
+        (_set_row("params", 2, 2, 3.5), r"row 2 \(sample 'a/1'\): theta outside \[0, pi\)"),
+        (_set_row("params", 0, 4, -2.0), "a negative opening or jaw"),
+        (_set_row("score", 2, None, np.nan), "a non-finite score"),
+        (_set_row("score", 2, None, 5.0), r"score row 2 \(sample 'a/1'\): scores not in descending order"),
+    ],
+)
+def test_reader_errors_are_one_line(tmp_path, edit, message):
+    path = _edit(_write(tmp_path / "p.h5"), edit)
+    with pytest.raises(FormatError, match=message) as info:
+        read_predictions(path)
+    assert "\n" not in str(info.value) and str(info.value).startswith(str(path))
+
+
+def test_reader_knows_other_files(tmp_path):
+    data = make_file(tmp_path / "data.h5", n=1)
+    with pytest.raises(FormatError, match="it is a unified grasp data file: pass it as --data"):
+        read_predictions(data)
+    (tmp_path / "text.h5").write_text("hello")
+    with pytest.raises(FormatError, match="not an HDF5 file"):
+        read_predictions(tmp_path / "text.h5")
+    with pytest.raises(GraspDataError, match="no such file"):
+        read_predictions(tmp_path / "absent.h5")
+
+
+def test_files_from_other_programs_are_read_by_their_layout(tmp_path):
+    """The layout is the spec: a file written with plain h5py (fixed-width ids, float64, int32) is read."""
+    path = tmp_path / "other.h5"
+    with h5py.File(path, "w") as h5:
+        h5.attrs.update(
+            {"format": FORMAT_NAME, "format_version": 1, "model": "my-net", "options": "free text"}
+        )
+        group = h5.create_group("predictions")
+        group["sample_id"] = np.array([b"x/1", b"x/2"])
+        group["offsets"] = np.array([0, 1, 3], np.int32)
+        group["params"] = np.array([_rect(1), _rect(2), _rect(3)], np.float64)
+        group["score"] = np.array([0.3, 0.8, 0.1])
+    pred = read_predictions(path)
+    assert pred.sample_id == ["x/1", "x/2"] and pred.counts.tolist() == [1, 2]
+    assert pred.attrs["options"] == "free text" and pred.params.dtype == np.float32
