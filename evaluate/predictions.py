@@ -32,8 +32,10 @@ _CHUNK = 4096
 
 
 def _attr_value(value: Any) -> Any:
-    """Root attributes are strings or numbers; mappings and lists are stored as JSON text."""
-    return json.dumps(value, sort_keys=True) if isinstance(value, (Mapping, list, tuple)) else value
+    """Root attributes are strings or numbers; mappings and lists are stored as JSON text, paths as text."""
+    if isinstance(value, (Mapping, list, tuple)):
+        return json.dumps(value, sort_keys=True, default=str)
+    return str(value) if isinstance(value, Path) else value
 
 
 def _clean(sample_id: str, params: Any, scores: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -78,6 +80,13 @@ class PredictionWriter:
             self.h5 = h5py.File(self.tmp, "w")
         except OSError as exc:
             raise GraspDataError(f"cannot write output ({exc.strerror or exc})", self.path) from None
+        try:
+            self._create(attrs)
+        except BaseException:
+            self.abort()
+            raise
+
+    def _create(self, attrs: Mapping[str, Any]) -> None:
         root = self.h5.attrs
         root["format"] = FORMAT_NAME
         root["format_version"] = FORMAT_VERSION

@@ -67,6 +67,19 @@ def test_an_exception_leaves_nothing_at_the_path(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_a_bad_attribute_leaves_nothing_at_the_path(tmp_path):
+    with pytest.raises(TypeError):
+        PredictionWriter(tmp_path / "p.h5", {"model": None})
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_paths_and_mappings_are_stored_as_text(tmp_path):
+    attrs = {"model": tmp_path / "bundle", "data": "d.h5", "options": {"out": tmp_path, "top": 2}}
+    pred = read_predictions(_write(tmp_path / "p.h5", attrs=attrs))
+    assert pred.attrs["model"] == str(tmp_path / "bundle")
+    assert pred.attrs["options"] == {"out": str(tmp_path), "top": 2}
+
+
 def test_nothing_is_visible_until_close(tmp_path):
     path = tmp_path / "p.h5"
     writer = PredictionWriter(path, ATTRS)
