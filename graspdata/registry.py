@@ -1,13 +1,16 @@
 """datasets.yaml: the registry of named datasets (kind, source, output, conversion options, splits).
 
 The schema is in docs/datasets.md. Every problem is one line naming the yaml file and the key, e.g.
-`datasets.yaml: datasets.jacquard.splits[0].folds: folds must be an integer >= 2, not 1`.
+`datasets.yaml: datasets.jacquard.splits[0].folds: folds must be an integer >= 2, not 1`. `path` and
+`output` may name environment variables, `${VAR}` or `${VAR:-default}` (the default when VAR is unset or
+empty), so an entry can point where each user keeps a dataset.
 """
 
 from __future__ import annotations
 
+import os
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +26,7 @@ REQUIRED_KEYS = ("kind", "path", "output")
 SPLIT_KEYS = {"kind", "seed", "folds", "fractions", "name"}
 RESERVED_OPTIONS = {"src", "o", "output", "h", "help"}
 _NAME = re.compile(r"[A-Za-z0-9_.-]+")
+_VARIABLE = re.compile(r"\$\{([A-Za-z_][A-Za-z0-9_]*)(?::-([^}]*))?\}")
 _SCALAR = (str, int, float, bool)
 
 
@@ -37,6 +41,25 @@ class Dataset:
     options: dict[str, Any]
     splits: tuple[SplitSpec, ...]
     registry: Path
+    path_variables: tuple[str, ...] = ()  # the environment variables `path` names
+    root_given: bool = False  # `path` comes from --root
+
+    def with_path(self, path: Path) -> Dataset:
+        """The entry with another source folder (`convert --dataset NAME --root DIR`)."""
+        return replace(self, path=path.absolute(), path_variables=(), root_given=True)
+
+    def check_source(self) -> None:
+        """A one-line GraspDataError naming the source folder and how to point at it, unless it exists."""
+        if self.path.is_dir():
+            return
+        if self.root_given:
+            raise GraspDataError(f"datasets.{self.name}: --root {self.path}: no such folder", self.registry)
+        how = [f"set {var}=DIR" for var in self.path_variables] + ["give --root DIR"]
+        raise GraspDataError(
+            f"datasets.{self.name}.path: no source folder {self.path} (put the dataset there, "
+            f"{' or '.join(how)}; see docs/datasets.md)",
+            self.registry,
+        )
 
     def flags(self) -> list[str]:
         """The options as the converter's command-line flags: {depth: stereo} -> ['--depth=stereo']."""
@@ -129,15 +152,35 @@ class _Parser:
             value = entry.get(field)
             if not isinstance(value, str) or not value.strip():
                 raise self.fail(f"{key}.{field}", "required, a non-empty string")
+        path, variables = self.expand(entry["path"], f"{key}.path")
+        output, _ = self.expand(entry["output"], f"{key}.output")
         return Dataset(
             name=name,
             kind=entry["kind"],
-            path=(self.base / entry["path"]).resolve(),
-            output=(self.base / entry["output"]).resolve(),
+            path=(self.base / path).resolve(),
+            output=(self.base / output).resolve(),
             options=self.options(entry.get("options") or {}, f"{key}.options"),
             splits=self.splits(entry.get("splits") or [], f"{key}.splits"),
             registry=self.path,
+            path_variables=variables,
         )
+
+    def expand(self, value: str, key: str) -> tuple[str, tuple[str, ...]]:
+        """`value` with each ${VAR} or ${VAR:-default} replaced, and the names of the variables."""
+        if "${" in _VARIABLE.sub("", value):
+            raise self.fail(key, f"malformed ${{...}} in {value!r} (write ${{VAR}} or ${{VAR:-DEFAULT}})")
+
+        def substitute(match: re.Match) -> str:
+            name, default = match.groups()
+            if os.environ.get(name):
+                return os.environ[name]
+            if default is None:
+                raise self.fail(
+                    key, f"environment variable {name} is not set (or write ${{{name}:-DEFAULT}})"
+                )
+            return default
+
+        return _VARIABLE.sub(substitute, value), tuple(m.group(1) for m in _VARIABLE.finditer(value))
 
     def options(self, options: Any, key: str) -> dict[str, Any]:
         options = self.mapping(options, key)

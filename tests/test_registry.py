@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import cv2
@@ -21,14 +22,48 @@ from graspdata.validate import validate_file
 REPO = Path(__file__).resolve().parents[1]
 
 
-def test_shipped_registry() -> None:
+@pytest.fixture
+def no_dataset_variables(monkeypatch: pytest.MonkeyPatch) -> None:
+    for name in ("GRASPKIT_CORNELL", "GRASPKIT_JACQUARD"):
+        monkeypatch.delenv(name, raising=False)
+
+
+def test_shipped_registry(no_dataset_variables) -> None:
+    """`cornell` and `jacquard` are the full datasets, where a user keeps them; the -dev entries the subset."""
     registry = load_registry(REPO / "datasets.yaml")
-    assert list(registry) == ["cornell", "jacquard", "sim-demo"]
-    assert registry["cornell"].path == (REPO.parent / "shared/realdata/cornell").resolve()
-    assert registry["jacquard"].path == (REPO.parent / "shared/realdata/jacquard").resolve()
+    assert list(registry) == ["cornell", "jacquard", "cornell-dev", "jacquard-dev", "sim-demo"]
+    for name in ("cornell", "jacquard"):
+        full, dev = registry[name], registry[f"{name}-dev"]
+        assert full.path == (REPO / "data/raw" / name).resolve()
+        assert full.path_variables == (f"GRASPKIT_{name.upper()}",)
+        assert (
+            dev.path == (REPO.parent / "shared/realdata" / name).resolve() and dev.kind == full.kind == name
+        )
+        assert (full.output, dev.output) == (REPO / f"data/{name}.h5", REPO / f"data/{name}-dev.h5")
     sim = registry["sim-demo"]
     assert (sim.kind, sim.path, sim.output) == ("sim", REPO / "demo/capture", REPO / "demo/sim.h5")
-    assert SplitSpec("object", 0, folds=4) in registry["jacquard"].splits
+    assert SplitSpec("object", 0, folds=4) in registry["jacquard-dev"].splits
+    assert SplitSpec("object", 0, folds=5) in registry["jacquard"].splits
+
+
+def test_shipped_full_entries_follow_their_variables(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    monkeypatch.setenv("GRASPKIT_CORNELL", str(tmp_path / "Cornell"))
+    monkeypatch.setenv("GRASPKIT_JACQUARD", "")  # empty: the default, as in the shell's ${VAR:-default}
+    registry = load_registry(REPO / "datasets.yaml")
+    assert registry["cornell"].path == tmp_path / "Cornell"
+    assert registry["jacquard"].path == (REPO / "data/raw/jacquard").resolve()
+
+
+def test_absent_full_dataset_says_where_and_how(no_dataset_variables, monkeypatch, tmp_path, capsys) -> None:
+    monkeypatch.setenv("GRASPKIT_CORNELL", str(tmp_path / "nowhere"))
+    assert (
+        main(["convert", "--dataset", "cornell", "--registry", str(REPO / "datasets.yaml"), "--quiet"]) == 2
+    )
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and f"datasets.cornell.path: no source folder {tmp_path / 'nowhere'}" in err
+    assert "set GRASPKIT_CORNELL=DIR or give --root DIR" in err
+    assert main(["datasets", "--registry", str(REPO / "datasets.yaml")]) == 0
+    assert "source missing (set GRASPKIT_CORNELL or convert with --root DIR)" in capsys.readouterr().out
 
 
 def test_shipped_options_parse_with_their_converters() -> None:
@@ -222,6 +257,44 @@ def test_split_failure_keeps_the_conversion(tmp_path: Path, capsys) -> None:
     assert [p.name for p in out.parent.iterdir()] == ["jq.h5"]
 
 
+def test_environment_variables_in_paths(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    body = "version: 1\ndatasets:\n  d:\n    kind: jacquard\n    path: %s\n    output: ${OUT_DIR:-out}/d.h5\n"
+    monkeypatch.delenv("OUT_DIR", raising=False)
+    monkeypatch.delenv("JQ_ROOT", raising=False)
+    entry = load_registry(write_registry(tmp_path, body % "${JQ_ROOT:-raw/jq}"))["d"]
+    assert (entry.path, entry.output, entry.path_variables) == (
+        tmp_path / "raw/jq",
+        tmp_path / "out/d.h5",
+        ("JQ_ROOT",),
+    )
+    monkeypatch.setenv("JQ_ROOT", "/data/Jacquard")
+    monkeypatch.setenv("OUT_DIR", "results")  # relative values are relative to the yaml file, as every path
+    entry = load_registry(write_registry(tmp_path, body % "${JQ_ROOT}"))["d"]
+    assert (entry.path, entry.output) == (Path("/data/Jacquard"), tmp_path / "results/d.h5")
+    monkeypatch.delenv("JQ_ROOT")
+    for path, message in [
+        (
+            "${JQ_ROOT}",
+            "datasets.d.path: environment variable JQ_ROOT is not set (or write ${JQ_ROOT:-DEFAULT})",
+        ),
+        ("${JQ_ROOT:-a", "datasets.d.path: malformed ${...} in '${JQ_ROOT:-a'"),
+    ]:
+        with pytest.raises(GraspDataError, match=re.escape(message)):
+            load_registry(write_registry(tmp_path, body % path))
+
+
+def test_root_overrides_the_entry_path(tmp_path: Path, capsys) -> None:
+    registry = jacquard_registry(tmp_path, "[]")
+    registry.write_text(registry.read_text().replace("path: jq", "path: elsewhere"))
+    assert convert_dataset(registry) == 2
+    assert "datasets.jq.path: no source folder" in capsys.readouterr().err
+    assert convert_dataset(registry, "--root", str(tmp_path / "jq")) == 0
+    with GraspFile(tmp_path / "out/jq.h5") as f:
+        assert len(f) == 6 and f.attrs["sources"][0]["root"] == str(tmp_path / "jq")
+    assert convert_dataset(registry, "--root", str(tmp_path / "none")) == 2
+    assert f"datasets.jq: --root {tmp_path / 'none'}: no such folder" in capsys.readouterr().err
+
+
 def test_convert_dataset_refusals(tmp_path: Path, capsys) -> None:
     registry = jacquard_registry(tmp_path, "[]")
     assert main(["convert", "--dataset", "nope", "--registry", str(registry)]) == 2
@@ -229,7 +302,9 @@ def test_convert_dataset_refusals(tmp_path: Path, capsys) -> None:
     assert main(["convert", "--dataset", "jq", "jacquard", "src", "-o", "x.h5"]) == 2
     assert "not both" in capsys.readouterr().err
     assert main(["convert", "--limit", "2", "jacquard", "src", "-o", "x.h5"]) == 2
-    assert "put them after KIND" in capsys.readouterr().err
+    assert "put the flags after KIND" in capsys.readouterr().err
+    assert main(["convert", "--root", "src", "jacquard", "src", "-o", "x.h5"]) == 2
+    assert "--root before KIND apply to --dataset" in capsys.readouterr().err
     unknown = write_registry(tmp_path, "version: 1\ndatasets:\n  jq: {kind: laser, path: a, output: b.h5}\n")
     assert main(["convert", "--dataset", "jq", "--registry", str(unknown)]) == 2
     assert "datasets.jq.kind: no converter 'laser'" in capsys.readouterr().err

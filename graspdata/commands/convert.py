@@ -74,6 +74,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     override.add_argument("--limit", dest="dataset_limit", type=int, metavar="N", help="first N samples only")
     override.add_argument("--quiet", dest="dataset_quiet", action="store_true", help="no progress bar")
+    override.add_argument("--root", dest="dataset_root", type=Path, metavar="DIR", help="the source folder")
     kinds = parser.add_subparsers(dest="kind", metavar="KIND")
     for kind, module in converter_modules().items():
         kparser = kinds.add_parser(kind, help=module.__doc__.splitlines()[0])
@@ -92,6 +93,7 @@ _ARGPARSE = {
     "dataset_workers",
     "dataset_limit",
     "dataset_quiet",
+    "dataset_root",
 }
 
 
@@ -116,9 +118,10 @@ def _overrides(args: argparse.Namespace) -> list[str]:
 
 
 def _refuse_overrides(args: argparse.Namespace) -> None:
-    if _overrides(args):
+    if _overrides(args) or args.dataset_root is not None:
         raise GraspDataError(
-            "--workers, --limit and --quiet before KIND apply to --dataset; put them after KIND"
+            "--workers, --limit, --quiet and --root before KIND apply to --dataset; with KIND, give SRC "
+            "and put the flags after KIND"
         )
 
 
@@ -146,6 +149,7 @@ def entry_arguments(module, entry: Dataset, overrides: list[str]) -> argparse.Na
 
 def _run_dataset(args: argparse.Namespace) -> int:
     entry = get_dataset(args.registry, args.dataset)
+    entry = entry if args.dataset_root is None else entry.with_path(args.dataset_root)
     modules = converter_modules()
     if entry.kind not in modules:
         raise GraspDataError(
@@ -153,6 +157,7 @@ def _run_dataset(args: argparse.Namespace) -> int:
             entry.registry,
         )
     module = modules[entry.kind]
+    entry.check_source()
     kargs = entry_arguments(module, entry, _overrides(args))
     out = Path(kargs.output)
     check_writable(out)

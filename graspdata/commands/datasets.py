@@ -28,6 +28,7 @@ def describe(entry: Dataset, kinds: set[str]) -> dict:
         "converter": entry.kind in kinds,
         "path": str(entry.path),
         "path_exists": entry.path.is_dir(),
+        "path_variables": list(entry.path_variables),
         "output": str(entry.output),
         "converted": entry.output.is_file(),
         "options": entry.options,
@@ -45,7 +46,7 @@ def _run(args: argparse.Namespace) -> int:
     for r in rows:
         state = [
             "" if r["converter"] else "no converter yet",
-            "" if r["path_exists"] else "source missing",
+            "" if r["path_exists"] else _missing(r["path_variables"]),
             "converted" if r["converted"] else "not converted",
         ]
         print(
@@ -55,3 +56,9 @@ def _run(args: argparse.Namespace) -> int:
             f"{'':<{width}}  {', '.join(s for s in state if s)}; splits: {', '.join(r['splits']) or 'none'}"
         )
     return 0
+
+
+def _missing(variables: list[str]) -> str:
+    """How `graspdata datasets` says that an entry's source folder is absent, and how to point at it."""
+    how = " or ".join([f"set {var}" for var in variables] + ["convert with --root DIR"])
+    return f"source missing ({how})"
