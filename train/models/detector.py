@@ -131,7 +131,7 @@ def _coco_state(backbone: str, in_channels: int) -> dict[str, Tensor]:
         raise ModelConfigError(f"weights 'torchvision' exist for resnet50_fpn only, not {backbone}")
     try:
         state = MaskRCNN_ResNet50_FPN_Weights.COCO_V1.get_state_dict(progress=True, check_hash=True)
-    except OSError as exc:
+    except (OSError, RuntimeError) as exc:  # offline, or a download that fails its hash check
         raise GraspDataError(
             f"cannot download torchvision's COCO weights ({exc}); offline, pass weights: PATH to a state dict"
         ) from None
