@@ -1,9 +1,10 @@
-"""Row writes into one-row-per-chunk HDF5 datasets, with gzip chunks compressed in threads.
+"""Chunks written and read around HDF5's own filter pipeline: rows compressed in threads, chunks inflated here.
 
 HDF5 compresses inside h5py's lock, one chunk after another, with zlib. Here each chunk goes through the
 same filters as HDF5's own (byte shuffle, then deflate) but deflated by ISA-L (python-isal: the same zlib
 stream format, 4-10x faster at level 1), optionally in a thread pool (both release the GIL), and is stored with
-`write_direct_chunk`, so plain h5py reads the file exactly as if HDF5 had written it.
+`write_direct_chunk`, so plain h5py reads the file exactly as if HDF5 had written it. Readers inflate chunks
+the same way (`read_direct_chunk`, then ISA-L), about twice as fast as HDF5's own read.
 """
 
 from __future__ import annotations
@@ -43,11 +44,34 @@ def encode_chunk(row: np.ndarray, dtype: np.dtype, shuffle: bool, level: int) ->
 
 def direct_writable(ds: h5py.Dataset) -> bool:
     """Numeric, one row per chunk, and filtered by (shuffle +) deflate only."""
-    if ds.chunks != (1, *ds.shape[1:]) or ds.dtype.kind not in "biuf":
+    return ds.chunks == (1, *ds.shape[1:]) and deflated(ds)
+
+
+def deflated(ds: h5py.Dataset) -> bool:
+    """Numeric, chunked and filtered by (shuffle +) deflate only: its chunks can be inflated here."""
+    if ds.chunks is None or ds.dtype.kind not in "biuf":
         return False
     plist = ds.id.get_create_plist()
     codes = tuple(plist.get_filter(k)[0] for k in range(plist.get_nfilters()))
     return codes in _DIRECT and ds.compression_opts is not None
+
+
+def decode_chunk(ds: h5py.Dataset, offsets: tuple[int, ...]) -> np.ndarray | None:
+    """The chunk of a `deflated` dataset that starts at `offsets`, as an owned array of the chunk's shape.
+
+    None where the chunk is not stored or was stored with a filter skipped (read it through h5py).
+    """
+    try:
+        mask, chunk = ds.id.read_direct_chunk(offsets)
+    except (OSError, KeyError, ValueError):
+        return None
+    if mask:
+        return None
+    dtype = ds.dtype
+    raw = np.frombuffer(isal_zlib.decompress(chunk), np.uint8)  # immutable bytes: own them, once
+    shuffled = ds.shuffle and dtype.itemsize > 1
+    owned = raw.reshape(dtype.itemsize, -1).T.copy() if shuffled else raw.copy()
+    return owned.view(dtype).reshape(ds.chunks)
 
 
 def _stack(ds: h5py.Dataset, rows: Sequence[np.ndarray]) -> np.ndarray:
@@ -60,25 +84,16 @@ class RowReader:
     """Reads ds[i] of a one-row-per-chunk dataset by inflating its chunk with ISA-L (about 2x h5py's read).
 
     Falls back to plain h5py for other layouts, unwritten chunks and chunks stored with a filter skipped.
+    Always returns an owned, writable array (or a str).
     """
 
     def __init__(self, ds: h5py.Dataset):
         self.ds = ds
         self.direct = direct_writable(ds)
         self.zero = (0,) * (ds.ndim - 1)
-        self.shuffle = bool(ds.shuffle)
 
     def __call__(self, i: int) -> np.ndarray:
-        if not self.direct:
+        value = decode_chunk(self.ds, (i, *self.zero)) if self.direct else None
+        if value is None:
             return self.ds[i]
-        try:
-            mask, chunk = self.ds.id.read_direct_chunk((i, *self.zero))
-        except (OSError, KeyError, ValueError):
-            return self.ds[i]
-        if mask:
-            return self.ds[i]
-        dtype = self.ds.dtype
-        raw = np.frombuffer(isal_zlib.decompress(chunk), np.uint8)
-        if self.shuffle and dtype.itemsize > 1:
-            raw = raw.reshape(dtype.itemsize, -1).T.copy()
-        return raw.view(dtype).reshape(self.ds.shape[1:])
+        return value.reshape(self.ds.shape[1:])

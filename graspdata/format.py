@@ -5,6 +5,7 @@ docs/FORMAT.md is the normative description; `graspdata.validate` checks its inv
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 from collections.abc import Iterator, Sequence
@@ -17,9 +18,13 @@ import h5py
 import numpy as np
 
 from graspdata import __version__
-from graspdata.atomic import temporary_path
+from graspdata.atomic import fsync, temporary_path
 from graspdata.chunks import RowReader, encode_chunk, write_rows
 from graspdata.errors import FormatError, GraspDataError
+from graspdata.imagecache import ImageCache
+from graspdata.lazyfile import LazyView
+from graspdata.render import LABEL_FIELDS, RENDERED_FIELDS, carry_grasps, render
+from graspdata.rowcache import RowCache
 from graspdata.sample import _GRASP_FIELDS, Grasps, Sample
 
 FORMAT_NAME = "graspdata"
@@ -54,6 +59,21 @@ COMPRESSIONS = ("auto", "gzip", "lzf", "none")
 BULK_FIELDS = ("rgb", "depth", "depth_filled")  # the arrays "auto" and "none" may leave raw
 AUTO_RATIO = 0.6  # "auto" deflates a bulk array when the first sample shrinks to at most this fraction
 _SMALL_CHUNK = 1024
+DATASET_CACHE_BYTES = 4 << 20  # HDF5's chunk cache per open dataset and process (recent rows of small tables)
+_CACHE_SLOTS = 1009
+CORE_ATTRS = frozenset(  # the root attributes GraspWriter always writes
+    {
+        "format",
+        "format_version",
+        "created",
+        "producer",
+        "image_size",
+        "depth_kind",
+        "quality_mode",
+        "angle_bins",
+        "sources",
+    }
+)
 _FLUSH_EVERY = 256  # samples whose small values and grasps are buffered before one block write
 
 
@@ -123,7 +143,7 @@ class GraspWriter:
 
     Use as a context manager: an exception (or Ctrl-C) inside the block removes the temporary file and
     leaves nothing at `path`. Fields named in `omit` are not stored under /samples (a lazy file, whose
-    reader renders them; see graspdata.expand.lazy).
+    reader renders them; see graspdata.lazyfile).
     """
 
     def __init__(
@@ -335,7 +355,24 @@ class GraspWriter:
         write_split(self.h5, name, parts, attrs)
 
     def close(self) -> Path:
-        """Trim, write /log and offsets, and rename the finished file into place."""
+        """Trim, write /log and offsets, flush to disk and rename the finished file into place.
+
+        Any failure (a full disk) removes the temporary file and raises; nothing appears at the output path.
+        """
+        try:
+            self._finish()
+            fsync(self.tmp)
+            os.replace(self.tmp, self.path)
+            fsync(self.path.parent)
+        except OSError as exc:
+            self.abort()
+            raise GraspDataError(f"cannot write output ({exc.strerror or exc})", self.path) from None
+        except BaseException:
+            self.abort()
+            raise
+        return self.path
+
+    def _finish(self) -> None:
         self._flush()
         for ds in self._ds.values():
             ds.resize(self.n, axis=0)
@@ -344,13 +381,12 @@ class GraspWriter:
         offsets[:] = np.asarray(self._offsets, np.int64)
         self.h5.create_dataset("log", data=np.asarray(self._log, dtype=object), dtype=STR)
         self.h5.close()
-        os.replace(self.tmp, self.path)
-        return self.path
 
     def abort(self) -> None:
         """Drop the temporary file; nothing appears at the output path."""
         try:
-            self.h5.close()
+            with contextlib.suppress(Exception):  # a file that is being deleted need not close cleanly
+                self.h5.close()
         finally:
             self.tmp.unlink(missing_ok=True)
 
@@ -377,65 +413,104 @@ def _decode(value: Any) -> Any:
     return value
 
 
-class GraspFile:
-    """Lazy reader of a unified grasp file.
+def _open(path: Path) -> h5py.File:
+    """The file opened read-only, with HDF5's chunk cache bounded per dataset (DATASET_CACHE_BYTES)."""
+    try:
+        return h5py.File(path, "r", rdcc_nbytes=DATASET_CACHE_BYTES, rdcc_nslots=_CACHE_SLOTS)
+    except FileNotFoundError:
+        raise GraspDataError("no such file", path) from None
+    except OSError:
+        raise FormatError("not an HDF5 file (or it is truncated)", path) from None
 
-    Opens its HDF5 handle on first use in each process and pickles without it, so one instance can be
-    handed to DataLoader workers.
+
+def _header(h5: h5py.File, path: Path) -> tuple[dict[str, Any], int]:
+    """The root attributes (sources parsed from JSON where it parses) and the number of samples."""
+    attrs = {k: _decode(v) for k, v in h5.attrs.items()}
+    if attrs.get("format") != FORMAT_NAME or "samples" not in h5:
+        raise FormatError("not a unified grasp file (no format='graspdata' attribute)", path)
+    version = attrs.get("format_version")
+    if not isinstance(version, int) or version > FORMAT_VERSION or version < 1:
+        raise FormatError(
+            f"format version {version} is not supported (this graspkit reads version {FORMAT_VERSION}); "
+            "upgrade graspkit",
+            path,
+        )
+    with contextlib.suppress(TypeError, ValueError):  # left as it is for validate to report
+        attrs["sources"] = json.loads(attrs.get("sources", "[]"))
+    samples = h5["samples"]
+    return attrs, int(samples["id"].shape[0]) if "id" in samples else 0
+
+
+class _Local:
+    """What one process holds of a file: its HDF5 handle, open datasets, row readers, caches and ids."""
+
+    def __init__(self, path: Path):
+        self.pid = os.getpid()
+        self.h5 = _open(path)
+        self.datasets: dict[str, h5py.Dataset] = {}
+        self.readers: dict[str, RowReader] = {}
+        self.rows = RowCache(self.h5)
+        self.images = ImageCache(self.h5)
+        self.lazy: LazyView | None = None
+        self.ids: list[str] | None = None
+        self.index: dict[str, int] | None = None
+
+
+class GraspFile:
+    """Reader of a unified grasp file, safe to hand to DataLoader workers (fork or spawn).
+
+    The constructor checks the header and closes the file again; each process opens its own handle on first
+    use (a handle inherited through fork is dropped unused) and keeps its datasets open, so small reads
+    (`grasps`, per-sample values) cost microseconds. Pickles without any handle. Not shared between threads.
     """
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
-        self._h5: h5py.File | None = None
-        self._pid: int | None = None
-        self._lazy: Any = None
-        self._readers: dict[str, RowReader] = {}
-        self.attrs = self._check()
+        self._local: _Local | None = None
+        with _open(self.path) as h5:
+            self.attrs, self._n = _header(h5, self.path)
 
-    def _check(self) -> dict[str, Any]:
-        h5 = self.h5
-        attrs = {k: _decode(v) for k, v in h5.attrs.items()}
-        if attrs.get("format") != FORMAT_NAME or "samples" not in h5:
-            raise FormatError("not a unified grasp file (no format='graspdata' attribute)", self.path)
-        version = attrs.get("format_version")
-        if not isinstance(version, int) or version > FORMAT_VERSION or version < 1:
-            raise FormatError(
-                f"format version {version} is not supported (this graspkit reads version {FORMAT_VERSION}); "
-                "upgrade graspkit",
-                self.path,
-            )
-        attrs["sources"] = json.loads(attrs.get("sources", "[]"))
-        return attrs
+    @property
+    def _here(self) -> _Local:
+        local = self._local
+        if local is None or local.pid != os.getpid():
+            local = self._local = _Local(self.path)
+        return local
 
     @property
     def h5(self) -> h5py.File:
-        if self._h5 is None or self._pid != os.getpid():
-            try:
-                self._h5 = h5py.File(self.path, "r")
-            except FileNotFoundError:
-                raise GraspDataError("no such file", self.path) from None
-            except OSError:
-                raise FormatError("not an HDF5 file (or it is truncated)", self.path) from None
-            self._pid = os.getpid()
-            self._readers = {}
-        return self._h5
+        """This process's read-only HDF5 handle."""
+        return self._here.h5
+
+    def dataset(self, name: str) -> h5py.Dataset:
+        """The dataset at path `name`, kept open for this process (HDF5 caches its recent chunks)."""
+        local = self._here
+        ds = local.datasets.get(name)
+        if ds is None:
+            ds = local.datasets[name] = local.h5[name]
+        return ds
+
+    def rows(self, name: str, lo: int, hi: int) -> np.ndarray:
+        """A copy of rows lo:hi of the small table at path `name` (through this process's row cache)."""
+        return self._here.rows.rows(name, lo, hi)
 
     def __getstate__(self) -> dict[str, Any]:
-        return {**self.__dict__, "_h5": None, "_pid": None, "_lazy": None, "_readers": {}}
+        return {**self.__dict__, "_local": None}
 
     @property
-    def lazy(self) -> Any:
-        """The rendering view of a `graspdata expand --lazy` file (graspdata.expand.lazy); None otherwise."""
-        if self._lazy is None and "lazy" in self.attrs:
-            from graspdata.expand.lazy import LazyView
-
-            self._lazy = LazyView(self)
-        return self._lazy
+    def lazy(self) -> LazyView | None:
+        """The rendering view of a `graspdata expand --lazy` file (graspdata.lazyfile); None otherwise."""
+        if "lazy" not in self.attrs:
+            return None
+        local = self._here
+        if local.lazy is None:
+            local.lazy = LazyView(self)
+        return local.lazy
 
     def close(self) -> None:
-        if self._h5 is not None and self._pid == os.getpid():
-            self._h5.close()
-        self._h5 = None
+        if self._local is not None and self._local.pid == os.getpid():
+            self._local.h5.close()
+        self._local = None
 
     def __enter__(self) -> GraspFile:
         return self
@@ -444,7 +519,7 @@ class GraspFile:
         self.close()
 
     def __len__(self) -> int:
-        return int(self.h5["samples/id"].shape[0])
+        return self._n
 
     @property
     def image_size(self) -> tuple[int, int]:
@@ -453,51 +528,106 @@ class GraspFile:
 
     @property
     def ids(self) -> list[str]:
-        return [s.decode() if isinstance(s, bytes) else s for s in self.h5["samples/id"][:]]
+        """Every sample id (read once per process; each call returns a fresh list)."""
+        local = self._here
+        if local.ids is None:
+            local.ids = self.dataset("samples/id").asstr()[:].tolist()
+        return list(local.ids)
 
     def index_of(self, sample_id: str) -> int:
+        local = self._here
+        if local.index is None:
+            local.index = {sid: i for i, sid in enumerate(self.ids)}
         try:
-            return self.ids.index(sample_id)
-        except ValueError:
+            return local.index[sample_id]
+        except KeyError:
             raise GraspDataError(f"no sample with id {sample_id!r}", self.path) from None
 
     def read(
         self, i: int, fields: tuple[str, ...] = ("rgb", "depth_filled", "quality")
     ) -> dict[str, np.ndarray]:
-        """Read some per-sample arrays of sample i."""
-        samples = self.h5["samples"]
+        """Some per-sample arrays of sample i, each an owned, writable array (strings as str)."""
         lazy = self.lazy
         out = lazy.read(i, [name for name in fields if name in lazy.fields]) if lazy else {}
         for name in fields:
             if name in out:
                 continue
-            value = self._reader(samples, name)(i)
+            value = self._reader(name)(i)
             out[name] = value.decode() if isinstance(value, bytes) else value
         return out
 
-    def _reader(self, samples: h5py.Group, name: str) -> RowReader:
+    def _reader(self, name: str) -> RowReader:
         """A cached row reader of /samples/<name> for the handle of this process."""
-        reader = self._readers.get(name)
+        local = self._here
+        reader = local.readers.get(name)
         if reader is None:
-            reader = self._readers[name] = RowReader(samples[name])
+            reader = local.readers[name] = RowReader(self.dataset(f"samples/{name}"))
         return reader
 
+    def read_warped(
+        self,
+        i: int,
+        fields: Sequence[str],
+        matrix: np.ndarray,
+        size: tuple[int, int],
+        *,
+        select: Sequence[int] | None = None,
+        quality_mode: str | None = None,
+    ) -> dict[str, np.ndarray]:
+        """Fields of sample i resampled into an output of `size` (H, W) through `matrix` (sample -> output).
+
+        `fields` are of RENDERED_FIELDS: image fields are warped as `graspdata expand` warps them; label
+        maps are drawn from `warped_grasps(i, matrix, size, select)`. For the same map the arrays are
+        bit-identical to what `graspdata expand` writes (scene-5deg without a crop: select None; a
+        ynet-1deg crop of grasp j: select [j]). The last decoded images stay cached per process
+        (IMAGE_CACHE_BYTES), so many crops of one image decode it once.
+        """
+        if self.lazy is not None:
+            raise GraspDataError(
+                "read_warped needs stored images; a lazy file renders them (use read)", self.path
+            )
+        unknown = [name for name in fields if name not in RENDERED_FIELDS]
+        if unknown:
+            raise ValueError(f"cannot warp {unknown} (choose from {', '.join(RENDERED_FIELDS)})")
+        matrix = np.asarray(matrix, np.float64).reshape(2, 3)
+        size = (int(size[0]), int(size[1]))
+        labels = any(name in LABEL_FIELDS for name in fields)
+        images = self._here.images
+        return render(
+            lambda name, rows, cols: images.window(f"samples/{name}", i, rows, cols),
+            fields,
+            matrix,
+            size,
+            self.image_size,
+            self.warped_grasps(i, matrix, size, select) if labels else None,
+            quality_mode or self.attrs["quality_mode"],
+        )
+
+    def warped_grasps(
+        self, i: int, matrix: np.ndarray, size: tuple[int, int], select: Sequence[int] | None = None
+    ) -> Grasps:
+        """The grasps of sample i moved through `matrix` into an output of `size`, as `graspdata expand` carries
+        them: all that stay inside the frame (select None), else the selected ones wherever they land."""
+        grasps = self.grasps(i)
+        if select is not None:
+            grasps = grasps.select(np.asarray(select, np.int64))
+        return carry_grasps(grasps, np.asarray(matrix, np.float64), size, keep_outside=select is not None)[0]
+
     def grasp_range(self, i: int) -> tuple[int, int]:
-        offsets = self.h5["grasps/offsets"]
-        lo, hi = offsets[i : i + 2]
+        """Rows offsets[i]:offsets[i+1] of /grasps hold the grasps of sample i."""
+        lo, hi = self.rows("grasps/offsets", i, i + 2)
         return int(lo), int(hi)
 
     def grasps(self, i: int) -> Grasps:
         lo, hi = self.grasp_range(i)
-        g = self.h5["grasps"]
-        return Grasps(*(g[name][lo:hi] for name in _GRASP_FIELDS))
+        return Grasps(*(self.rows(f"grasps/{name}", lo, hi) for name in _GRASP_FIELDS))
 
     def sample(self, i: int) -> Sample:
         """Every stored array of sample i, extra per-sample fields included."""
         if not 0 <= i < len(self):
             raise GraspDataError(f"sample index {i} out of range (0..{len(self) - 1})", self.path)
-        samples = self.h5["samples"]
-        values = self.read(i, (*samples.keys(), *(self.lazy.fields if self.lazy else ())))
+        lazy = self.lazy
+        values = self.read(i, (*self.h5["samples"].keys(), *(lazy.fields if lazy else ())))
         core = {name: values.pop(name) for name in SAMPLE_FIELDS}
         return Sample(grasps=self.grasps(i), extra=values, **core)
 
@@ -513,3 +643,10 @@ class GraspFile:
         if "log" not in self.h5:
             return []
         return [s.decode() if isinstance(s, bytes) else s for s in self.h5["log"][:]]
+
+
+def mask_method(f: GraspFile) -> str:
+    """How the instance masks were made (the attribute travels with the masks: /lazy in a lazy file)."""
+    group = "lazy" if "lazy" in f.attrs else "samples"
+    value = f.h5[group]["instance_mask"].attrs.get("method", "none")
+    return value.decode() if isinstance(value, bytes) else str(value)

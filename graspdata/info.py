@@ -9,7 +9,7 @@ from typing import Any
 import h5py
 import numpy as np
 
-from graspdata.format import GraspFile
+from graspdata.format import CORE_ATTRS, GraspFile, mask_method
 
 NOTE_PREFIX = "note: "  # /log lines that record a fact (e.g. a camera fit's error), not a problem
 
@@ -47,26 +47,6 @@ def file_info(path: str | Path) -> dict[str, Any]:
             "stored_bytes_per_sample": _storage(h5, n),
             "extra_attrs": {k: v for k, v in attrs.items() if k not in CORE_ATTRS},
         }
-
-
-CORE_ATTRS = {  # the root attributes GraspWriter always writes
-    "format",
-    "format_version",
-    "created",
-    "producer",
-    "image_size",
-    "depth_kind",
-    "quality_mode",
-    "angle_bins",
-    "sources",
-}
-
-
-def mask_method(f: GraspFile) -> str:
-    """How the instance masks were made (the attribute travels with the masks: /lazy in a lazy file)."""
-    group = "lazy" if f.lazy else "samples"
-    value = f.h5[group]["instance_mask"].attrs.get("method", "none")
-    return value.decode() if isinstance(value, bytes) else str(value)
 
 
 def _storage(h5: h5py.File, n: int) -> dict[str, int]:

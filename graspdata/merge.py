@@ -14,8 +14,8 @@ from pathlib import Path
 from tqdm import tqdm
 
 from graspdata.errors import GraspDataError
-from graspdata.format import SAMPLE_FIELDS, GraspFile, GraspWriter
-from graspdata.info import CORE_ATTRS, NOTE_PREFIX, mask_method
+from graspdata.format import CORE_ATTRS, SAMPLE_FIELDS, GraspFile, GraspWriter, mask_method
+from graspdata.info import NOTE_PREFIX
 from graspdata.output import check_writable
 
 MUST_MATCH = ("image_size", "depth_kind", "quality_mode")

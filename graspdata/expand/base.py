@@ -1,4 +1,4 @@
-"""Base images and the rotated outputs made from them; shared by both schemes and by the lazy reader.
+"""Base images and the rotated outputs made from them; shared by both schemes and both writers.
 
 A scheme turns each source sample into a base (the pre-rotation image: the source itself, or its centred
 crop) and the base into outputs (one per rotation, or per grasp and rotation). An output is fully described
@@ -11,15 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from graspdata.expand.transform import (
-    WARPED_FIELDS,
-    compose,
-    footprint,
-    inside,
-    move_camera,
-    move_grasps,
-    warp,
-)
+from graspdata.expand.transform import move_camera
+from graspdata.render import WARPED_FIELDS, carry_grasps, compose, render
 from graspdata.sample import Grasps, Sample
 
 
@@ -51,10 +44,11 @@ class Base:
         return self.images["rgb"].shape[:2]
 
 
-def render(base: Base, out: Output, size: tuple[int, int]) -> dict[str, np.ndarray]:
-    """The rotated image fields of one output (the lazy reader renders the same window the same way)."""
-    rows, cols, matrix = footprint(out.matrix, size, base.size)
-    return {name: warp(name, image[rows, cols], matrix, size) for name, image in base.images.items()}
+def images_of(base: Base, out: Output, size: tuple[int, int]) -> dict[str, np.ndarray]:
+    """The rotated image fields of one output (lazy and on-the-fly reads render the same way)."""
+    return render(
+        lambda name, rows, cols: base.images[name][rows, cols], WARPED_FIELDS, out.matrix, size, base.size
+    )
 
 
 def skeleton(base: Base, out: Output, size: tuple[int, int]) -> tuple[Sample, int]:
@@ -62,12 +56,7 @@ def skeleton(base: Base, out: Output, size: tuple[int, int]) -> tuple[Sample, in
     src = base.source
     full = compose(out.matrix, base.to_base)
     grasps = base.grasps if out.select is None else base.grasps.select(out.select)
-    grasps = move_grasps(grasps, full)
-    dropped = 0
-    if not base.keep_outside:
-        keep = inside(grasps, size)
-        dropped = int(np.count_nonzero(~keep))
-        grasps = grasps.select(keep)
+    grasps, dropped = carry_grasps(grasps, full, size, base.keep_outside)
     camera_K, camera_pose = move_camera(src.camera_K, src.camera_pose, full)
     extra = {
         "rotation": np.float32(out.rotation),
@@ -91,7 +80,7 @@ def skeleton(base: Base, out: Output, size: tuple[int, int]) -> tuple[Sample, in
 def materialise(base: Base, out: Output, size: tuple[int, int], quality_mode: str) -> tuple[Sample, int]:
     """The complete output sample: skeleton, rotated images and label maps recomputed from its grasps."""
     sample, dropped = skeleton(base, out, size)
-    images = render(base, out, size)
+    images = images_of(base, out, size)
     for name in WARPED_FIELDS:
         setattr(sample, name, images[name])
     return sample.complete(quality_mode), dropped

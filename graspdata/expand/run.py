@@ -12,13 +12,13 @@ from tqdm import tqdm
 from graspdata.errors import GraspDataError
 from graspdata.expand import scene, ynet
 from graspdata.expand.base import Base, materialise, rotations, skeleton
-from graspdata.expand.lazy import FIELDS as LAZY_FIELDS
-from graspdata.expand.lazy import LazyStore, lazy_attr
+from graspdata.expand.lazy import LazyStore
 from graspdata.expand.options import ExpandOptions
-from graspdata.expand.transform import WARPED_FIELDS
-from graspdata.format import GraspFile, GraspWriter
-from graspdata.info import mask_method
+from graspdata.format import GraspFile, GraspWriter, mask_method
+from graspdata.lazyfile import FIELDS as LAZY_FIELDS
+from graspdata.lazyfile import lazy_attr
 from graspdata.output import Report, check_writable
+from graspdata.render import WARPED_FIELDS
 from graspdata.sample import Sample
 
 SCHEMES: dict[str, ModuleType] = {scene.NAME: scene, ynet.NAME: ynet}
@@ -171,7 +171,7 @@ class _LazySink:
     def add(self, base: Base) -> list[int]:
         if self.store is None:
             self.store = LazyStore(self.writer, base.size, self.mask_method)
-        b = self.store.add_base(base.images)
+        b = self.store.add_base(base.images, base.to_base)
         dropped = []
         for start in range(0, len(base.outputs), BATCH_SAMPLES):
             outputs = base.outputs[start : start + BATCH_SAMPLES]

@@ -10,8 +10,9 @@ import numpy as np
 
 from graspdata.expand.base import Base, Output, rotations, tag
 from graspdata.expand.options import ExpandOptions
-from graspdata.expand.transform import WARPED_FIELDS, centre_of, pad_crop, rotation, scaling, shrink
+from graspdata.expand.transform import centre_of, pad_crop, rotation, scaling, shrink
 from graspdata.format import GraspFile
+from graspdata.render import WARPED_FIELDS
 from graspdata.sample import Sample
 
 NAME = "scene-5deg"

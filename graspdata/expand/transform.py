@@ -1,4 +1,4 @@
-"""The affine maps both rotation schemes share: building them, warping each image field, moving grasps and cameras.
+"""The affine maps both rotation schemes share: building them, cropping and shrinking bases, moving cameras.
 
 A map is a (2, 3) float64 matrix taking source pixel coordinates to output pixel coordinates (integer
 coordinates are pixel centres). `rotation(angle)` turns image content counter-clockwise on screen, so a
@@ -12,22 +12,7 @@ import math
 import cv2
 import numpy as np
 
-from graspdata.sample import Grasps
-
-WARPED_FIELDS = ("rgb", "depth", "depth_filled", "instance_mask")
-FRAME_TOL = 1e-3  # px a corner may lie outside the image and still count as inside
-_MARGIN = 3  # px around a footprint: interpolation neighbours stay inside the window
-
-# field -> (interpolation when rotating, interpolation when shrinking, border mode, border value)
-# (INTER_NEAREST_EXACT: cv2.resize's INTER_NEAREST is not centred on pixel centres; warpAffine's nearest is)
-# depth is resampled nearest so holes stay holes and no depth is invented between an object and the table;
-# depth_filled (the networks' input, hole-free) is linear and repeats its edge outside the source.
-FIELD_WARPS: dict[str, tuple[int, int, int, float]] = {
-    "rgb": (cv2.INTER_LINEAR, cv2.INTER_AREA, cv2.BORDER_CONSTANT, 0.0),
-    "depth": (cv2.INTER_NEAREST, cv2.INTER_NEAREST_EXACT, cv2.BORDER_CONSTANT, math.nan),
-    "depth_filled": (cv2.INTER_LINEAR, cv2.INTER_AREA, cv2.BORDER_REPLICATE, 0.0),
-    "instance_mask": (cv2.INTER_NEAREST, cv2.INTER_NEAREST_EXACT, cv2.BORDER_CONSTANT, 0.0),
-}
+from graspdata.render import FIELD_WARPS, apply, border_value
 
 
 def centre_of(size: tuple[int, int]) -> tuple[float, float]:
@@ -56,51 +41,6 @@ def scaling(sx: float, sy: float, offset: tuple[float, float] = (0.0, 0.0)) -> n
     )
 
 
-def compose(second: np.ndarray, first: np.ndarray) -> np.ndarray:
-    """The map that applies `first`, then `second`."""
-    out = second[:, :2] @ first
-    out[:, 2] += second[:, 2]
-    return out
-
-
-def apply(matrix: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Map (..., 2) points through a (2, 3) affine."""
-    points = np.asarray(points, np.float64)
-    flat = cv2.transform(points.reshape(-1, 1, 2), matrix)
-    return flat.reshape(points.shape)
-
-
-def footprint(
-    matrix: np.ndarray, size: tuple[int, int], base_size: tuple[int, int]
-) -> tuple[slice, slice, np.ndarray]:
-    """The window (rows, cols) of a base that an output of `size` samples from, and the map from that window.
-
-    Warping the window gives the pixels of warping the whole base up to OpenCV's fixed-point rounding (one
-    grey level). The materialised writer and the lazy reader (which reads only this window from disk) both
-    render through it, so the two agree bit for bit.
-    """
-    h, w = size
-    corners = apply(
-        cv2.invertAffineTransform(matrix), np.array([[0, 0], [w - 1, 0], [0, h - 1], [w - 1, h - 1]])
-    )
-    lo = np.floor(corners.min(axis=0)).astype(int) - _MARGIN
-    hi = np.ceil(corners.max(axis=0)).astype(int) + _MARGIN + 1
-    limit = np.array([base_size[1], base_size[0]])
-    lo, hi = np.clip(lo, 0, limit - 1), np.clip(hi, 1, limit)
-    hi = np.maximum(hi, lo + 1)
-    shifted = matrix.copy()
-    shifted[:, 2] += matrix[:, :2] @ lo
-    return slice(int(lo[1]), int(hi[1])), slice(int(lo[0]), int(hi[0])), shifted
-
-
-def warp(name: str, image: np.ndarray, matrix: np.ndarray, size: tuple[int, int]) -> np.ndarray:
-    """Resample one image field into an output of `size` (H, W) through `matrix` (source -> output)."""
-    interp, _, border, value = FIELD_WARPS[name]
-    return cv2.warpAffine(
-        image, matrix, (size[1], size[0]), flags=interp, borderMode=border, borderValue=_border(image, value)
-    )
-
-
 def shrink(name: str, image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     """Resize one image field to `size` (H, W) with the field's down-sampling filter."""
     return cv2.resize(image, (size[1], size[0]), interpolation=FIELD_WARPS[name][1])
@@ -118,24 +58,7 @@ def pad_crop(name: str, image: np.ndarray, origin: tuple[int, int], size: tuple[
     _, _, border, value = FIELD_WARPS[name]
     if inner.size == 0:
         return np.full((*size, *image.shape[2:]), value, image.dtype)
-    return cv2.copyMakeBorder(inner, top, bottom, left, right, border, value=_border(image, value))
-
-
-def _border(image: np.ndarray, value: float) -> tuple[float, ...]:
-    return (value,) * (image.shape[2] if image.ndim == 3 else 1)
-
-
-def move_grasps(grasps: Grasps, matrix: np.ndarray) -> Grasps:
-    """The rectangles mapped through `matrix`; parameters and bins are recomputed from the moved corners."""
-    corners = apply(matrix, grasps.corners.astype(np.float64))
-    return Grasps.from_corners(corners, grasps.positive, grasps.instance, grasps.score)
-
-
-def inside(grasps: Grasps, size: tuple[int, int]) -> np.ndarray:
-    """Which rectangles have all four corners inside an image of `size` (H, W)."""
-    c = grasps.corners
-    lo, hi = -0.5 - FRAME_TOL, np.array([size[1], size[0]]) - 0.5 + FRAME_TOL
-    return ((c >= lo) & (c <= hi)).all(axis=(1, 2))
+    return cv2.copyMakeBorder(inner, top, bottom, left, right, border, value=border_value(image, value))
 
 
 def move_camera(

@@ -13,8 +13,9 @@ import numpy as np
 
 from graspdata.expand.base import Base, Output, rotations, tag
 from graspdata.expand.options import ExpandOptions
-from graspdata.expand.transform import WARPED_FIELDS, centre_of, rotation
+from graspdata.expand.transform import centre_of, rotation
 from graspdata.format import GraspFile
+from graspdata.render import WARPED_FIELDS
 from graspdata.sample import Sample
 
 NAME = "ynet-1deg"
@@ -34,6 +35,19 @@ def count(f: GraspFile, n: int, options: ExpandOptions) -> int:
     return grasps * len(rotations(options.step or STEP, SPAN))
 
 
+def crop_side(params: np.ndarray, margin: float = 1.0) -> float:
+    """The source-pixel side of the crop of one rectangle (cx, cy, theta, opening, jaw): diagonal x margin."""
+    return math.hypot(float(params[3]), float(params[4])) * margin
+
+
+def crop_matrix(params: np.ndarray, angle_deg: float, crop_size: int, margin: float = 1.0) -> np.ndarray:
+    """The (2, 3) source -> crop map of the crop of one rectangle rotated by angle_deg, as the scheme cuts it
+    (for `GraspFile.read_warped`: crops cut on the fly at any angle match the expanded file's)."""
+    cx, cy = float(params[0]), float(params[1])
+    size = (crop_size, crop_size)
+    return rotation(angle_deg, (cx, cy), scale=crop_size / crop_side(params, margin), to=centre_of(size))
+
+
 def base_of(
     sample: Sample, index: int, options: ExpandOptions, size: tuple[int, int]
 ) -> tuple[Base, list[str]]:
@@ -43,13 +57,11 @@ def base_of(
     angles = rotations(options.step or STEP, SPAN)
     outputs, warnings = [], []
     for j in chosen.tolist():
-        cx, cy, _, opening, jaw = grasps.params[j].astype(np.float64)
-        side = math.hypot(opening, jaw) * options.crop_margin
-        if not side > 0:
+        if not crop_side(grasps.params[j], options.crop_margin) > 0:
             warnings.append(f"{sample.id}: grasp {j} has no extent; no crop made")
             continue
         for a in angles:
-            m = rotation(a, (cx, cy), scale=size[0] / side, to=centre_of(size))
+            m = crop_matrix(grasps.params[j], a, size[0], options.crop_margin)
             extra = {"source_grasp": np.int64(j)}
             outputs.append(Output(f"{sample.id}/g{j:03d}/{tag(a)}", a, m, extra, select=np.array([j])))
     images = {name: getattr(sample, name) for name in WARPED_FIELDS}

@@ -1,10 +1,15 @@
+import errno
+import multiprocessing
+import os
 import pickle
+import warnings
+from pathlib import Path
 
 import h5py
 import numpy as np
 import pytest
 
-from graspdata.errors import FormatError
+from graspdata.errors import FormatError, GraspDataError
 from graspdata.format import GraspFile, GraspWriter, temporary_path
 from tests.factories import make_file, make_sample
 
@@ -40,7 +45,7 @@ def test_reader_pickles_without_handle_and_reopens(tmp_path):
     f = GraspFile(path)
     f.read(0)
     clone = pickle.loads(pickle.dumps(f))
-    assert clone._h5 is None
+    assert clone._local is None
     assert np.array_equal(clone.read(1)["rgb"], f.read(1)["rgb"])
 
 
@@ -132,3 +137,169 @@ def test_auto_compression_leaves_incompressible_images_raw(tmp_path):
     assert validate_file(out) == []
     with GraspFile(out) as f:
         assert np.array_equal(f.read(0)["rgb"], noisy.rgb)
+
+
+@pytest.mark.parametrize("compression", ["gzip", "lzf", "none", "auto"])
+def test_read_returns_owned_writable_arrays(tmp_path, compression):
+    torch = pytest.importorskip("torch")
+    path = make_file(tmp_path / "a.h5", n=2, compression=compression)
+    with GraspFile(path) as f:
+        fields = ("rgb", "depth", "depth_filled", "instance_mask", "quality", "angle", "width", "camera_K")
+        for name, value in f.read(1, fields).items():
+            assert value.flags.writeable, name
+            base = value
+            while base.base is not None:
+                base = base.base
+            assert isinstance(base, np.ndarray) and base.flags.owndata, name  # not a view of immutable bytes
+            value[...] = 0  # in-place augmentation
+            with warnings.catch_warnings():
+                warnings.simplefilter("error")
+                torch.from_numpy(value)
+        assert f.read(1, ("rgb",))["rgb"].any()  # what a caller changed is not what the next read gets
+
+
+def test_constructor_checks_the_header_and_closes_the_file(tmp_path):
+    path = make_file(tmp_path / "a.h5", n=2)
+    before = h5py.h5f.get_obj_count(h5py.h5f.OBJ_ALL, h5py.h5f.OBJ_FILE)
+    f = GraspFile(path)
+    assert h5py.h5f.get_obj_count(h5py.h5f.OBJ_ALL, h5py.h5f.OBJ_FILE) == before
+    assert len(f) == 2 and f.image_size == (96, 128)  # from the header, still closed
+    assert h5py.h5f.get_obj_count(h5py.h5f.OBJ_ALL, h5py.h5f.OBJ_FILE) == before
+    f.read(0)
+    assert h5py.h5f.get_obj_count(h5py.h5f.OBJ_ALL, h5py.h5f.OBJ_FILE) == before + 1
+    f.close()
+    assert h5py.h5f.get_obj_count(h5py.h5f.OBJ_ALL, h5py.h5f.OBJ_FILE) == before
+
+
+def test_a_forked_child_opens_its_own_handle(tmp_path):
+    path = make_file(tmp_path / "a.h5", n=3)
+    f = GraspFile(path)
+    want = f.read(2, ("rgb", "quality"))  # the parent has its handle open
+    ctx = multiprocessing.get_context("fork")
+    queue = ctx.Queue()
+    child = ctx.Process(target=_read_in_child, args=(f, queue))  # forked: f is inherited, not pickled
+    child.start()
+    got = queue.get(timeout=60)
+    child.join(60)
+    assert got.pop("inherited_pid") == os.getpid() and got.pop("reopened")
+    assert all(np.array_equal(got[name], want[name]) for name in want)
+    f.close()
+
+
+def _read_in_child(f: GraspFile, queue) -> None:
+    inherited = f._local
+    out = f.read(2, ("rgb", "quality"))
+    out["inherited_pid"] = inherited.pid
+    out["reopened"] = f._local is not inherited and f._local.pid == os.getpid()
+    queue.put(out)
+
+
+def _count_reads(monkeypatch) -> list[str]:
+    """Every h5py dataset read from now on, by dataset name."""
+    reads: list[str] = []
+    original = h5py.Dataset.__getitem__
+
+    def counting(self, key):
+        reads.append(self.name)
+        return original(self, key)
+
+    monkeypatch.setattr(h5py.Dataset, "__getitem__", counting)
+    return reads
+
+
+def test_ids_and_index_of_read_the_ids_once(tmp_path, monkeypatch):
+    path = make_file(tmp_path / "a.h5", n=6)
+    with GraspFile(path) as f:
+        reads = _count_reads(monkeypatch)
+        assert [f.index_of(f"test/{i:04d}") for i in range(6)] == list(range(6))
+        assert f.ids == [f"test/{i:04d}" for i in range(6)]
+        f.ids.append("x")  # a caller's list is its own
+        assert len(f.ids) == 6
+        assert reads.count("/samples/id") == 1
+        with pytest.raises(GraspDataError, match="no sample with id 'nope'"):
+            f.index_of("nope")
+
+
+def test_grasps_read_each_table_block_once(tmp_path, monkeypatch):
+    path = make_file(tmp_path / "a.h5", n=6)
+    with GraspFile(path) as f:
+        reads = _count_reads(monkeypatch)
+        got = [f.grasps(i) for i in range(6)] * 2
+        assert len(reads) == 6  # offsets + five columns, one block each, for 12 calls
+    want = make_sample(4).complete().grasps
+    assert np.array_equal(got[4].params, want.params) and got[4].positive.tolist() == want.positive.tolist()
+    assert np.array_equal(got[4].corners, want.corners) and np.array_equal(got[4].score, want.score)
+    got[4].params[:] = 0  # a copy: the cache keeps its rows
+    with GraspFile(path) as f:
+        assert np.array_equal(f.grasps(4).params, want.params)
+
+
+def test_row_cache_reads_across_blocks_and_stays_within_its_budget(tmp_path):
+    from graspdata.rowcache import RowCache
+
+    path = tmp_path / "t.h5"
+    values = np.arange(10_000 * 5, dtype=np.float32).reshape(-1, 5)
+    with h5py.File(path, "w") as h5:
+        h5.create_dataset("t", data=values, chunks=(1000, 5))
+    with h5py.File(path) as h5:
+        cache = RowCache(h5, budget=3 * 1000 * 5 * 4)
+        for lo, hi in ((0, 3), (999, 1001), (2500, 6100), (9999, 10_000), (42, 42)):
+            assert np.array_equal(cache.rows("t", lo, hi), values[lo:hi])
+        assert cache._bytes <= cache.budget
+
+
+def test_close_failure_removes_the_temporary_file(tmp_path, monkeypatch):
+    out = tmp_path / "out.h5"
+    w = GraspWriter(out, (96, 128), depth_kind="range")
+    w.append(make_sample(0).complete())
+
+    def full_disk(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(w.h5, "create_dataset", full_disk)  # writing /log fails
+    with pytest.raises(GraspDataError, match="No space left on device"):
+        w.close()
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_failing_hdf5_close_removes_the_temporary_file(tmp_path, monkeypatch):
+    out = tmp_path / "out.h5"
+    w = GraspWriter(out, (96, 128), depth_kind="range")
+    w.append(make_sample(0).complete())
+    real_close = w.h5.close
+
+    def failing_close():
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(w.h5, "close", failing_close)
+    with pytest.raises(GraspDataError, match=r"out\.h5.*No space left|No space left.*out\.h5"):
+        w.close()
+    real_close()
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_close_flushes_to_disk_before_the_rename(tmp_path, monkeypatch):
+    import graspdata.format as format_module
+
+    events: list[tuple[str, str]] = []
+    monkeypatch.setattr(format_module, "fsync", lambda p: events.append(("fsync", Path(p).name)))
+    real_replace = os.replace
+    monkeypatch.setattr(
+        format_module.os,
+        "replace",
+        lambda a, b: (events.append(("replace", Path(b).name)), real_replace(a, b)),
+    )
+    out = tmp_path / "out.h5"
+    with GraspWriter(out, (96, 128), depth_kind="range") as w:
+        w.append(make_sample(0).complete())
+    assert events[:2] == [("fsync", temporary_path(out).name), ("replace", "out.h5")]
+    assert out.exists()
+
+
+def test_format_facts_live_in_the_format_layer(tmp_path):
+    from graspdata.format import CORE_ATTRS, mask_method
+
+    path = make_file(tmp_path / "a.h5", n=1, instance_mask_method="background-subtraction")
+    with GraspFile(path) as f:
+        assert mask_method(f) == "background-subtraction"
+        assert set(f.attrs) == set(CORE_ATTRS)

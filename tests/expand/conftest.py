@@ -6,6 +6,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import cv2
+import h5py
 import numpy as np
 import pytest
 
@@ -95,3 +96,25 @@ def mixed_file(tmp_path: Path) -> Path:
     samples = [bar_sample(i, 15.0 + 40 * i, extra_grasps=extra) for i in range(3)]
     split = {"image-wise": {"train": np.array([0, 2]), "test": np.array([1])}}
     return write_file(tmp_path / "mixed.h5", samples, split)
+
+
+def grow_lazy(path: Path, n: int) -> Path:
+    """Repeat the samples of a lazy file (in place) until it holds n: the tables a read touches grow with it."""
+    with h5py.File(path, "a") as h5:
+        m = h5["samples/id"].shape[0]
+        copies = -(-n // m)
+        for name in ("lazy/base", "lazy/matrix"):
+            _set(h5[name], np.concatenate([h5[name][:]] * copies)[:n])
+        offsets = h5["grasps/offsets"][:]
+        per_copy = int(offsets[-1])
+        grown = np.concatenate([offsets[:-1] + k * per_copy for k in range(copies)] + [[copies * per_copy]])
+        _set(h5["grasps/offsets"], grown[: n + 1])
+        for name in ("params", "corners", "positive", "instance", "score", "angle_bin"):
+            _set(h5[f"grasps/{name}"], np.concatenate([h5[f"grasps/{name}"][:]] * copies)[: grown[n]])
+        h5["samples/id"].resize(n, axis=0)
+    return path
+
+
+def _set(ds: h5py.Dataset, values: np.ndarray) -> None:
+    ds.resize(len(values), axis=0)
+    ds[:] = values

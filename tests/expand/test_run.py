@@ -12,8 +12,9 @@ from graspdata.errors import GraspDataError
 from graspdata.expand import scene
 from graspdata.expand.options import ExpandOptions
 from graspdata.expand.run import expand
-from graspdata.expand.transform import apply, rotation
+from graspdata.expand.transform import rotation
 from graspdata.format import GraspFile
+from graspdata.render import apply
 from graspdata.validate import validate_file
 
 

@@ -6,19 +6,8 @@ import cv2
 import numpy as np
 import pytest
 
-from graspdata.expand.transform import (
-    apply,
-    compose,
-    footprint,
-    inside,
-    move_camera,
-    move_grasps,
-    pad_crop,
-    rotation,
-    scaling,
-    shrink,
-    warp,
-)
+from graspdata.expand.transform import move_camera, pad_crop, rotation, scaling, shrink
+from graspdata.render import apply, compose, footprint, inside, move_grasps, warp
 from graspdata.sample import Grasps
 
 
