@@ -1,6 +1,7 @@
 """Seeded, reproducible dataset splits: image-wise or object-wise, k-fold or by fractions.
 
-The units (samples for `image`, distinct object ids for `object`) are shuffled with
+The units (samples for `image`, or source images in an expanded file; distinct object ids for `object`,
+which an expansion carries from its source) are shuffled with
 `numpy.random.default_rng(seed).permutation` (PCG64: the same seed gives the same split on every machine) and
 cut into K folds (`fold0..fold{K-1}`, `numpy.array_split`) or into `train`/`val`/`test` by fractions.
 Every sample lands in exactly one part; each part is stored as ascending int64 sample indices under
@@ -94,17 +95,27 @@ def parse_fractions(text: str) -> tuple[float, ...]:
 
 
 def make_split(
-    spec: SplitSpec, object_ids: Sequence[str], sample_ids: Sequence[str] | None = None
+    spec: SplitSpec,
+    object_ids: Sequence[str],
+    sample_ids: Sequence[str] | None = None,
+    images: Sequence[int] | None = None,
 ) -> dict[str, np.ndarray]:
-    """part -> ascending sample indices; raises ValueError when the split cannot be made."""
+    """part -> ascending sample indices; raises ValueError when the split cannot be made.
+
+    `images` names the source image of each sample (an expanded file's /samples/source_index): an image-wise
+    split then shuffles source images, so the rotations and crops of one image never land in two parts.
+    """
     n = len(object_ids)
-    if spec.kind == "image":
+    if spec.kind == "image" and images is None:
         unit_of = np.arange(n)
         n_units, unit = n, "samples"
+    elif spec.kind == "image":
+        n_units, unit_of = _units(np.asarray(images))
+        unit = "source images"
     else:
         _check_object_ids(object_ids, sample_ids)
-        units, unit_of = np.unique(np.asarray(object_ids, dtype=str), return_inverse=True)
-        n_units, unit = len(units), "objects"
+        n_units, unit_of = _units(np.asarray(object_ids, dtype=str))
+        unit = "objects"
     if spec.folds is not None and spec.folds > n_units:
         raise ValueError(f"{spec.folds} folds need at least {spec.folds} {unit}; the file has {n_units}")
     chunks = _cut(np.random.default_rng(spec.seed).permutation(n_units), spec)
@@ -114,6 +125,12 @@ def make_split(
             raise ValueError(f"part {part} of split {spec.label} would be empty ({n_units} {unit})")
         parts[part] = np.flatnonzero(np.isin(unit_of, chunk)).astype(np.int64)
     return parts
+
+
+def _units(keys: np.ndarray) -> tuple[int, np.ndarray]:
+    """How many distinct keys, and each sample's unit (its key's rank in numpy.unique's order)."""
+    units, unit_of = np.unique(keys, return_inverse=True)
+    return len(units), unit_of
 
 
 def _cut(order: np.ndarray, spec: SplitSpec) -> list[np.ndarray]:
@@ -134,12 +151,13 @@ def _check_object_ids(object_ids: Sequence[str], sample_ids: Sequence[str] | Non
 
 
 def compute_splits(path: str | Path, specs: Sequence[SplitSpec]) -> dict[str, dict[str, np.ndarray]]:
-    """name -> part -> indices for each spec, from the object ids in the file at `path`."""
+    """name -> part -> indices for each spec, from the object ids (and source images) in the file at `path`."""
     with GraspFile(path) as f:
         object_ids = f.h5["samples/object_id"].asstr()[:].tolist()
         sample_ids = f.ids
+        images = f.h5["samples/source_index"][:] if "source_index" in f.h5["samples"] else None
     try:
-        return {spec.label: make_split(spec, object_ids, sample_ids) for spec in specs}
+        return {spec.label: make_split(spec, object_ids, sample_ids, images) for spec in specs}
     except ValueError as exc:
         raise GraspDataError(str(exc), path) from None
 

@@ -195,3 +195,32 @@ def test_hard_crash_mid_write_leaves_original_valid(tmp_path: Path) -> None:
     assert result.returncode == 9
     assert path.read_bytes() == before
     assert validate_file(path) == []
+
+
+@pytest.mark.parametrize("kind", ["image", "object"])
+@pytest.mark.parametrize("scheme", ["scene-5deg", "ynet-1deg"])
+def test_expanded_files_keep_each_source_image_in_one_part(tmp_path, kind, scheme) -> None:
+    from graspdata.expand.options import ExpandOptions
+    from graspdata.expand.run import expand
+
+    src = make_file(tmp_path / "src.h5", ["a", "b", "b", "c", "d", "e", "e", "f"])
+    out = tmp_path / "expanded.h5"
+    expand(src, out, ExpandOptions(scheme, step=90.0 if scheme == "scene-5deg" else 45.0, progress=False))
+    for spec in (SplitSpec(kind, 3, folds=3), SplitSpec(kind, 0, fractions=(0.5, 0.25, 0.25))):
+        parts = add_splits(out, [spec])[spec.label]
+        with GraspFile(out) as f:
+            source = f.h5["samples/source_index"][:]
+            objects = f.h5["samples/object_id"].asstr()[:]
+        owner: dict[int, str] = {}
+        for part, index in parts.items():
+            for s in set(source[index].tolist()):
+                assert owner.setdefault(s, part) == part, f"source image {s} is in {owner[s]} and {part}"
+        assert len(owner) == 8 and sum(map(len, parts.values())) == len(source)
+        if kind == "object":
+            assert all(
+                len({objects[i] for i in index} & set(objects[other])) == 0
+                for part, index in parts.items()
+                for p2, other in parts.items()
+                if p2 != part
+            )
+    assert validate_file(out) == []
