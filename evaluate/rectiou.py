@@ -6,6 +6,9 @@ parts. Each part is an edge clipped to the other polygon's four half-planes (Cyr
 fixed amount of arithmetic for every pair: no per-pair loop and no ragged vertex lists. An edge segment that
 lies on an edge of the other polygon is counted once. `tests/evaluate/test_score.py` checks the result
 against `polygon_iou`.
+
+Also cheap upper bounds of the exact and of the legacy (pixel-counted) IoU of rectangle pairs, which let the
+scorer skip the pairs that cannot pass the metric's threshold.
 """
 
 from __future__ import annotations
