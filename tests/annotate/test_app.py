@@ -5,11 +5,11 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-from annotate import view
+from annotate import widgets
 from annotate.app import Annotator
 from annotate.model import Set
 from annotate.session import Session
-from annotate.view import Pending
+from annotate.widgets import Pending
 from graspdata.format import GraspFile
 
 
@@ -21,7 +21,7 @@ class TypingView:
 
 
 def test_a_value_typed_just_before_stopping_is_applied_and_saved(grasp_file, monkeypatch):
-    monkeypatch.setattr(view, "TYPING_PAUSE", 3600.0)  # the pause never ends before the server stops
+    monkeypatch.setattr(widgets, "TYPING_PAUSE", 3600.0)  # the pause never ends before the server stops
     app = Annotator(Session(grasp_file), port=0, autosave=None)
     uid = app.session.model.state(0).grasps[0].uid
     typing = app.views[-1] = TypingView(app)

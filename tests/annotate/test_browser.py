@@ -27,7 +27,7 @@ def open_view(app, browser, n: int = 1) -> tuple[Page, object]:
     assert app.wait_for(lambda: len(app.views) >= n, 30), "the browser never connected"
     view = max(app.views.values(), key=lambda v: v.key)
     box = page.locator("canvas").first.bounding_box()
-    assert app.wait_for(lambda: abs(view.fitted[0] - box["width"] / box["height"]) < 1e-2, 30)
+    assert app.wait_for(lambda: abs(view.canvas.fitted[0] - box["width"] / box["height"]) < 1e-2, 30)
     return page, view
 
 
@@ -35,7 +35,7 @@ def screen_of(page: Page, view, u: float, v: float) -> tuple[float, float]:
     """Where pixel (u, v) of the image appears on the page (camera straight above the image)."""
     box = page.locator("canvas").first.bounding_box()
     camera = view.client.camera
-    x, y, _ = view.frame.world(u, v) - np.asarray(camera.look_at)
+    x, y, _ = view.canvas.frame.world(u, v) - np.asarray(camera.look_at)
     per_unit = (box["height"] / 2) / (abs(camera.position[2]) * math.tan(camera.fov / 2))
     return box["x"] + box["width"] / 2 + x * per_unit, box["y"] + box["height"] / 2 + y * per_unit
 
@@ -158,7 +158,7 @@ def test_select_move_type_keys_filter_and_review(browser, serve, make_file, tmp_
 
     # The gizmo's x arrow lies along the closing axis: drag it 20 px further along that axis.
     along = np.array([math.cos(target.theta), -math.sin(target.theta)])
-    grab = np.array([target.cx, target.cy]) + 0.8 * 0.12 * view.frame.scale * along
+    grab = np.array([target.cx, target.cy]) + 0.8 * 0.12 * view.canvas.frame.scale * along
     drag(page, view, tuple(grab), tuple(grab + 20 * along))
     assert app.wait_for(lambda: model.state(0).grasps[0].cx != target.cx, 15)
     moved = model.state(0).grasps[0]

@@ -1,0 +1,1 @@
+"""The folders of the annotator's side panel, one module each; annotate.view puts them together."""
