@@ -9,10 +9,9 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-import cv2
 import numpy as np
-import tifffile
 
+from graspdata.convert.images import decode_rgb, read_tiff
 from graspdata.errors import GraspDataError, SampleError
 
 SIZE = (480, 640)
@@ -36,24 +35,23 @@ def read_rgb(path: Path, size: tuple[int, int] = SIZE) -> np.ndarray:
     data = path.read_bytes()
     if path.suffix.lower() == ".png" and _PNG_END not in data[-16:]:
         raise SampleError("truncated PNG (no IEND chunk)", path)
-    image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+    image = decode_rgb(data)
     if image is None:
         raise SampleError("cannot decode image (corrupt)", path)
     check_size(image, size, path)
-    return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
+    return image
 
 
 def read_depth_tiff(path: Path, size: tuple[int, int] = SIZE) -> np.ndarray:
     """A float32 depth tiff in metres; non-finite and non-positive values become NaN."""
     try:
-        depth = tifffile.imread(path)
+        depth = read_tiff(path)
     except Exception as exc:  # tifffile raises many kinds on a damaged file; all mean "unreadable"
         raise SampleError(f"cannot decode depth tiff ({type(exc).__name__}: {exc})", path) from None
-    depth = np.squeeze(depth)
     if depth.ndim != 2:
         raise SampleError(f"depth tiff has shape {depth.shape}, expected a single channel", path)
     check_size(depth, size, path)
-    depth = depth.astype(np.float32)
+    depth = depth.astype(np.float32, copy=False)
     depth[~(depth > 0)] = np.nan
     return depth
 

@@ -10,9 +10,12 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
+from collections import deque
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, field, replace
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
 from functools import partial
+from itertools import islice
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +24,7 @@ import numpy as np
 from tqdm import tqdm
 
 from graspdata.errors import GraspDataError, SampleError
-from graspdata.format import GraspWriter, Plan, compression_plan, encode_images
+from graspdata.format import GraspWriter, Plan, encode_images
 from graspdata.output import Report, check_writable
 from graspdata.sample import Grasps, Sample
 
@@ -44,7 +47,7 @@ class ConvertOptions:
     size: tuple[int, int] | None = None
     strict: bool = False
     quality_mode: str = "full"
-    compression: str | Plan = "auto"
+    compression: str = "auto"  # one of graspdata.format.COMPRESSIONS
     progress: bool = True
 
 
@@ -84,9 +87,11 @@ def resample(sample: Sample, size: tuple[int, int]) -> Sample:
     return sample
 
 
-def _process(
-    load: Callable[[Any], Loaded], options: ConvertOptions, task: Any
-) -> tuple[Sample | None, list[str], list[str]]:
+Result = tuple[Sample | None, list[str], list[str]]  # a sample (None: skipped), its warnings, its notes
+
+
+def _load(load: Callable[[Any], Loaded], options: ConvertOptions, task: Any) -> Result:
+    """Read one task's sample, resampled to --size; a SampleError skips it with a warning."""
     try:
         loaded = load(task)
     except SampleError as exc:
@@ -94,24 +99,53 @@ def _process(
     sample = loaded.sample
     if options.size is not None:
         sample = resample(sample, options.size)
-    sample.complete(options.quality_mode)
-    if options.compression != "auto":  # else the writer decides on the first sample; see run()
-        plan = options.compression
-        sample.chunks = encode_images(sample, plan if isinstance(plan, dict) else compression_plan(plan))
     return sample, loaded.warnings, loaded.notes
 
 
-def _results(
-    load, tasks: Sequence[Any], options: ConvertOptions
-) -> Iterator[tuple[Sample | None, list[str], list[str]]]:
-    fn = partial(_process, load, options)
+def _complete(result: Result, options: ConvertOptions, plan: Plan | None) -> Result:
+    """Derive a loaded sample's labels and filled depth; with a plan, also compress its image chunks."""
+    sample = result[0]
+    if sample is not None:
+        sample.complete(options.quality_mode)
+        if plan is not None:
+            sample.chunks = encode_images(sample, plan)
+    return result
+
+
+def _process(load: Callable[[Any], Loaded], options: ConvertOptions, plan: Plan | None, task: Any) -> Result:
+    return _complete(_load(load, options, task), options, plan)
+
+
+def _results(load, tasks: Sequence[Any], options: ConvertOptions, plan: Plan) -> Iterator[Result]:
+    """The processed tasks in order. Worker processes do everything but the writing; one process pipelines
+    instead: a thread reads the next samples while this one derives labels, compresses and writes."""
     workers = options.workers or os.cpu_count() or 1
     if workers <= 1 or len(tasks) <= 1:
-        yield from map(fn, tasks)
+        for result in _ahead(partial(_load, load, options), tasks):
+            yield _complete(result, options, None)  # the writer compresses
         return
     ctx = multiprocessing.get_context("forkserver")
     with ctx.Pool(min(workers, len(tasks)), initializer=_ignore_sigint) as pool:
-        yield from pool.imap(fn, tasks, chunksize=1)
+        yield from pool.imap(partial(_process, load, options, plan), tasks, chunksize=1)
+
+
+def _ahead(fn: Callable[[Any], Any], tasks: Sequence[Any], depth: int = 2) -> Iterator[Any]:
+    """fn over tasks in order, computed in one background thread up to `depth` tasks ahead of the caller.
+
+    Image decoding releases the GIL, so reading the next sample overlaps labelling, compressing and writing
+    this one. An exception (Ctrl-C included) comes out where its task's result would have.
+    """
+    todo = iter(tasks)
+    with ThreadPoolExecutor(1, thread_name_prefix="convert-load") as pool:
+        running = deque(pool.submit(fn, task) for task in islice(todo, depth))
+        try:
+            while running:
+                result = running.popleft().result()
+                running.extend(pool.submit(fn, task) for task in islice(todo, 1))
+                yield result
+        finally:
+            for future in running:
+                future.cancel()
 
 
 def _ignore_sigint() -> None:
@@ -131,7 +165,8 @@ def run(
     """Convert `tasks` in order into `out`; fatal problems raise GraspDataError and leave no output.
 
     Tasks are loaded one by one until a usable sample opens the writer (it fixes the image size and, under
-    "auto", the compression plan); the rest go to the worker processes, which also compress.
+    "auto", the compression plan); the rest go to the worker processes, which also compress, or with one
+    worker to a reading thread that runs ahead of the writer.
     """
     out = Path(out)
     check_writable(out)
@@ -141,13 +176,13 @@ def run(
         with tqdm(total=len(tasks), desc=desc, unit="sample", disable=not options.progress) as bar:
             k = 0
             while k < len(tasks) and conversion.writer is None:
-                conversion.take(_process(load, options, tasks[k]))
+                conversion.take(_process(load, options, None, tasks[k]))
                 bar.update()
                 k += 1
-            planned = replace(options, compression=conversion.writer.plan) if conversion.writer else options
-            for result in _results(load, tasks[k:], planned):
-                conversion.take(result)
-                bar.update()
+            if conversion.writer is not None:
+                for result in _results(load, tasks[k:], options, conversion.writer.plan):
+                    conversion.take(result)
+                    bar.update()
         conversion.finish()
     except BaseException:
         conversion.abort()
@@ -164,7 +199,7 @@ class _Conversion:
         self.writer: GraspWriter | None = None
         self.size = options.size
 
-    def take(self, result: tuple[Sample | None, list[str], list[str]]) -> None:
+    def take(self, result: Result) -> None:
         """Log one loaded sample's warnings and notes, and write it unless it was skipped."""
         sample, warnings, notes = result
         self.report.notes.extend(notes)

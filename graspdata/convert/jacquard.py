@@ -12,15 +12,15 @@ from __future__ import annotations
 import argparse
 import io
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
 import numpy as np
 import pandas as pd
-import tifffile
 
 from graspdata.convert.engine import ConvertOptions, Loaded, Target, run
+from graspdata.convert.images import decode_grey, decode_rgb, read_tiff
 from graspdata.errors import GraspDataError, SampleError
 from graspdata.geometry import normalize_angle
 from graspdata.output import Report
@@ -94,10 +94,10 @@ def load(task: Task) -> Loaded:
     view, sep, object_id = name.partition("_")
     if not sep or not view or not object_id:
         raise SampleError("name is not <view>_<objectid>_RGB.png", rgb_path)
-    rgb = cv2.cvtColor(_read_png(rgb_path, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+    rgb = _read_png(rgb_path, decode_rgb)
     size = rgb.shape[:2]
     depth = _check_size(read_depth(task.path(task.depth)), size, task.path(task.depth))
-    mask = _check_size(_read_png(task.path("mask"), cv2.IMREAD_GRAYSCALE), size, task.path("mask"))
+    mask = _check_size(_read_png(task.path("mask"), decode_grey), size, task.path("mask"))
     grasps, warnings = read_grasps(task.path("grasps"))
     sample = Sample(
         id=f"{KIND}/{name}",
@@ -116,9 +116,9 @@ def _require(path: Path) -> None:
         raise SampleError("missing file; sample skipped", path)
 
 
-def _read_png(path: Path, flags: int) -> np.ndarray:
+def _read_png(path: Path, decode: Callable[[bytes], np.ndarray | None]) -> np.ndarray:
     _require(path)
-    image = cv2.imdecode(np.fromfile(path, np.uint8), flags)
+    image = decode(path.read_bytes())
     if image is None:
         raise SampleError("corrupt or truncated PNG; sample skipped", path)
     return image
@@ -128,13 +128,16 @@ def read_depth(path: Path) -> np.ndarray:
     """A Jacquard depth TIFF as float32 metres; values <= 0 (stereo's -1) or not finite become NaN."""
     _require(path)
     try:
-        depth = np.squeeze(tifffile.imread(path))
+        depth = read_tiff(path)
     except Exception as exc:
         raise SampleError(f"corrupt or truncated TIFF ({exc}); sample skipped", path) from None
     if depth.ndim != 2 or depth.dtype.kind not in "fiu":
         raise SampleError(f"depth TIFF is {depth.dtype} {depth.shape}, expected one float channel", path)
-    depth = depth.astype(np.float32)
-    depth[~(np.isfinite(depth) & (depth > 0))] = np.nan
+    depth = depth.astype(np.float32, copy=False)
+    usable = depth > 0  # False for NaN too
+    usable &= depth < np.inf
+    if not usable.all():
+        depth[~usable] = np.nan
     return depth
 
 

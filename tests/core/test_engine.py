@@ -2,12 +2,13 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import numpy as np
 import pytest
 
-from graspdata.convert.engine import ConvertOptions, Target, resample, run
+from graspdata.convert.engine import ConvertOptions, Target, _ahead, resample, run
 from graspdata.errors import GraspDataError
 from graspdata.format import GraspFile
 from graspdata.validate import validate_file
@@ -31,6 +32,30 @@ def test_parallel_output_equals_serial_and_keeps_order(tmp_path):
             assert np.array_equal(fa.read(i)["rgb"], fb.read(i)["rgb"])
             assert np.array_equal(fa.grasps(i).params, fb.grasps(i).params)
     assert validate_file(b.path) == []
+
+
+def test_one_worker_reads_the_next_samples_in_a_thread_and_keeps_their_order(tmp_path):
+    seen = []
+
+    def load(task):
+        seen.append((task[0], threading.current_thread().name))
+        return load_fake(task)
+
+    tasks = [(0, "ok"), (1, "bad"), (2, "ok"), (3, "warn"), (4, "ok")]
+    report = run(tasks, load, tmp_path / "o.h5", TARGET, options())
+    assert [i for i, _ in seen] == [0, 1, 2, 3, 4]
+    assert seen[0][1] == threading.main_thread().name  # the first sample opens the writer
+    assert all(name.startswith("convert-load") for _, name in seen[1:])
+    assert report.samples == 4 and report.skipped == 1
+    with GraspFile(report.path) as f:
+        assert f.ids == ["test/0000", "test/0002", "test/0003", "test/0004"]
+    assert validate_file(report.path) == []
+
+
+def test_reading_ahead_is_bounded():
+    started = []
+    for k, value in enumerate(_ahead(lambda task: started.append(task) or task, range(10), depth=2)):
+        assert value == k and len(started) <= k + 3  # never more than two samples held beyond this one
 
 
 def test_bad_samples_are_skipped_and_logged(tmp_path):
