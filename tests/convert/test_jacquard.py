@@ -153,6 +153,8 @@ def ccw_axis_angle(gray: np.ndarray) -> float:
 
 @pytest.mark.parametrize("theta_jacquard", [30.0, 100.0, -60.0, 160.0])
 def test_theta_sign_matches_image_content(write_sample: Writer, tmp_path: Path, theta_jacquard) -> None:
+    """The negation reaches the file. The bar is drawn by the convention it checks, so this cannot tell a
+    wrong convention: tests/test_conventions_realdata.py checks it against real objects."""
     centre = (80.0, 64.0)
     write_sample(0, rgb=bar_image(centre, theta_jacquard), rows=[(*centre, theta_jacquard, 40.0, 10.0)])
     out = tmp_path / "out.h5"
