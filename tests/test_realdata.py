@@ -1,12 +1,14 @@
 """The real-data tier: every genuine Cornell and Jacquard sample converts, validates, previews and splits."""
 
 import json
+from pathlib import Path
 
 import cv2
 import pytest
 
 from graspdata.cli import main
 from graspdata.format import GraspFile
+from graspdata.registry import load_registry
 from graspdata.validate import validate_file
 
 pytestmark = pytest.mark.realdata
@@ -46,3 +48,12 @@ def test_object_split_when_ids_are_known(converted):
     kind = "object" if known else "image"
     assert main(["split", str(converted), "--kind", kind, "--folds", "2", "--seed", "0"]) == 0
     assert validate_file(converted) == []
+
+
+def test_dev_entries_are_the_development_subsets(realdata):
+    """datasets.yaml's -dev entries read the development subsets: 20 Cornell and 18 Jacquard images."""
+    registry = load_registry(Path(__file__).resolve().parents[1] / "datasets.yaml")
+    assert registry["cornell-dev"].path == (realdata / "cornell").resolve()
+    assert registry["jacquard-dev"].path == (realdata / "jacquard").resolve()
+    assert len(list((realdata / "cornell").glob("[0-9][0-9]/pcd*r.png"))) == 20
+    assert len(list((realdata / "jacquard").rglob("*_RGB.png"))) == 18
