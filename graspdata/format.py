@@ -59,7 +59,8 @@ COMPRESSIONS = ("auto", "gzip", "lzf", "none")
 BULK_FIELDS = ("rgb", "depth", "depth_filled")  # the arrays "auto" and "none" may leave raw
 AUTO_RATIO = 0.6  # "auto" deflates a bulk array when the first sample shrinks to at most this fraction
 _SMALL_CHUNK = 1024
-DATASET_CACHE_BYTES = 4 << 20  # HDF5's chunk cache per open dataset and process (recent rows of small tables)
+_GRASP_CHUNK = 1024  # rows per /grasps chunk: a random read inflates this many (about 20 kB of params)
+DATASET_CACHE_BYTES = 512 << 10  # HDF5's chunk cache per open dataset: table chunks fit, image chunks bypass it
 _CACHE_SLOTS = 1009
 CORE_ATTRS = frozenset(  # the root attributes GraspWriter always writes
     {
@@ -203,14 +204,14 @@ class GraspWriter:
             if name not in self.omit and (kind != "image" or self.plan is not None):
                 self._create(samples, name, dtype, shape_fn(h, w), kind)
         grasps = self.h5.create_group("grasps")
-        grasps.create_dataset("offsets", data=np.zeros(1, np.int64), maxshape=(None,), chunks=(4096,))
+        grasps.create_dataset("offsets", data=np.zeros(1, np.int64), maxshape=(None,), chunks=(_GRASP_CHUNK,))
         for name, (dtype, shape) in GRASP_FIELDS.items():
             grasps.create_dataset(
                 name,
                 shape=(0, *shape),
                 maxshape=(None, *shape),
                 dtype=dtype,
-                chunks=(4096, *shape),
+                chunks=(_GRASP_CHUNK, *shape),
                 **_filters(dtype, self.compression, "grasps"),
             )
         self.h5.create_group("splits")
@@ -591,7 +592,9 @@ class GraspFile:
             raise ValueError(f"cannot warp {unknown} (choose from {', '.join(RENDERED_FIELDS)})")
         matrix = np.asarray(matrix, np.float64).reshape(2, 3)
         size = (int(size[0]), int(size[1]))
-        labels = any(name in LABEL_FIELDS for name in fields)
+        grasps = (
+            self.warped_grasps(i, matrix, size, select) if any(n in LABEL_FIELDS for n in fields) else None
+        )
         images = self._here.images
         return render(
             lambda name, rows, cols: images.window(f"samples/{name}", i, rows, cols),
@@ -599,7 +602,7 @@ class GraspFile:
             matrix,
             size,
             self.image_size,
-            self.warped_grasps(i, matrix, size, select) if labels else None,
+            None if grasps is None else (grasps.params, grasps.positive),
             quality_mode or self.attrs["quality_mode"],
         )
 

@@ -86,17 +86,22 @@ class LazyView:
         """The base index of sample i and its (2, 3) map from base to sample pixels."""
         return int(self.f.rows("lazy/base", i, i + 1)[0]), self.f.rows("lazy/matrix", i, i + 1)[0]
 
+    def rectangles(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """The params and positive flags of sample i's grasps (all its label maps need)."""
+        lo, hi = self.f.rows("grasps/offsets", i, i + 2).tolist()
+        return self.f.rows("grasps/params", lo, hi), self.f.rows("grasps/positive", lo, hi)
+
     def read(self, i: int, names: list[str]) -> dict[str, np.ndarray]:
         """The named fields (of FIELDS) of sample i."""
         b, matrix = self.base(i)
-        grasps = self.f.grasps(i) if any(name in LABEL_FIELDS for name in names) else None
+        rectangles = self.rectangles(i) if any(name in LABEL_FIELDS for name in names) else None
         return render(
             lambda name, rows, cols: self.images.window(f"lazy/{name}", b, rows, cols),
             names,
             matrix,
             self.f.image_size,
             self.base_size,
-            grasps,
+            rectangles,
             self.f.attrs["quality_mode"],
         )
 

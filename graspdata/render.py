@@ -129,13 +129,14 @@ def render(
     matrix: np.ndarray,
     size: tuple[int, int],
     base_size: tuple[int, int],
-    grasps: Grasps | None = None,
+    rectangles: tuple[np.ndarray, np.ndarray] | None = None,
     quality_mode: str = "full",
 ) -> dict[str, np.ndarray]:
     """The named fields (of RENDERED_FIELDS) of the output of `size` that `matrix` makes from a base.
 
     Image fields warp the base window `footprint` names (read through `window`); label maps are drawn from
-    `grasps`, already in output pixels (`graspdata.labels.label_maps`, as `Sample.complete` draws them).
+    `rectangles`, the output's (params, positive) in output pixels, by `graspdata.labels.label_maps` (as
+    `Sample.complete` draws them).
     """
     out: dict[str, np.ndarray] = {}
     warped = [name for name in fields if name in WARPED_FIELDS]
@@ -144,8 +145,8 @@ def render(
         for name in warped:
             out[name] = warp(name, window(name, rows, cols), shifted, size)
     if any(name in LABEL_FIELDS for name in fields):
-        if grasps is None:
-            raise ValueError("label maps need the output's grasps")
-        maps = label_maps(grasps.params, grasps.positive, size, quality_mode)
+        if rectangles is None:
+            raise ValueError("label maps need the output's rectangles")
+        maps = label_maps(*rectangles, size, quality_mode)
         out.update({name: m for name, m in zip(LABEL_FIELDS, maps, strict=True) if name in fields})
     return out

@@ -13,6 +13,8 @@ from collections import OrderedDict
 import h5py
 import numpy as np
 
+from graspdata.chunks import decode_chunk, deflated
+
 ROW_CACHE_BYTES = 32 << 20  # decoded blocks kept per file and process
 _BLOCK = 4096  # rows per block of an unchunked dataset
 
@@ -23,7 +25,7 @@ class RowCache:
     def __init__(self, h5: h5py.File, budget: int = ROW_CACHE_BYTES):
         self.h5 = h5
         self.budget = budget
-        self._tables: dict[str, tuple[h5py.Dataset, int]] = {}
+        self._tables: dict[str, tuple[h5py.Dataset, int, bool]] = {}
         self._blocks: OrderedDict[tuple[str, int], np.ndarray] = OrderedDict()
         self._bytes = 0
 
@@ -36,11 +38,17 @@ class RowCache:
         parts = [self._block(name, k) for k in range(first, last + 1)]
         return np.concatenate(parts)[lo - first * step : hi - first * step]
 
-    def _table(self, name: str) -> tuple[h5py.Dataset, int]:
+    def _table(self, name: str) -> tuple[h5py.Dataset, int, bool]:
+        """The dataset, its rows per block and whether its chunks can be inflated here (by ISA-L)."""
         table = self._tables.get(name)
         if table is None:
             ds = self.h5[name]
-            table = self._tables[name] = (ds, ds.chunks[0] if ds.chunks else _BLOCK)
+            whole_rows = ds.chunks is not None and ds.chunks[1:] == ds.shape[1:]
+            table = self._tables[name] = (
+                ds,
+                ds.chunks[0] if ds.chunks else _BLOCK,
+                whole_rows and deflated(ds),
+            )
         return table
 
     def _block(self, name: str, k: int) -> np.ndarray:
@@ -49,8 +57,10 @@ class RowCache:
         if block is not None:
             self._blocks.move_to_end(key)
             return block
-        ds, step = self._table(name)
-        block = self._blocks[key] = ds[k * step : (k + 1) * step]
+        ds, step, inflatable = self._table(name)
+        lo, hi = k * step, min((k + 1) * step, ds.shape[0])
+        chunk = decode_chunk(ds, (lo, *(0,) * (ds.ndim - 1))) if inflatable and hi > lo else None
+        block = self._blocks[key] = ds[lo:hi] if chunk is None else chunk[: hi - lo]
         self._bytes += block.nbytes
         while self._bytes > self.budget and len(self._blocks) > 1:
             _, old = self._blocks.popitem(last=False)

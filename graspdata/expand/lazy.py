@@ -15,7 +15,7 @@ import numpy as np
 from graspdata.format import SAMPLE_FIELDS, GraspWriter, _filters
 from graspdata.render import WARPED_FIELDS
 
-_INDEX_CHUNK = 4096
+_INDEX_CHUNK = 1024  # rows per chunk of the per-sample index: a random read inflates one
 _TILE = 64  # a read decompresses only the tiles of the window it renders
 
 

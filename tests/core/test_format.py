@@ -195,15 +195,22 @@ def _read_in_child(f: GraspFile, queue) -> None:
 
 
 def _count_reads(monkeypatch) -> list[str]:
-    """Every h5py dataset read from now on, by dataset name."""
+    """Every dataset read from now on (through h5py or by inflating a chunk here), by dataset name."""
+    import graspdata.rowcache
+
     reads: list[str] = []
-    original = h5py.Dataset.__getitem__
+    original, decode = h5py.Dataset.__getitem__, graspdata.rowcache.decode_chunk
 
     def counting(self, key):
         reads.append(self.name)
         return original(self, key)
 
+    def counting_decode(ds, offsets):
+        reads.append(ds.name)
+        return decode(ds, offsets)
+
     monkeypatch.setattr(h5py.Dataset, "__getitem__", counting)
+    monkeypatch.setattr(graspdata.rowcache, "decode_chunk", counting_decode)
     return reads
 
 
