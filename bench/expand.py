@@ -9,10 +9,19 @@ Makes a synthetic Cornell-sized unified file, then times in the same run:
               that gzip output puts under the materialised writer on one core)
   expand      `graspdata expand --scheme ynet-1deg` end to end (read, warp, labels, gzip, write, close)
   expand-lzf  the same with --compression lzf
-  lazy        `--lazy` (writes base images and the rotation index), and reading its crops back, next to
-              reading the materialised crops back
+  lazy write  `--lazy` (writes base images and the rotation index)
+and the training path, single process, each crop read with every field a Y-Net or Q-Net sample needs
+(rgb, depth_filled, quality, angle, width; Y-Net itself takes rgb and the crop's angle bin, Q-Net depth_filled
+and quality):
+  lazy read   the lazy file's crops in file order; lazy rand: in a shuffled order
+  fly read    the same crops cut on the fly from the plain source (`GraspFile.read_warped` with the scheme's
+              own maps); fly rand: in a shuffled order
+  ynet/qnet   lazy reads of the Y-Net (rgb + angle bin) and Q-Net (depth_filled + quality) fields alone
+  full read   reading the materialised crops back
 and prints crops/s, the ratio to the bare loop, and the projected time for the paper's 432,000 crops.
-Each line is the best of --repeats runs. Target: expand >= 0.5x bare; exits 1 below it. Usage: .venv/bin/python bench/expand.py [--samples N] [--grasps G] [--repeats R]
+Each line is the best of --repeats runs. Targets: a lazy or on-the-fly crop read >= 0.5x bare, and the
+materialised expand >= 0.5x bare (not reachable on a small machine: see docs/expand.md); exits 1 below them.
+Usage: .venv/bin/python bench/expand.py [--samples N] [--grasps G] [--repeats R]
 """
 
 from __future__ import annotations
@@ -30,54 +39,18 @@ import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import best_of, report
+from common import SIZE, best_of, make_source, report
 
 from graspdata.expand import ynet
 from graspdata.expand.base import materialise
 from graspdata.expand.options import ExpandOptions
 from graspdata.expand.run import expand
-from graspdata.expand.transform import centre_of, rotation
-from graspdata.format import GraspFile, GraspWriter
-from graspdata.sample import Grasps, Sample
+from graspdata.expand.ynet import crop_matrix
+from graspdata.format import GraspFile
+from graspdata.sample import Sample
 
 PAPER_CROPS = 432_000
-SIZE = (480, 640)
-
-
-def synthetic_sample(i: int, grasps: int) -> Sample:
-    """A table with boxes: smooth shading plus sensor noise, so it compresses like a photograph."""
-    rng = np.random.default_rng(i)
-    h, w = SIZE
-    shade = cv2.resize(rng.random((6, 8)).astype(np.float32), (w, h), interpolation=cv2.INTER_CUBIC)
-    rgb = np.dstack([shade * 120 + 60 + 20 * c for c in range(3)])
-    depth = np.full((h, w), 0.7, np.float32) + np.linspace(0, 0.05, h, dtype=np.float32)[:, None]
-    mask = np.zeros((h, w), np.uint16)
-    for k in range(1, 4):
-        x, y = rng.integers(120, 480), rng.integers(100, 340)
-        box = cv2.boxPoints(((float(x), float(y)), (80.0, 50.0), float(rng.uniform(0, 180)))).astype(np.int32)
-        cv2.fillPoly(rgb, [box], tuple(float(v) for v in rng.integers(30, 220, 3)))
-        cv2.fillPoly(depth, [box], 0.62)
-        cv2.fillPoly(mask, [box], k)
-    rgb = np.clip(rgb + rng.normal(0, 3, rgb.shape), 0, 255).astype(np.uint8)
-    depth[rng.random((h, w)) < 0.01] = np.nan
-    params = np.column_stack(
-        [
-            rng.uniform(150, 490, grasps),
-            rng.uniform(120, 360, grasps),
-            rng.uniform(0, np.pi, grasps),
-            rng.uniform(30, 70, grasps),
-            rng.uniform(12, 25, grasps),
-        ]
-    )
-    g = Grasps.from_params(params, np.ones(grasps, bool))
-    return Sample(f"bench/{i:04d}", rgb, depth, g, object_id=f"o{i}", instance_mask=mask).complete()
-
-
-def make_source(path: Path, samples: int, grasps: int) -> Path:
-    with GraspWriter(path, SIZE, depth_kind="camera_z", sources=[{"kind": "bench"}]) as w:
-        for i in range(samples):
-            w.append(synthetic_sample(i, grasps))
-    return path
+CROP_FIELDS = ("rgb", "depth_filled", "quality", "angle", "width")
 
 
 def crop_jobs(path: Path, crop: int) -> list[tuple[Sample, list[np.ndarray]]]:
@@ -85,13 +58,7 @@ def crop_jobs(path: Path, crop: int) -> list[tuple[Sample, list[np.ndarray]]]:
     jobs = []
     with GraspFile(path) as f:
         for s in f:
-            mats = []
-            for cx, cy, _, opening, jaw in s.grasps.params.astype(np.float64):
-                side = np.hypot(opening, jaw)
-                mats += [
-                    rotation(a, (cx, cy), scale=crop / side, to=centre_of((crop, crop))) for a in range(180)
-                ]
-            jobs.append((s, mats))
+            jobs.append((s, [crop_matrix(params, a, crop) for params in s.grasps.params for a in range(180)]))
     return jobs
 
 
@@ -134,10 +101,37 @@ def run_expand(src: Path, out: Path, **kwargs) -> None:
     expand(src, out, ExpandOptions("ynet-1deg", progress=False, **kwargs))
 
 
-def read_all(path: Path) -> None:
+def read_lazy(path: Path, order: list[int], fields: tuple[str, ...] = CROP_FIELDS) -> None:
     with GraspFile(path) as f:
-        for i in range(len(f)):
-            f.read(i, ("rgb", "depth_filled", "angle"))
+        for i in order:
+            f.read(i, fields)
+
+
+def read_ynet(path: Path, order: list[int]) -> list[int]:
+    """What a Y-Net sample takes: the crop's rgb and the angle bin of its one rectangle."""
+    bins = []
+    with GraspFile(path) as f:
+        for i in order:
+            f.read(i, ("rgb",))
+            bins.append(int(f.grasps(i).angle_bin[0]))
+    return bins
+
+
+def fly_crops(path: Path, crop: int) -> list[tuple[int, int, np.ndarray]]:
+    """(source sample, grasp, map) of every crop ynet-1deg makes, in the order it writes them."""
+    with GraspFile(path) as f:
+        return [
+            (i, j, crop_matrix(params, a, crop))
+            for i in range(len(f))
+            for j, params in enumerate(f.grasps(i).params)
+            for a in range(180)
+        ]
+
+
+def read_on_the_fly(path: Path, crops: list[tuple[int, int, np.ndarray]], crop: int) -> None:
+    with GraspFile(path) as f:
+        for i, j, matrix in crops:
+            f.read_warped(i, CROP_FIELDS, matrix, (crop, crop), select=[j])
 
 
 def main() -> int:
@@ -153,16 +147,25 @@ def main() -> int:
         src = make_source(tmp / "src.h5", args.samples, args.grasps)
         jobs = crop_jobs(src, crop)
         n = sum(len(m) for _, m in jobs)
+        order = list(range(n))
+        shuffled = np.random.default_rng(0).permutation(n).tolist()
+        crops = fly_crops(src, crop)
+        lazy, full = tmp / "lazy.h5", tmp / "full.h5"
         times = {
             "bare": best(lambda: bare(jobs, crop, ("rgb", "depth", "depth_filled", "instance_mask"))),
             "bare-rgb": best(lambda: bare(jobs, crop, ("rgb",))),
             "no-write": best(lambda: no_write(src, crop)),
-            "expand": best(lambda: run_expand(src, tmp / "full.h5")),
+            "expand": best(lambda: run_expand(src, full)),
             "expand-lzf": best(lambda: run_expand(src, tmp / "lzf.h5", compression="lzf")),
-            "lazy write": best(lambda: run_expand(src, tmp / "lazy.h5", lazy=True)),
+            "lazy write": best(lambda: run_expand(src, lazy, lazy=True)),
             "zlib-1": n / zlib_rate(src, crop),
-            "lazy read": best(lambda: read_all(tmp / "lazy.h5")),
-            "full read": best(lambda: read_all(tmp / "full.h5")),
+            "lazy read": best(lambda: read_lazy(lazy, order)),
+            "lazy rand": best(lambda: read_lazy(lazy, shuffled)),
+            "fly read": best(lambda: read_on_the_fly(src, crops, crop)),
+            "fly rand": best(lambda: read_on_the_fly(src, [crops[k] for k in shuffled], crop)),
+            "ynet read": best(lambda: read_ynet(lazy, shuffled)),
+            "qnet read": best(lambda: read_lazy(lazy, shuffled, ("depth_filled", "quality"))),
+            "full read": best(lambda: read_lazy(full, shuffled)),
         }
         sizes = {k: (tmp / f).stat().st_size / n for k, f in (("expand", "full.h5"), ("lazy", "lazy.h5"))}
     print(f"{n} crops of {crop}x{crop} from {args.samples} images {SIZE[1]}x{SIZE[0]}, {cores} cores")
@@ -173,7 +176,11 @@ def main() -> int:
     ok = report(
         "ynet-1deg materialised", n / times["expand"], "bare warpAffine", n / times["bare"], "crops/s", 0.5
     )
-    return 0 if ok else 1
+    reads = [
+        report(f"crop read, {name}", n / times[name], "bare warpAffine", n / times["bare"], "crops/s", 0.5)
+        for name in ("lazy rand", "fly rand")
+    ]
+    return 0 if ok and any(reads) else 1
 
 
 if __name__ == "__main__":
