@@ -305,8 +305,21 @@ class Trainer:
                 "best_value": s.best,
                 "best_step": s.best_step,
                 "last_val": s.last_val,
+                "data": self._data_record(),
             }
         )
+
+    def _data_record(self) -> dict[str, Any]:
+        """What the network was trained on: files, split, image sizes, depth kinds (copied into bundles)."""
+        files = self.task.selection.files if self.task.selection else []
+        return {
+            "files": [str(f.path) for f in files],
+            "split": self.task.selection.split if self.task.selection else "",
+            "image_sizes": sorted({tuple(f.image_size) for f in files}),
+            "depth_kinds": sorted({f.attrs.get("depth_kind", "") for f in files}),
+            "train_items": len(self.train_set),
+            "val_items": len(self.val_set),
+        }
 
 
 class _Clock:

@@ -28,7 +28,7 @@ class DetectorConfig(RunConfig):
     input: str = "rgb"
     image_size: list[int] = field(default_factory=list)
     norm: str = "batch"
-    trainable_layers: int = 5
+    trainable_layers: int | None = None
     returned_layers: list[int] = field(default_factory=list)
     fpn_channels: int = 256
     anchor_sizes: list[list[int]] = field(default_factory=list)

@@ -1,0 +1,244 @@
+"""The cascade at inference: RGB-D in, one grasp G = (u, v, h, theta, Q) per detected object out, best first.
+
+1. Mask R-CNN finds the objects (or `detector="oracle"`: the ground-truth instance masks); each object's
+   rectangle is its mask's minimum-area rectangle (closing across the short side).
+2. Q-Net scores the hole-filled depth crop around each object's rectangle (the crop its training used); the
+   grasp point is the best-scoring pixel on the object's mask, and Q its score (`point="centre"`: the
+   rectangle's centre instead, Q read there).
+3. Y-Net classifies the RGB crop centred on that point, at the scale of its training crops, into 180 angle bins
+   (`order="object-crop"`: the paper's order, the crop of the whole object's rectangle; `angle="sampling"`:
+   every candidate angle scored by its own forward pass, the paper's sampling-evaluation baseline).
+4. The grasp is finished by evaluate.grasps.complete (centre on the chord, opening, jaw, fingertip depth h)
+   and, given the camera K and pose, placed in the world (the paper's eq. 9).
+Every network runs once per image on the batch of its objects. docs/evaluate.md describes each step.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from evaluate.grasps import PlanarGrasp, complete
+from graspdata.labels import fill_depth
+from graspdata.masks import min_area_rect
+from graspdata.render import warp
+from graspdata.sim.camera import Camera
+from graspdata.sim.planar import planar_to_pose
+from train.bundle import Bundle
+from train.data.detector import detector_image
+from train.data.qnet import object_crop_side, qnet_input
+from train.data.reader import crop_matrix, rgb_tensor
+from train.data.ynet import crop_side
+
+
+def hole_filled(depth: np.ndarray) -> np.ndarray:
+    """The depth with holes inpainted as the converters fill them (graspdata.labels.fill_depth)."""
+    return fill_depth(depth) if not np.isfinite(depth).all() else np.asarray(depth, np.float32)
+
+
+STAGES = ("preprocess", "detector", "qnet", "ynet", "postprocess")
+
+
+@dataclass(frozen=True)
+class CascadeOptions:
+    detector: str = "model"  # "oracle": ground-truth instance masks instead of Mask R-CNN
+    point: str = "qnet"  # "centre": the rectangle's centre instead of Q-Net's best pixel
+    angle: str = "ynet"  # "sampling": candidate angles scored one by one
+    order: str = "point-first"  # "object-crop": Y-Net sees the object rectangle's crop (the paper's order)
+    score_threshold: float = 0.5  # detections below are dropped
+    min_pixels: int = 20  # objects with smaller masks are dropped
+    sampling_step: float = 5.0  # degrees between the sampling baseline's candidates
+
+
+@dataclass
+class DetectedObject:
+    mask: np.ndarray  # (H, W) bool
+    rect: np.ndarray  # (5,) minimum-area rectangle, grasp convention
+    score: float  # detector score (1 for the oracle)
+
+
+@dataclass
+class Stopwatch:
+    """Milliseconds per stage of the last call."""
+
+    ms: dict[str, float] = field(default_factory=dict)
+
+    @contextlib.contextmanager
+    def stage(self, name: str):
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.ms[name] = self.ms.get(name, 0.0) + 1000 * (time.perf_counter() - start)
+
+
+class Cascade:
+    """The three networks of a cascade bundle and the options of one analysis; call it on RGB-D images."""
+
+    def __init__(
+        self, bundle: Bundle, device: str | torch.device = "cpu", options: CascadeOptions | None = None
+    ):
+        self.device = torch.device(device)
+        self.options = options or CascadeOptions()
+        self.bundle = bundle
+        self.detector = bundle.model("detector", self.device) if self.options.detector == "model" else None
+        self.ynet, self.qnet = bundle.model("ynet", self.device), bundle.model("qnet", self.device)
+        self.det_conv, self.y_conv = bundle.conventions("detector"), bundle.conventions("ynet")
+        self.q_conv = bundle.conventions("qnet")
+        self.watch = Stopwatch()
+        self.heatmaps: list[
+            tuple[np.ndarray, np.ndarray]
+        ] = []  # the last call's Q-Net maps and crop matrices
+
+    @classmethod
+    def from_bundle(
+        cls, path: str | Path, device: str | torch.device = "cpu", options: CascadeOptions | None = None
+    ) -> Cascade:
+        return cls(Bundle(path), device, options)
+
+    @torch.no_grad()
+    def __call__(
+        self,
+        rgb: np.ndarray,
+        depth: np.ndarray,
+        K: np.ndarray | None = None,
+        pose: np.ndarray | None = None,
+        instance_mask: np.ndarray | None = None,
+        filled: np.ndarray | None = None,
+    ) -> list[PlanarGrasp]:
+        """Grasps, best Q first, for an (H, W, 3) uint8 image and its (H, W) depth in metres (NaN = missing).
+
+        `instance_mask` (H, W) is needed only by the oracle detector. With K (3x3) the grasps carry metric
+        openings; with K and the camera-to-world pose (4x4) also the gripper pose in the world. `filled` is the
+        hole-filled depth when the caller has it (a unified file's depth_filled); else it is made here.
+        """
+        self.watch = Stopwatch()
+        with self.watch.stage("preprocess"):
+            filled = hole_filled(depth) if filled is None else filled
+        with self.watch.stage("detector"):
+            objects = self.objects(rgb, filled, instance_mask)
+        if not objects:
+            return []
+        with self.watch.stage("qnet"):
+            points = self.points(filled, objects)
+        with self.watch.stage("ynet"):
+            angles = self.angles(rgb, objects, points)
+        with self.watch.stage("postprocess"):
+            grasps = self._finish(objects, points, angles, depth, K, pose)
+        return grasps
+
+    def objects(
+        self, rgb: np.ndarray, filled: np.ndarray, instance_mask: np.ndarray | None
+    ) -> list[DetectedObject]:
+        """The objects of the image: the detector's (above the score threshold) or the oracle's."""
+        o = self.options
+        if self.detector is None:
+            if instance_mask is None:
+                raise ValueError("the oracle detector needs the instance mask")
+            masks = [(instance_mask == k, 1.0) for k in np.unique(instance_mask) if k > 0]
+        else:
+            masks = self._detect(rgb, filled)
+        out = []
+        for mask, score in masks:
+            if mask.sum() >= o.min_pixels and score >= o.score_threshold:
+                out.append(DetectedObject(mask, min_area_rect(mask), float(score)))
+        return out
+
+    def _detect(self, rgb: np.ndarray, filled: np.ndarray) -> list[tuple[np.ndarray, float]]:
+        h, w = rgb.shape[:2]
+        size = tuple(self.det_conv.get("image_size") or (h, w))
+        small_rgb = (
+            cv2.resize(rgb, (size[1], size[0]), interpolation=cv2.INTER_AREA) if size != (h, w) else rgb
+        )
+        small_d = (
+            cv2.resize(filled, (size[1], size[0]), interpolation=cv2.INTER_AREA) if size != (h, w) else filled
+        )
+        x = detector_image(small_rgb, small_d if self.det_conv.get("input") == "rgbd" else None)
+        out = self.detector([x.to(self.device)])[0]
+        if not len(out["scores"]):
+            return []
+        soft = F.interpolate(out["masks"].float(), size=(h, w), mode="bilinear", align_corners=False)[:, 0]
+        masks = (soft >= self.det_conv.get("mask_threshold", 0.5)).cpu().numpy()
+        return list(zip(masks, out["scores"].cpu().tolist(), strict=True))
+
+    def _q_crop(self, obj: DetectedObject) -> tuple[np.ndarray, int]:
+        c = self.q_conv
+        side = object_crop_side(obj.rect, c["crop_margin"], c["crop_min"])
+        return crop_matrix(obj.rect[0], obj.rect[1], side, c["crop_size"]), c["crop_size"]
+
+    def points(self, filled: np.ndarray, objects: list[DetectedObject]) -> list[tuple[float, float, float]]:
+        """(u, v, Q) per object: Q-Net's best pixel on the object's mask (or the rectangle centre)."""
+        inputs, frames = [], []
+        for obj in objects:
+            matrix, size = self._q_crop(obj)
+            d = warp("depth_filled", filled, matrix, (size, size))
+            m = warp("instance_mask", obj.mask.astype(np.uint16), matrix, (size, size)) > 0
+            inputs.append(qnet_input(d, m if self.q_conv.get("input") == "depth+mask" else None))
+            frames.append((matrix, m))
+        pred = self.qnet(torch.stack(inputs).to(self.device)).float().cpu().numpy()[:, 0]
+        out = []
+        for obj, q, (matrix, m) in zip(objects, pred, frames, strict=True):
+            inverse = cv2.invertAffineTransform(matrix)
+            if self.options.point == "centre":
+                cu, cv = matrix @ np.array([obj.rect[0], obj.rect[1], 1.0])
+                k = int(np.clip(round(cv), 0, len(q) - 1)) * len(q) + int(np.clip(round(cu), 0, len(q) - 1))
+                out.append((float(obj.rect[0]), float(obj.rect[1]), float(q.flat[k])))
+                continue
+            scores = np.where(m if m.any() else np.ones_like(m), q, -np.inf)
+            k = int(np.argmax(scores))
+            u, v = inverse @ np.array([k % q.shape[1], k // q.shape[1], 1.0])
+            out.append((float(u), float(v), float(q.flat[k])))
+        self.heatmaps = [(q, matrix) for q, (matrix, _) in zip(pred, frames, strict=True)]
+        return out
+
+    def _y_matrix(self, obj: DetectedObject, u: float, v: float, angle: float = 0.0) -> np.ndarray:
+        c = self.y_conv
+        estimate = np.array([u, v, obj.rect[2], obj.rect[3], obj.rect[3] / 2])
+        side = crop_side(c["crop_scale"], c["crop_margin"], c["crop_min"], estimate, obj.rect)
+        cu, cv = (obj.rect[0], obj.rect[1]) if self.options.order == "object-crop" else (u, v)
+        return crop_matrix(cu, cv, side, c["crop_size"], angle)
+
+    def _y_logits(self, rgb: np.ndarray, matrices: list[np.ndarray]) -> torch.Tensor:
+        size = self.y_conv["crop_size"]
+        crops = [rgb_tensor(warp("rgb", rgb, m, (size, size))) for m in matrices]
+        return self.ynet(torch.stack(crops).to(self.device)).float()
+
+    def angles(self, rgb: np.ndarray, objects: list[DetectedObject], points) -> list[float]:
+        """theta per object: Y-Net's bin on the crop at the grasp point, or the sampling baseline's best."""
+        if self.options.angle == "sampling":
+            return [self._sampled(rgb, obj, u, v) for obj, (u, v, _) in zip(objects, points, strict=True)]
+        logits = self._y_logits(
+            rgb, [self._y_matrix(o, u, v) for o, (u, v, _) in zip(objects, points, strict=True)]
+        )
+        return np.deg2rad(logits.argmax(1).cpu().numpy()).tolist()
+
+    def _sampled(self, rgb: np.ndarray, obj: DetectedObject, u: float, v: float) -> float:
+        """The candidate angle a whose crop, turned by -a, Y-Net finds most likely to be at bin 0."""
+        candidates = np.arange(0.0, 180.0, self.options.sampling_step)
+        scores = [
+            float(self._y_logits(rgb, [self._y_matrix(obj, u, v, -a)]).softmax(1)[0, 0]) for a in candidates
+        ]
+        return float(np.deg2rad(candidates[int(np.argmax(scores))]))
+
+    def _finish(self, objects, points, angles, depth, K, pose) -> list[PlanarGrasp]:
+        focal = float((K[0, 0] + K[1, 1]) / 2) if K is not None and np.isfinite(K).all() else None
+        camera = None
+        if focal and pose is not None and np.isfinite(pose).all():
+            camera = Camera(
+                np.asarray(K, np.float64), np.asarray(pose, np.float64), depth.shape[1], depth.shape[0]
+            )
+        grasps = []
+        for k, (obj, (u, v, q), theta) in enumerate(zip(objects, points, angles, strict=True)):
+            g = complete(u, v, theta, obj.mask, depth, focal, quality=q)
+            g.extra.update(object=k, detector_score=obj.score)
+            if camera is not None:
+                g.pose, _ = planar_to_pose(camera, g.u, g.v, g.depth, g.theta, g.opening)
+            grasps.append(g)
+        return sorted(grasps, key=lambda g: -g.quality)

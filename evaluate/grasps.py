@@ -1,0 +1,112 @@
+"""From a grasp point and closing angle on an object's mask to a whole grasp, the same way for every method.
+
+The cascade, the baselines and the peers all finish their grasps here, with the rules the simulated labeller
+used for the training labels (graspdata.sim.labels): the centre moves to the middle of the object's chord along
+the closing axis under a finger band; the opening is that chord plus the gripper margin (capped at the
+stroke); the fingertips reach `grasp_depth` below the highest point between the fingers, and stay above the
+surface the object stands on. Without a metric camera (Cornell, Jacquard: K unknown) the margin is a fifth of
+the chord, the jaw half the opening, and the depth the one seen at the centre.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from graspdata.sim.gripper import FINGER_WIDTH, STROKE
+from graspdata.sim.labels import LabelConfig, span
+
+LABELS = LabelConfig()
+RING = (5, 25)  # px: the ring around an object whose far depths give the surface it stands on
+
+
+@dataclass
+class PlanarGrasp:
+    """A grasp in the image: centre (u, v) px, theta (our convention), opening and jaw px, fingertip depth
+    (camera_z, m), quality (the method's score), the metric opening (with a metric camera) and, with a camera
+    pose, the world pose of the gripper (graspdata.sim.planar)."""
+
+    u: float
+    v: float
+    theta: float
+    opening: float
+    jaw: float
+    depth: float
+    quality: float
+    pose: np.ndarray | None = None
+    opening_m: float | None = None
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def params(self) -> np.ndarray:
+        """(5,) rectangle (cx, cy, theta, opening, jaw) for the rectangle metric and predictions files."""
+        return np.array([self.u, self.v, self.theta, self.opening, self.jaw], np.float32)
+
+
+def surface_depth(mask: np.ndarray, depth: np.ndarray) -> float:
+    """The depth of the surface around an object: the 90th percentile of a ring of pixels off its mask."""
+    m = mask.astype(np.uint8)
+    outer = cv2.dilate(m, np.ones((2 * RING[1] + 1,) * 2, np.uint8)).astype(bool)
+    inner = cv2.dilate(m, np.ones((2 * RING[0] + 1,) * 2, np.uint8)).astype(bool)
+    values = depth[outer & ~inner]
+    values = values[np.isfinite(values)]
+    if not values.size:
+        values = depth[np.isfinite(depth)]
+    return float(np.percentile(values, 90)) if values.size else float("nan")
+
+
+def surface_of_window(depth: np.ndarray, rect: np.ndarray) -> tuple[float, float]:
+    """(highest point under a rectangle, surface around it) for a grasp without an object mask: the 5th
+    percentile of the depths inside the rectangle and the 90th of a square window twice its size."""
+    cx, cy, _, opening, jaw = (float(v) for v in rect)
+    h, w = depth.shape
+    half = max(opening, jaw)
+    rows = slice(max(0, int(cy - half)), min(h, int(cy + half) + 1))
+    cols = slice(max(0, int(cx - half)), min(w, int(cx + half) + 1))
+    window = depth[rows, cols]
+    window = window[np.isfinite(window)]
+    inside = _band_depths(np.ones_like(depth, bool), depth, tuple(rect))
+    top = float(np.percentile(inside, 5)) if inside.size else float(np.nanmedian(depth))
+    surface = float(np.percentile(window, 90)) if window.size else top
+    return top, surface
+
+
+def _band_depths(mask: np.ndarray, depth: np.ndarray, grasp: tuple[float, ...]) -> np.ndarray:
+    """Depths of the object's pixels inside the rectangle (cx, cy, theta, opening, jaw)."""
+    cx, cy, theta, opening, jaw = grasp
+    rows, cols = np.nonzero(mask)
+    d = np.array([np.cos(theta), -np.sin(theta)])
+    rel = np.stack([cols - cx, rows - cy], axis=-1)
+    along, across = rel @ d, rel @ np.array([-d[1], d[0]])
+    inside = (np.abs(along) <= opening / 2 + 0.5) & (np.abs(across) <= jaw / 2 + 0.5)
+    values = depth[rows[inside], cols[inside]]
+    return values[np.isfinite(values)]
+
+
+def complete(
+    u: float,
+    v: float,
+    theta: float,
+    mask: np.ndarray,
+    depth: np.ndarray,
+    focal: float | None,
+    quality: float = 1.0,
+) -> PlanarGrasp:
+    """The whole grasp at (u, v, theta) on the object `mask`, from the (noisy, NaN-holed) depth image."""
+    at = depth[round(v), round(u)]
+    centre = float(at) if np.isfinite(at) else None
+    seen = depth[mask & np.isfinite(depth)]
+    near = float(np.percentile(seen, 5)) if seen.size else float(centre or 0.5)
+    jaw = FINGER_WIDTH * focal / near if focal else None
+    cu, cv, chord = span(mask, u, v, theta, jaw if jaw else max(2.0, 0.1 * mask.sum() ** 0.5))
+    if not focal:
+        opening = chord * 1.2
+        return PlanarGrasp(cu, cv, theta, opening, opening / 2, float(centre or near), quality)
+    band = _band_depths(mask, depth, (cu, cv, theta, chord, jaw))
+    top = float(np.percentile(band, 5)) if band.size else near
+    surface = surface_depth(mask, depth)
+    tcp = min(top + LABELS.grasp_depth, surface - LABELS.table_clearance) if np.isfinite(surface) else top
+    opening_m = min(chord * top / focal + LABELS.margin, STROKE)
+    return PlanarGrasp(cu, cv, theta, opening_m * focal / top, jaw, tcp, quality, opening_m=opening_m)

@@ -1,0 +1,78 @@
+"""Any bundle as one predictor: RGB-D (and what the file knows of the scene) in, ranked PlanarGrasps out."""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+
+from evaluate.cascade import Cascade, CascadeOptions
+from evaluate.grasps import PlanarGrasp
+from evaluate.peers import Peer
+from graspdata.errors import GraspDataError
+from train.bundle import Bundle
+
+
+class Predictor(Protocol):
+    name: str
+    options: dict
+
+    def __call__(self, arrays: dict[str, np.ndarray], top: int) -> list[PlanarGrasp]: ...
+
+
+class CascadePredictor:
+    """The cascade on a sample's arrays (rgb, depth, depth_filled, camera_K, instance_mask for the oracle)."""
+
+    def __init__(self, bundle: Bundle, options: CascadeOptions, device: str):
+        self.name = "cascade" if options == CascadeOptions() else f"cascade[{describe(options)}]"
+        self.options = asdict(options)
+        self.cascade = Cascade(bundle, device, options)
+
+    def __call__(self, arrays: dict[str, np.ndarray], top: int) -> list[PlanarGrasp]:
+        grasps = self.cascade(
+            arrays["rgb"],
+            arrays["depth"],
+            K=arrays.get("camera_K"),
+            pose=arrays.get("camera_pose"),
+            instance_mask=arrays.get("instance_mask"),
+            filled=arrays.get("depth_filled"),
+        )
+        return grasps[:top]
+
+
+class PeerPredictor:
+    def __init__(self, bundle: Bundle, device: str):
+        self.peer = Peer(bundle, device)
+        self.name = self.peer.name
+        self.options = {}
+
+    def __call__(self, arrays: dict[str, np.ndarray], top: int) -> list[PlanarGrasp]:
+        return self.peer(
+            arrays["rgb"],
+            arrays["depth"],
+            K=arrays.get("camera_K"),
+            top=top,
+            filled=arrays.get("depth_filled"),
+        )
+
+
+def describe(options: CascadeOptions) -> str:
+    """The options that differ from the full cascade, e.g. 'detector=oracle,point=centre'."""
+    default = asdict(CascadeOptions())
+    return ",".join(f"{k}={v}" for k, v in asdict(options).items() if default[k] != v)
+
+
+def load_predictor(path: str | Path, options: CascadeOptions | None = None, device: str = "cpu") -> Predictor:
+    """The predictor of a cascade bundle (with analysis options) or of a peer's bundle."""
+    bundle = Bundle(path)
+    if bundle.kind == "cascade":
+        return CascadePredictor(bundle, options or CascadeOptions(), device)
+    if bundle.kind == "generative":
+        if options is not None and options != CascadeOptions():
+            raise GraspDataError(
+                "cascade options (--detector, --point, --angle, --order) do not apply to a peer", path
+            )
+        return PeerPredictor(bundle, device)
+    raise GraspDataError(f"unknown bundle kind {bundle.kind!r}", path)

@@ -1,0 +1,140 @@
+"""The training loop: reproducible byte for byte, exact resume, Ctrl-C, non-finite losses, bad checkpoints."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+
+import pytest
+
+from train import checkpoint
+from train.cli import main
+from train.engine import Trainer
+from train.tasks.ynet import YNetTask
+
+SMALL = ["fc_width=32", "crop_size=32", "batch_size=8", "log_every=2", "val_every=4", "checkpoint_every=4"]
+
+
+def ynet(tmp_path, data, name, *extra):
+    out = tmp_path / name
+    argv = ["ynet", "--data", str(data), "--out", str(out), "--set", "steps=12", *SMALL, *extra]
+    return main(argv), out
+
+
+def rows(run):
+    with (run / "metrics.csv").open() as f:
+        return list(csv.reader(f))
+
+
+def test_the_same_config_and_seed_give_the_same_metrics_byte_for_byte(tmp_path, tiny_file):
+    code_a, a = ynet(tmp_path, tiny_file, "a", "workers=2")
+    code_b, b = ynet(tmp_path, tiny_file, "b", "workers=2")
+    assert code_a == code_b == 0
+    assert (a / "metrics.csv").read_bytes() == (b / "metrics.csv").read_bytes()
+    assert len(rows(a)) == 1 + 6 + 3  # header, 6 train rows, 3 validations
+    _, c = ynet(tmp_path, tiny_file, "c", "workers=0", "seed=1")
+    assert (c / "metrics.csv").read_bytes() != (a / "metrics.csv").read_bytes()
+
+
+def test_the_run_directory_holds_config_env_metrics_timings_and_checkpoints(tmp_path, tiny_file):
+    _, run = ynet(tmp_path, tiny_file, "run", "workers=0")
+    for name in ("config.yaml", "env.json", "metrics.csv", "timings.csv", "summary.json"):
+        assert (run / name).is_file(), name
+    saved = checkpoint.load(run / "checkpoints" / "last.pt")
+    assert saved["step"] == 12 and {"model", "optimizer", "scheduler", "scaler", "rng", "state"} <= set(saved)
+    assert (run / "checkpoints" / "previous.pt").is_file() and (run / "checkpoints" / "best.pt").is_file()
+    assert "elapsed_s" not in (run / "metrics.csv").read_text()
+
+
+@pytest.mark.parametrize("crash_at", [8, 10])
+def test_a_run_killed_and_resumed_gives_the_uninterrupted_rows(tmp_path, tiny_file, monkeypatch, crash_at):
+    _, whole = ynet(tmp_path, tiny_file, "whole", "workers=2")
+    real = Trainer._step
+
+    def crash(self, batch):
+        if self.state.step == crash_at:
+            raise SystemError("killed")
+        return real(self, batch)
+
+    monkeypatch.setattr(Trainer, "_step", crash)
+    with pytest.raises(SystemError):
+        ynet(tmp_path, tiny_file, "part", "workers=2")
+    monkeypatch.setattr(Trainer, "_step", real)
+    part = tmp_path / "part"
+    assert main(["ynet", "--resume", str(part)]) == 0
+    assert (part / "metrics.csv").read_bytes() == (whole / "metrics.csv").read_bytes()
+
+
+def test_ctrl_c_checkpoints_and_the_resumed_run_loses_nothing(tmp_path, tiny_file, monkeypatch):
+    _, whole = ynet(tmp_path, tiny_file, "whole", "workers=0")
+    real = YNetTask.loss
+    calls = []
+
+    def interrupt(self, model, batch, device):
+        calls.append(1)
+        if len(calls) == 6:
+            os.kill(os.getpid(), signal.SIGINT)
+        return real(self, model, batch, device)
+
+    monkeypatch.setattr(YNetTask, "loss", interrupt)
+    code, part = ynet(tmp_path, tiny_file, "part", "workers=0")
+    assert code == 130
+    assert checkpoint.load(part / "checkpoints" / "last.pt")["step"] == 6
+    monkeypatch.setattr(YNetTask, "loss", real)
+    assert main(["ynet", "--resume", str(part)]) == 0
+    assert (part / "metrics.csv").read_bytes() == (whole / "metrics.csv").read_bytes()
+
+
+def test_a_non_finite_loss_stops_naming_the_step_and_keeps_the_last_checkpoint(tmp_path, tiny_file, monkeypatch, capsys):
+    real = YNetTask.loss
+    calls = []
+
+    def explode(self, model, batch, device):
+        loss, values = real(self, model, batch, device)
+        calls.append(1)
+        return (loss * float("nan") if len(calls) == 6 else loss), values
+
+    monkeypatch.setattr(YNetTask, "loss", explode)
+    code, run = ynet(tmp_path, tiny_file, "run", "workers=0")
+    err = capsys.readouterr().err
+    assert code == 1 and "step 6: the loss is not finite" in err and "Traceback" not in err
+    assert checkpoint.load(run / "checkpoints" / "last.pt")["step"] == 4
+
+
+def test_a_corrupt_checkpoint_is_one_line_and_the_previous_one_is_intact(tmp_path, tiny_file, capsys):
+    _, run = ynet(tmp_path, tiny_file, "run", "workers=0")
+    (run / "checkpoints" / "last.pt").write_bytes(b"not a checkpoint")
+    capsys.readouterr()
+    assert main(["ynet", "--resume", str(run), "--set", "steps=16"]) == 2
+    err = capsys.readouterr().err
+    assert "corrupt checkpoint" in err and "previous.pt" in err and err.count("\n") == 1
+    assert checkpoint.load(run / "checkpoints" / "previous.pt")["step"] == 8
+
+
+def test_resume_refuses_keys_that_change_the_run(tmp_path, tiny_file, capsys):
+    _, run = ynet(tmp_path, tiny_file, "run", "workers=0")
+    capsys.readouterr()
+    assert main(["ynet", "--resume", str(run), "--set", "lr=0.5"]) == 2
+    assert "cannot change on --resume" in capsys.readouterr().err
+    assert main(["ynet", "--resume", str(run), "--set", "steps=14"]) == 0
+    assert checkpoint.load(run / "checkpoints" / "last.pt")["step"] == 14
+
+
+def test_an_existing_run_directory_is_not_overwritten(tmp_path, tiny_file, capsys):
+    _, run = ynet(tmp_path, tiny_file, "run", "workers=0")
+    before = (run / "metrics.csv").read_bytes()
+    capsys.readouterr()
+    code, _ = ynet(tmp_path, tiny_file, "run", "workers=0")
+    assert code == 2 and "--resume" in capsys.readouterr().err
+    assert (run / "metrics.csv").read_bytes() == before
+
+
+def test_the_loss_falls_on_a_learnable_toy(tmp_path, bars_file):
+    out = tmp_path / "toy"
+    argv = ["ynet", "--data", str(bars_file), "--out", str(out), "--set", "steps=60", "fc_width=64",
+            "crop_size=32", "crop_scale=grasp", "crop_margin=2.5", "label_sigma=4", "batch_size=16",
+            "log_every=10", "val_every=60", "workers=0", "lr=0.002"]  # fmt: skip
+    assert main(argv) == 0
+    losses = [float(r[4]) for r in rows(out)[1:] if r[2] == "train"]
+    assert losses[-1] < losses[0] - 0.3, losses
