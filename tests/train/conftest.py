@@ -7,8 +7,8 @@ from pathlib import Path
 import pytest
 import torch
 
-from tests.factories import make_file
 from graspdata.splits import SplitSpec, add_splits
+from tests.factories import make_file
 
 SPLIT = "image-50-25-25-seed0"
 
