@@ -99,6 +99,15 @@ class Camera:
         """Mean focal length in pixels (for converting lengths in the image plane)."""
         return float((self.K[0, 0] + self.K[1, 1]) / 2)
 
+    def resized(self, width: int) -> Camera:
+        """The same view (pose, field of view) with an image `width` pixels wide, the aspect ratio kept."""
+        scale = width / self.width
+        K = self.K.copy()
+        K[:2] *= scale
+        K[:2, 2] = (self.K[:2, 2] + 0.5) * scale - 0.5  # pixel centres stay at integers
+        height = max(1, round(self.height * scale))
+        return Camera(K, self.pose.copy(), width, height, self.near, self.far)
+
     def view_matrix(self) -> list[float]:
         """PyBullet's view matrix (world -> OpenGL camera), column-major."""
         return np.linalg.inv(self.pose @ GL_FROM_CV).flatten(order="F").tolist()

@@ -60,8 +60,8 @@ def capture_scene(world: World, index: int, config: CaptureConfig) -> Captured:
     """Build, render and label scene `index` of a capture."""
     scene_rng, camera_rng, noise_rng, label_rng = streams(config.seed, index)
     kind = config.scene_kind(index)
-    scene = scenes.build(world, kind, scene_rng, config.split)
     camera = Camera.from_config(config.camera, camera_rng)
+    scene = scenes.build(world, kind, scene_rng, config.split, camera)
     frame = camera.render(world)
     mask = np.zeros(frame.seg.shape, np.uint16)
     for k, obj in enumerate(scene.objects, 1):
@@ -110,4 +110,6 @@ def _scene_record(world: World, scene: scenes.Scene, index: int, config: Capture
         "split": config.split,
         "renderer": world.renderer,
         "objects": rows,
+        "target": scene.target,
+        "visible": None if scene.visible is None else round(scene.visible, 4),
     }

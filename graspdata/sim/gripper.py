@@ -3,7 +3,8 @@
 A trial restores the saved scene, sweeps the open hand from a pre-grasp 5 cm back along the approach to the
 grasp pose (any contact: "collision"), closes the fingers ("nothing_grasped" unless both touch the same
 object), lifts 0.2 m and shakes ("slipped" unless the object is still between both fingers and lifted).
-Every trial starts from the same saved state, so outcomes do not depend on the order of trials.
+Every trial starts from the same saved state with empty contact caches (`World.restore`), so outcomes do not
+depend on the order of trials.
 """
 
 from __future__ import annotations
@@ -91,7 +92,7 @@ class Gripper:
         if self.state < 0:
             self.snapshot()
         cfg = self.config
-        self.world.bc.restoreState(self.state)
+        self.world.restore(self.state)
         rot, pos = pose[:3, :3], pose[:3, 3]
         half = float(np.clip(opening / 2, 0.0, STROKE / 2))
         for back in np.linspace(cfg.pregrasp, 0.0, cfg.sweep_samples):

@@ -16,6 +16,7 @@ TIME_STEP = 1.0 / 240.0
 SOLVER_ITERATIONS = 20  # PyBullet's 50 doubles the cost; trial outcomes agree 93-100% (bench/sim.py)
 TABLE_SIZE = 1.5
 TABLE_COLOUR = (0.62, 0.52, 0.42, 1.0)
+APART = 10.0  # m between bodies (and from the table) while restore() empties the collision pipeline
 
 
 @contextlib.contextmanager
@@ -113,6 +114,22 @@ class World:
     def step(self, n: int = 1) -> None:
         for _ in range(n):
             self.bc.stepSimulation()
+
+    def restore(self, state: int) -> None:
+        """Return to a `saveState()` snapshot, the collision pipeline's state included.
+
+        PyBullet's `restoreState` puts back the bodies and the saved contact points but leaves the rest of
+        the collision pipeline as it finds it (the overlapping pairs, their contact manifolds and algorithms
+        from whatever ran since the save), and the next steps depend on it: a trial's outcome depended on the
+        trials before it. Collision detection with every body far from every other first empties all of
+        that, so every restore starts from the same state.
+        """
+        bc = self.bc
+        for i, body in enumerate(self.bodies(), 1):
+            if body != self.table:
+                bc.resetBasePositionAndOrientation(body, [APART * i, APART, APART], [0, 0, 0, 1])
+        bc.performCollisionDetection()
+        bc.restoreState(state)
 
     def bodies(self) -> list[int]:
         return [self.bc.getBodyUniqueId(i) for i in range(self.bc.getNumBodies())]

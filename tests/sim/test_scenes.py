@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from graspdata.sim import objects, scenes
-from graspdata.sim.camera import CameraConfig
+from graspdata.sim.camera import Camera, CameraConfig
 from graspdata.sim.capture import CaptureConfig, capture_scene
 from graspdata.sim.labels import LabelConfig
 
@@ -31,12 +31,51 @@ def test_scene_kinds_hold_the_right_number_of_objects(world, kind, low, high):
             assert abs(pos[0]) < scenes.KEEP and abs(pos[1]) < scenes.KEEP and pos[2] > -0.01
 
 
-def test_multiple_objects_do_not_touch_and_occluded_ones_do(world):
+def test_multiple_objects_do_not_touch(world):
     bc = world.bc
     multiple = [o.body for o in scenes.build(world, "multiple", np.random.default_rng(5)).objects]
     assert not any(bc.getContactPoints(a, b) for a in multiple for b in multiple if a < b)
-    base, top = (o.body for o in scenes.build(world, "occluded", np.random.default_rng(5)).objects)
-    assert bc.getContactPoints(base, top)
+
+
+def test_occluded_scenes_hide_part_of_their_target_reproducibly(world):
+    view = Camera.from_config(CameraConfig().jittered(), np.random.default_rng(2))
+    scene = scenes.build(world, "occluded", np.random.default_rng(5), camera=view)
+    (target, top), measured = (o.body for o in scene.objects), scene.visible
+    assert scene.target == 1 and scenes.hides(scene) and 0.3 <= measured <= 0.8
+    assert world.bc.getContactPoints(target, top)  # set down on the target, not hovering
+    assert scenes.visible_fraction(world, view.resized(scenes.MEASURE_WIDTH), target, [top]) == measured
+    poses = [world.pose(o.body) for o in scene.objects]
+    again = scenes.build(world, "occluded", np.random.default_rng(5), camera=view)
+    assert again.visible == measured and [o.name for o in again.objects] == [o.name for o in scene.objects]
+    for (p, q), o in zip(poses, again.objects, strict=True):
+        assert np.array_equal(p, world.pose(o.body)[0]) and np.array_equal(q, world.pose(o.body)[1])
+
+
+def test_visible_fraction_of_a_box_half_under_another(world):
+    world.reset()
+    target = objects.create_box(world, (0.04, 0.04, 0.02), (0.0, 0.0, 0.01), mass=0)
+    lid = objects.create_box(world, (0.04, 0.08, 0.01), (0.02, 0.0, 0.1), mass=0)  # over the +x half
+    camera = Camera.from_config(CameraConfig(width=320, height=240))
+    assert scenes.visible_fraction(world, camera, target, []) == 1.0
+    assert scenes.visible_fraction(world, camera, target, [lid]) == pytest.approx(0.5, abs=0.05)
+    assert np.allclose(world.pose(lid)[0], (0.02, 0.0, 0.1))  # put back where it was
+
+
+def test_an_occluded_scene_out_of_range_is_reported_with_its_measure(world, monkeypatch):
+    monkeypatch.setattr(scenes, "COVERED", (0.999, 1.0))  # no placement can hide all of the target
+    monkeypatch.setattr(scenes, "TARGETS", 1)
+    monkeypatch.setattr(scenes, "OCCLUDERS", 2)
+    with pytest.warns(RuntimeWarning, match="occluded scene: no placement in 2 tries"):
+        scene = scenes.build(world, "occluded", np.random.default_rng(0))
+    assert not scenes.hides(scene) and 0.0 < scene.visible <= 1.0
+
+
+def test_the_scene_record_holds_the_target_and_its_visible_fraction(world):
+    config = CaptureConfig(**{**TINY.__dict__, "kind": "mixed"})
+    single, occluded = (capture_scene(world, i, config).raw.scene for i in (0, 2))
+    assert single["kind"] == "single" and single["target"] is None and single["visible"] is None
+    assert occluded["kind"] == "occluded" and occluded["target"] == 1
+    assert 0.3 <= occluded["visible"] <= 0.8
 
 
 def test_same_seed_reproduces_a_scene_exactly_whatever_ran_before(world):
@@ -65,3 +104,14 @@ def test_labels_are_rectangles_on_their_objects_with_outcomes(world):
     assert np.array_equal(raw.score, raw.positive.astype(np.float32))
     reasons = {g.reason for g in captured.grasps}
     assert reasons <= {"success", "collision", "nothing_grasped", "slipped"}
+
+
+def test_the_measuring_view_is_the_camera_at_another_resolution():
+    camera = Camera.from_config(CameraConfig(width=64, height=48).jittered(), np.random.default_rng(3))
+    view = camera.resized(scenes.MEASURE_WIDTH)
+    point = camera.backproject(40.0, 12.0, 0.6)
+    u, v, z = view.project(point)
+    scale = scenes.MEASURE_WIDTH / 64
+    assert (view.width, view.height) == (320, 240) and np.array_equal(view.pose, camera.pose)
+    assert u == pytest.approx((40.0 + 0.5) * scale - 0.5) and v == pytest.approx((12.0 + 0.5) * scale - 0.5)
+    assert z == pytest.approx(0.6)
