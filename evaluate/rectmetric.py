@@ -18,11 +18,17 @@ from evaluate.rectiou import batch_polygon_iou, iou_upper_bound, pixel_iou_upper
 from evaluate.stats import wilson_interval
 from graspdata.errors import GraspDataError
 from graspdata.format import GraspFile
-from graspdata.geometry import ANGLE_THRESHOLD, IOU_THRESHOLD, angle_diff, params_to_corners, raster_iou
+from graspdata.geometry import (
+    ANGLE_THRESHOLD,
+    ANGLE_TOLERANCE,
+    IOU_THRESHOLD,
+    angle_diff,
+    params_to_corners,
+    raster_iou,
+)
 
 IOU_KINDS = ("exact", "legacy")
 CONFIDENCE = 0.95
-ANGLE_TOLERANCE = 1e-6  # rad (0.00006 deg): two float32 angles 30 deg apart are 30 deg apart
 IOU_TOLERANCE = 1e-9  # an IoU of 0.25 computed with rounding noise is not above 0.25
 _REACH_MARGIN = 1.0  # px: rectangles farther apart than their half-diagonals plus this share no pixel
 _PAIRS = 1 << 19  # prediction-truth pairs examined per block

@@ -15,6 +15,7 @@ import numpy as np
 ANGLE_BINS = 180
 IOU_THRESHOLD = 0.25
 ANGLE_THRESHOLD = np.deg2rad(30.0)
+ANGLE_TOLERANCE = 1e-6  # rad (0.00006 deg): two float32 angles 30 deg apart are 30 deg apart
 _D_SIGN = np.array([-1.0, 1.0, 1.0, -1.0])[:, None]  # p0 = c - d - n, p1 = c + d - n, p2 = c + d + n, ...
 _N_SIGN = np.array([-1.0, -1.0, 1.0, 1.0])[:, None]
 # px: a pixel centre this close to an edge is on it, so a rectangle whose edges run through pixel centres keeps
@@ -244,7 +245,7 @@ def rect_match(
     """
     truth = np.asarray(truth, dtype=np.float64).reshape(-1, 5)
     pred = np.asarray(pred, dtype=np.float64).reshape(5)
-    close = angle_diff(pred[2], truth[:, 2]) <= angle_threshold + 1e-9
+    close = angle_diff(pred[2], truth[:, 2]) <= angle_threshold + ANGLE_TOLERANCE
     if not close.any():
         return False
     iou_fn = polygon_iou if iou == "polygon" else raster_iou

@@ -77,10 +77,11 @@ def _ignore_sigint(_: int) -> None:
 
 
 class Trainer:
-    """Runs one task to `config.steps` in a run directory, from scratch or from a checkpoint."""
+    """Runs one task to `config.steps`, from scratch or from a checkpoint, into a run directory."""
 
-    def __init__(self, task: Task, run: RunDir, device: torch.device, dist: distributed.Dist):
-        self.task, self.run, self.device, self.dist = task, run, device, dist
+    def __init__(self, task: Task, device: torch.device, dist: distributed.Dist):
+        self.task, self.device, self.dist = task, device, dist
+        self.run: RunDir | None = None
         self.config = task.config
         self.amp = device.type == "cuda" and self.config.amp
         torch.manual_seed(self.config.seed)
@@ -108,8 +109,9 @@ class Trainer:
         self.state = State(**saved["state"])
         checkpoint.set_rng_state(saved["rng"])
 
-    def fit(self) -> int:
-        """Train to the configured step count; returns the exit code (0, or 130 after Ctrl-C)."""
+    def fit(self, run: RunDir) -> int:
+        """Train to the configured step count in `run`; returns the exit code (0, or 130 after Ctrl-C)."""
+        self.run = run
         if self.dist.active:
             self.model = DistributedDataParallel(self.model, find_unused_parameters=False)
         columns = ("step", "epoch", "phase", "lr", *self.task.train_metrics, *self.task.val_metrics)

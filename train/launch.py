@@ -34,15 +34,15 @@ def train(
     try:
         _check_batch(config, dist.world)
         _threads(config, device)
+        task = task_class(net)(config, select(config.data, config.split, config.val_data, config.val_split))
+        trainer = Trainer(task, device, dist)
         if saved is None:
             run = _create(out, net, config, origin or "", dist)
-        task = task_class(net)(config, select(config.data, config.split, config.val_data, config.val_split))
-        trainer = Trainer(task, run, device, dist)
-        if saved is not None:
+        else:
             trainer.resume(saved)
         if dist.main:
             run.write_env({"seed": config.seed, "device": str(device), "world_size": dist.world})
-        return trainer.fit()
+        return trainer.fit(run)
     finally:
         distributed.cleanup(dist)
 

@@ -249,3 +249,14 @@ def test_angle_bin_of_float32_is_the_bin_of_its_exact_value():
     expected = [round(math.degrees(float(t))) % 180 for t in theta32]
     assert angle_bin(theta32).tolist() == expected
     assert angle_bin(theta32).tolist() == angle_bin(theta32.astype(np.float64)).tolist()
+
+
+def test_rect_match_accepts_float32_angles_exactly_30_degrees_apart():
+    """float32 storage moves an angle by up to ~1e-7 rad; 30 deg apart must still count as within 30 deg."""
+    hits = 0
+    for k in range(360):
+        a = np.float32(np.deg2rad(k * 0.5))
+        b = np.float32(np.deg2rad(k * 0.5 + 30.0) % np.pi)
+        box = [50.0, 50.0, 0.0, 40.0, 20.0]
+        hits += rect_match(np.array([*box[:2], a, *box[3:]]), np.array([[*box[:2], b, *box[3:]]]))
+    assert hits == 360

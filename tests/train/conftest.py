@@ -25,7 +25,7 @@ def _one_thread():
 @pytest.fixture(scope="session")
 def tiny_file(tmp_path_factory) -> Path:
     """12 samples of 96x128 with a split of train/val/test parts."""
-    path = make_file(tmp_path_factory.mktemp("data") / "tiny.h5", n=12)
+    path = make_file(tmp_path_factory.mktemp("data") / "tiny.h5", n=12, instance_mask_method="test")
     add_splits(path, [SplitSpec(kind="image", fractions=(0.5, 0.25, 0.25), seed=0)])
     return path
 
@@ -48,7 +48,9 @@ def bar_sample(i: int, size: tuple[int, int] = (64, 64)):
     mask = (rgb[..., 0] == 30).astype(np.uint16)
     depth = np.where(mask > 0, 0.66, 0.7).astype(np.float32)
     theta = (phi + np.pi / 2) % np.pi
-    grasps = Grasps.from_params(np.array([[*centre, theta, 14.0, 8.0]]), np.array([True]), np.ones(1, np.int32))
+    grasps = Grasps.from_params(
+        np.array([[*centre, theta, 14.0, 8.0]]), np.array([True]), np.ones(1, np.int32)
+    )
     return Sample(f"bar/{i:03d}", rgb, depth, grasps, object_id=f"bar{i}", source="toy", instance_mask=mask)
 
 
@@ -58,7 +60,10 @@ def bars_file(tmp_path_factory) -> Path:
     from graspdata.format import GraspWriter
 
     path = tmp_path_factory.mktemp("bars") / "bars.h5"
-    with GraspWriter(path, (64, 64), depth_kind="camera_z", sources=[{"kind": "test", "root": "mem"}]) as w:
+    sources = [{"kind": "test", "root": "mem"}]
+    with GraspWriter(
+        path, (64, 64), depth_kind="camera_z", sources=sources, instance_mask_method="test"
+    ) as w:
         for i in range(40):
             w.append(bar_sample(i).complete())
     add_splits(path, [SplitSpec(kind="image", fractions=(0.75, 0.125, 0.125), seed=0)])

@@ -86,7 +86,9 @@ def test_ctrl_c_checkpoints_and_the_resumed_run_loses_nothing(tmp_path, tiny_fil
     assert (part / "metrics.csv").read_bytes() == (whole / "metrics.csv").read_bytes()
 
 
-def test_a_non_finite_loss_stops_naming_the_step_and_keeps_the_last_checkpoint(tmp_path, tiny_file, monkeypatch, capsys):
+def test_a_non_finite_loss_stops_naming_the_step_and_keeps_the_last_checkpoint(
+    tmp_path, tiny_file, monkeypatch, capsys
+):
     real = YNetTask.loss
     calls = []
 

@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 from torch import nn
 from torchmetrics.detection import MeanAveragePrecision
 
+from graspdata.errors import GraspDataError
+from graspdata.format import mask_method
 from train.config import RunConfig
 from train.data.detector import DETECTOR_HEIGHT_SCALE, DetectorScenes
 from train.data.items import samples_of
@@ -88,6 +90,13 @@ class DetectorTask(Task):
         )
 
     def datasets(self):
+        for f in self.selection.files:
+            if mask_method(f) == "none":
+                raise GraspDataError(
+                    "the detector needs instance masks and this file has none; graspdata capture writes them, "
+                    "graspdata convert cornell makes them by background subtraction (docs/train.md)",
+                    f.path,
+                )
         reader = Reader(self.selection.files)
         train = DetectorScenes(reader, samples_of(self.selection, "train"), self.config, augment=True)
         val = DetectorScenes(reader, samples_of(self.selection, "val"), self.config, augment=False)
