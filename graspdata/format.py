@@ -60,7 +60,9 @@ BULK_FIELDS = ("rgb", "depth", "depth_filled")  # the arrays "auto" and "none" m
 AUTO_RATIO = 0.6  # "auto" deflates a bulk array when the first sample shrinks to at most this fraction
 _SMALL_CHUNK = 1024
 _GRASP_CHUNK = 1024  # rows per /grasps chunk: a random read inflates this many (about 20 kB of params)
-DATASET_CACHE_BYTES = 512 << 10  # HDF5's chunk cache per open dataset: table chunks fit, image chunks bypass it
+DATASET_CACHE_BYTES = (
+    512 << 10
+)  # HDF5's chunk cache per open dataset: table chunks fit, image chunks bypass it
 _CACHE_SLOTS = 1009
 CORE_ATTRS = frozenset(  # the root attributes GraspWriter always writes
     {
@@ -590,6 +592,7 @@ class GraspFile:
         unknown = [name for name in fields if name not in RENDERED_FIELDS]
         if unknown:
             raise ValueError(f"cannot warp {unknown} (choose from {', '.join(RENDERED_FIELDS)})")
+        self._check_index(i)
         matrix = np.asarray(matrix, np.float64).reshape(2, 3)
         size = (int(size[0]), int(size[1]))
         grasps = (
@@ -627,12 +630,15 @@ class GraspFile:
 
     def sample(self, i: int) -> Sample:
         """Every stored array of sample i, extra per-sample fields included."""
-        if not 0 <= i < len(self):
-            raise GraspDataError(f"sample index {i} out of range (0..{len(self) - 1})", self.path)
+        self._check_index(i)
         lazy = self.lazy
         values = self.read(i, (*self.h5["samples"].keys(), *(lazy.fields if lazy else ())))
         core = {name: values.pop(name) for name in SAMPLE_FIELDS}
         return Sample(grasps=self.grasps(i), extra=values, **core)
+
+    def _check_index(self, i: int) -> None:
+        if not 0 <= i < len(self):
+            raise GraspDataError(f"sample index {i} out of range (0..{len(self) - 1})", self.path)
 
     def __iter__(self) -> Iterator[Sample]:
         for i in range(len(self)):

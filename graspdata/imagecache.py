@@ -23,6 +23,7 @@ IMAGE_CACHE_BYTES = 64 << 20  # canvases kept per file and process (an image ove
 class _Canvas:
     image: np.ndarray  # (H, W[, C]); only the tiles marked done hold data
     done: np.ndarray  # (tiles down, tiles across) bool
+    complete: bool = False  # every tile done
 
 
 @dataclass
@@ -48,11 +49,14 @@ class ImageCache:
         """image[rows, cols] of row b of the dataset at `name` (a view into the cache: copy before changing)."""
         images = self._images(name)
         canvas = self._canvas(name, images, b)
-        th, tw = images.tile
-        r0, c0 = rows.start // th, cols.start // tw
-        todo = ~canvas.done[r0 : (rows.stop - 1) // th + 1, c0 : (cols.stop - 1) // tw + 1]
-        for r, c in zip(*np.nonzero(todo), strict=True):
-            _decode(images, b, canvas, r0 + int(r), c0 + int(c))
+        if not canvas.complete:
+            th, tw = images.tile
+            r0, c0 = rows.start // th, cols.start // tw
+            done = canvas.done[r0 : (rows.stop - 1) // th + 1, c0 : (cols.stop - 1) // tw + 1]
+            if not done.all():
+                for r, c in zip(*np.nonzero(~done), strict=True):
+                    _decode(images, b, canvas, r0 + int(r), c0 + int(c))
+                canvas.complete = bool(canvas.done.all())
         return canvas.image[rows, cols]
 
     def _images(self, name: str) -> _Images:

@@ -10,8 +10,8 @@ file; `graspdata.expand.lazy` writes it):
     /lazy/base                                      (N,) int64        base of each sample
     /lazy/matrix                                    (N, 2, 3) float64 base pixels -> sample pixels
 
-A view holds no per-sample table: each read takes its sample's base, map and grasps through the file's
-per-process handles (HDF5's bounded chunk cache), and the base tiles through a bounded `ImageCache`.
+A view holds no per-sample table: each read takes its sample's base, map and rectangles through the file's
+bounded per-process row cache (`graspdata.rowcache`), and the base tiles through a bounded `ImageCache`.
 """
 
 from __future__ import annotations
@@ -57,7 +57,6 @@ class GraspFile(Protocol):
     h5: h5py.File
 
     def __len__(self) -> int: ...
-    def dataset(self, name: str) -> h5py.Dataset: ...
     def rows(self, name: str, lo: int, hi: int) -> np.ndarray: ...
     def grasps(self, i: int) -> Grasps: ...
     def read(self, i: int, fields: Sequence[str]) -> dict[str, Any]: ...

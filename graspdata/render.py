@@ -10,6 +10,7 @@ coordinates are pixel centres).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Sequence
 
@@ -61,11 +62,8 @@ def footprint(
     Warping the window gives the pixels of warping the whole base up to OpenCV's fixed-point rounding (one
     grey level). Every renderer goes through it, so all of them agree bit for bit.
     """
-    h, w = size
-    corners = apply(
-        cv2.invertAffineTransform(matrix), np.array([[0, 0], [w - 1, 0], [0, h - 1], [w - 1, h - 1]])
-    )
-    us, vs = corners[:, 0].tolist(), corners[:, 1].tolist()  # plain floats: a few numpy calls cost more
+    corners = cv2.transform(_frame(*size), cv2.invertAffineTransform(matrix))
+    us, vs = corners[:, 0, 0].tolist(), corners[:, 0, 1].tolist()  # plain floats: numpy calls cost more
     bh, bw = base_size
     u0 = _clip(math.floor(min(us)) - _MARGIN, 0, bw - 1)
     v0 = _clip(math.floor(min(vs)) - _MARGIN, 0, bh - 1)
@@ -74,6 +72,12 @@ def footprint(
     shifted = matrix.copy()
     shifted[:, 2] += matrix[:, :2] @ np.array([u0, v0])
     return slice(v0, v1), slice(u0, u1), shifted
+
+
+@functools.cache
+def _frame(h: int, w: int) -> np.ndarray:
+    """The corner pixel centres of an (h, w) output, as cv2.transform takes points (not to be changed)."""
+    return np.array([[0, 0], [w - 1, 0], [0, h - 1], [w - 1, h - 1]], np.float64).reshape(4, 1, 2)
 
 
 def _clip(value: int, lo: int, hi: int) -> int:

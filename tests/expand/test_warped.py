@@ -88,5 +88,8 @@ def test_read_warped_refuses_what_it_cannot_do(mixed_file, tmp_path):
     expand(mixed_file, lazy, ExpandOptions("scene-5deg", step=90.0, lazy=True, progress=False))
     with GraspFile(lazy) as f, pytest.raises(GraspDataError, match="lazy file"):
         f.read_warped(0, ("rgb",), np.eye(2, 3), (8, 8))
-    with GraspFile(mixed_file) as f, pytest.raises(ValueError, match="cannot warp"):
-        f.read_warped(0, ("camera_K",), np.eye(2, 3), (8, 8))
+    with GraspFile(mixed_file) as f:
+        with pytest.raises(ValueError, match="cannot warp"):
+            f.read_warped(0, ("camera_K",), np.eye(2, 3), (8, 8))
+        with pytest.raises(GraspDataError, match=r"sample index 3 out of range \(0\.\.2\)"):
+            f.read_warped(3, ("rgb",), np.eye(2, 3), (8, 8))
