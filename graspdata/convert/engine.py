@@ -1,8 +1,8 @@
 """The conversion engine every converter shares: parallel loading, resampling, labels, logging, writing.
 
 A converter lists its samples as picklable tasks and supplies a `load(task) -> Loaded` function; the engine
-runs it in worker processes, keeps the source order, skips (and logs) bad samples, and streams the rest into
-a `GraspWriter`.
+runs it in worker processes (with one worker, in a thread that reads ahead of the writer), keeps the source
+order, skips (and logs) bad samples, and streams the rest into a `GraspWriter`.
 """
 
 from __future__ import annotations
@@ -25,6 +25,7 @@ from tqdm import tqdm
 
 from graspdata.errors import GraspDataError, SampleError
 from graspdata.format import GraspWriter, Plan, encode_images
+from graspdata.labels import fill_depth
 from graspdata.output import Report, check_writable
 from graspdata.sample import Grasps, Sample
 
@@ -91,7 +92,7 @@ Result = tuple[Sample | None, list[str], list[str]]  # a sample (None: skipped),
 
 
 def _load(load: Callable[[Any], Loaded], options: ConvertOptions, task: Any) -> Result:
-    """Read one task's sample, resampled to --size; a SampleError skips it with a warning."""
+    """Read one task's sample, resampled to --size, its depth holes filled; a SampleError skips it."""
     try:
         loaded = load(task)
     except SampleError as exc:
@@ -99,11 +100,13 @@ def _load(load: Callable[[Any], Loaded], options: ConvertOptions, task: Any) -> 
     sample = loaded.sample
     if options.size is not None:
         sample = resample(sample, options.size)
+    if sample.depth_filled is None:
+        sample.depth_filled = fill_depth(sample.depth)
     return sample, loaded.warnings, loaded.notes
 
 
 def _complete(result: Result, options: ConvertOptions, plan: Plan | None) -> Result:
-    """Derive a loaded sample's labels and filled depth; with a plan, also compress its image chunks."""
+    """Derive a loaded sample's label maps; with a plan, also compress its image chunks."""
     sample = result[0]
     if sample is not None:
         sample.complete(options.quality_mode)
@@ -116,17 +119,31 @@ def _process(load: Callable[[Any], Loaded], options: ConvertOptions, plan: Plan 
     return _complete(_load(load, options, task), options, plan)
 
 
-def _results(load, tasks: Sequence[Any], options: ConvertOptions, plan: Plan) -> Iterator[Result]:
-    """The processed tasks in order. Worker processes do everything but the writing; one process pipelines
-    instead: a thread reads the next samples while this one derives labels, compresses and writes."""
+def _results(
+    load, tasks: Sequence[Any], options: ConvertOptions, conversion: _Conversion
+) -> Iterator[Result]:
+    """The processed tasks in order; the caller takes each result into `conversion` before the next.
+
+    One process pipelines: a thread reads the samples (and fills their depth holes) ahead, while this one
+    draws the label maps, compresses and writes; the two halves take about as long. Otherwise samples are
+    processed here until a usable one opens the writer (under "auto" it fixes the compression plan), and the
+    rest in worker processes, which also compress.
+    """
     workers = options.workers or os.cpu_count() or 1
     if workers <= 1 or len(tasks) <= 1:
         for result in _ahead(partial(_load, load, options), tasks):
             yield _complete(result, options, None)  # the writer compresses
         return
+    k = 0
+    while k < len(tasks) and conversion.writer is None:
+        yield _process(load, options, None, tasks[k])
+        k += 1
+    if conversion.writer is None:
+        return
     ctx = multiprocessing.get_context("forkserver")
-    with ctx.Pool(min(workers, len(tasks)), initializer=_ignore_sigint) as pool:
-        yield from pool.imap(partial(_process, load, options, plan), tasks, chunksize=1)
+    with ctx.Pool(min(workers, len(tasks) - k), initializer=_ignore_sigint) as pool:
+        plan = conversion.writer.plan
+        yield from pool.imap(partial(_process, load, options, plan), tasks[k:], chunksize=1)
 
 
 def _ahead(fn: Callable[[Any], Any], tasks: Sequence[Any], depth: int = 2) -> Iterator[Any]:
@@ -164,9 +181,8 @@ def run(
 ) -> Report:
     """Convert `tasks` in order into `out`; fatal problems raise GraspDataError and leave no output.
 
-    Tasks are loaded one by one until a usable sample opens the writer (it fixes the image size and, under
-    "auto", the compression plan); the rest go to the worker processes, which also compress, or with one
-    worker to a reading thread that runs ahead of the writer.
+    The first usable sample opens the writer (it fixes the image size and, under "auto", the compression
+    plan); see `_results` for who does what.
     """
     out = Path(out)
     check_writable(out)
@@ -174,15 +190,9 @@ def run(
     conversion = _Conversion(out, target, options)
     try:
         with tqdm(total=len(tasks), desc=desc, unit="sample", disable=not options.progress) as bar:
-            k = 0
-            while k < len(tasks) and conversion.writer is None:
-                conversion.take(_process(load, options, None, tasks[k]))
+            for result in _results(load, tasks, options, conversion):
+                conversion.take(result)
                 bar.update()
-                k += 1
-            if conversion.writer is not None:
-                for result in _results(load, tasks[k:], options, conversion.writer.plan):
-                    conversion.take(result)
-                    bar.update()
         conversion.finish()
     except BaseException:
         conversion.abort()

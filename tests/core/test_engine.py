@@ -44,8 +44,7 @@ def test_one_worker_reads_the_next_samples_in_a_thread_and_keeps_their_order(tmp
     tasks = [(0, "ok"), (1, "bad"), (2, "ok"), (3, "warn"), (4, "ok")]
     report = run(tasks, load, tmp_path / "o.h5", TARGET, options())
     assert [i for i, _ in seen] == [0, 1, 2, 3, 4]
-    assert seen[0][1] == threading.main_thread().name  # the first sample opens the writer
-    assert all(name.startswith("convert-load") for _, name in seen[1:])
+    assert all(name.startswith("convert-load") for _, name in seen)
     assert report.samples == 4 and report.skipped == 1
     with GraspFile(report.path) as f:
         assert f.ids == ["test/0000", "test/0002", "test/0003", "test/0004"]
