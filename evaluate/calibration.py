@@ -36,7 +36,8 @@ SOLVERS = {
 FORMAT = "graspkit-calibration"
 VERSION = 1
 DISTANCE = (0.25, 0.45)  # m: the marker's camera_z range
-MAX_TILT_DEG = 45.0  # the marker's normal stays within this angle of the line of sight to the camera
+TILT_DEG = (20.0, 45.0)  # the marker's normal against the line of sight to the camera: near-frontal views
+# leave a square's tilt ambiguous (0.5 px of corner noise turns a frontal 75 mm marker by ~5 degrees)
 MARGIN_PX = 10  # the whole plate stays this far inside the image
 MAX_DRAWS = 1000  # pose draws per wanted view before giving up
 
@@ -62,7 +63,7 @@ class View:
 
 
 def sample_pose(camera: Camera, rng: np.random.Generator) -> np.ndarray:
-    """A gripper pose whose marker faces the camera (tilted up to MAX_TILT_DEG) with the plate in view."""
+    """A gripper pose whose marker faces the camera (tilted by TILT_DEG) with the whole plate in view."""
     for _ in range(MAX_DRAWS):
         u = rng.uniform(MARGIN_PX, camera.width - MARGIN_PX)
         v = rng.uniform(MARGIN_PX, camera.height - MARGIN_PX)
@@ -78,11 +79,11 @@ def sample_pose(camera: Camera, rng: np.random.Generator) -> np.ndarray:
 
 
 def _tilted(direction: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """A unit vector within MAX_TILT_DEG of `direction`, about a random axis."""
+    """A unit vector TILT_DEG away from `direction`, about a random axis."""
     d = direction / np.linalg.norm(direction)
     axis = np.cross(d, rng.normal(size=3))
     axis /= np.linalg.norm(axis)
-    angle = np.deg2rad(rng.uniform(0, MAX_TILT_DEG))
+    angle = np.deg2rad(rng.uniform(*TILT_DEG))
     return cv2.Rodrigues(axis * angle)[0] @ d
 
 

@@ -58,7 +58,8 @@ def test_sampled_poses_put_the_marker_in_view_facing_the_camera():
         assert (u > 0).all() and (u < 639).all() and (v > 0).all() and (v < 479).all()
         normal_in_camera = view.marker[:3, 2]
         to_camera = -view.marker[:3, 3] / np.linalg.norm(view.marker[:3, 3])
-        assert np.degrees(np.arccos(normal_in_camera @ to_camera)) <= calibration.MAX_TILT_DEG + 1e-6
+        tilt = np.degrees(np.arccos(normal_in_camera @ to_camera))
+        assert calibration.TILT_DEG[0] - 1e-6 <= tilt <= calibration.TILT_DEG[1] + 1e-6
 
 
 def test_calibration_from_rendered_views_is_within_a_few_mm_and_a_fraction_of_a_degree():
