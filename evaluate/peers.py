@@ -14,7 +14,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from evaluate.cascade import hole_filled
+from evaluate.cascade import Stopwatch, hole_filled
 from evaluate.grasps import LABELS, PlanarGrasp, surface_of_window
 from graspdata.sim.gripper import STROKE
 from train.bundle import Bundle
@@ -34,6 +34,7 @@ class Peer:
         self.device = torch.device(device)
         self.net = bundle.model(self.name, self.device)
         self.conv = bundle.conventions(self.name)
+        self.watch = Stopwatch()
 
     @classmethod
     def from_bundle(cls, path: str | Path, device: str | torch.device = "cpu") -> Peer:
@@ -59,17 +60,19 @@ class Peer:
         filled: np.ndarray | None = None,
     ) -> list[PlanarGrasp]:
         """Up to `top` grasps, best first; with K their fingertip depth and metric opening."""
-        filled = hole_filled(depth) if filled is None else filled
+        self.watch = Stopwatch()
+        with self.watch.stage("preprocess"):
+            filled = hole_filled(depth) if filled is None else filled
+        with self.watch.stage("network"):
+            maps = self.maps(rgb, filled)
         c = self.conv
-        rects, scores = decode_maps(
-            *self.maps(rgb, filled),
-            width_scale=c["width_scale"],
-            num_peaks=top,
-            min_distance=c["min_distance"],
-            threshold=c["peak_threshold"],
-        )
-        focal = float((K[0, 0] + K[1, 1]) / 2) if K is not None and np.isfinite(K).all() else None
-        return [_finish(r, float(s), depth, filled, focal) for r, s in zip(rects, scores, strict=True)]
+        with self.watch.stage("postprocess"):
+            rects, scores = decode_maps(
+                *maps, width_scale=c["width_scale"], num_peaks=top, min_distance=c["min_distance"],
+                threshold=c["peak_threshold"],
+            )  # fmt: skip
+            focal = float((K[0, 0] + K[1, 1]) / 2) if K is not None and np.isfinite(K).all() else None
+            return [_finish(r, float(s), depth, filled, focal) for r, s in zip(rects, scores, strict=True)]
 
 
 def _finish(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -43,8 +44,10 @@ def predict(
     split: str = "",
     top: int = 5,
     progress: bool = True,
+    timings: list[float] | None = None,
 ) -> Path:
-    """Predictions of `predictor` for the samples of `split` (all when empty), best `top` per sample."""
+    """Predictions of `predictor` for the samples of `split` (all when empty), best `top` per sample; the
+    milliseconds of each call are appended to `timings` when given."""
     indices = split_indices(data, split) if split else np.arange(len(data))
     check_size(model, data)
     attrs = {"model": str(model), "model_name": predictor.name, "data": str(data.path), "split": split,
@@ -53,7 +56,11 @@ def predict(
         for i in tqdm(
             indices.tolist(), desc=f"predict {predictor.name}", unit="sample", disable=not progress
         ):
-            grasps = predictor(data.read(i, FIELDS), top)
+            arrays = data.read(i, FIELDS)
+            start = time.perf_counter()
+            grasps = predictor(arrays, top)
+            if timings is not None:
+                timings.append(1000 * (time.perf_counter() - start))
             params = np.stack([g.params for g in grasps]) if grasps else np.zeros((0, 5), np.float32)
             writer.add(data.ids[i], params, np.asarray([g.quality for g in grasps], np.float32))
     return out

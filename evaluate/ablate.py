@@ -1,0 +1,129 @@
+"""The paper's ablations as one table: the full cascade and each part replaced, the peers and the mask baselines,
+scored by the same rectangle metric on the same samples, with the time per frame of each."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from evaluate.baselines import BASELINES, MaskBaseline
+from evaluate.cascade import CascadeOptions
+from evaluate.models import load_predictor
+from evaluate.predict import predict
+from evaluate.rectmetric import score_files
+from graspdata.format import GraspFile
+from train.runs import write_text
+
+VARIANTS: dict[str, CascadeOptions] = {
+    "cascade": CascadeOptions(),
+    "centre point (no Q-Net)": CascadeOptions(point="centre"),
+    "sampling evaluation (no Y-Net)": CascadeOptions(angle="sampling"),
+    "object crop (the paper's order)": CascadeOptions(order="object-crop"),
+    "oracle detector": CascadeOptions(detector="oracle"),
+}
+COLUMNS = (
+    "data",
+    "method",
+    "accuracy",
+    "ci_low",
+    "ci_high",
+    "correct",
+    "scored",
+    "legacy_accuracy",
+    "ms_per_frame",
+)
+
+
+def _slug(name: str) -> str:
+    return "".join(c if c.isalnum() else "-" for c in name).strip("-").lower()
+
+
+def _row(data: Path, name: str, folder: Path, split: str, timings: list[float]) -> dict[str, Any]:
+    pred = folder / "predictions.h5"
+    exact = score_files(pred, data, split=split or None, iou="exact")
+    legacy = score_files(pred, data, split=split or None, iou="legacy")
+    write_text(folder / "score.json", json.dumps(exact, indent=2) + "\n")
+    ci = exact["ci"] or [None, None]
+    return {
+        "data": data.name,
+        "method": name,
+        "accuracy": exact["accuracy"],
+        "ci_low": ci[0],
+        "ci_high": ci[1],
+        "correct": exact["correct"],
+        "scored": exact["scored"],
+        "legacy_accuracy": legacy["accuracy"],
+        "ms_per_frame": float(np.median(timings)) if timings else None,
+    }
+
+
+def ablate(
+    model: Path,
+    datas: list[Path],
+    out: Path,
+    *,
+    split: str = "",
+    peers: list[Path] = (),
+    variants: list[str] | None = None,
+    device: str = "cpu",
+    progress: bool = True,
+) -> list[dict[str, Any]]:
+    """Every variant, peer and baseline on every data file; writes ablate.md / .csv / .json into `out`."""
+    methods: list[tuple[str, Any]] = [
+        (name, lambda o=VARIANTS[name]: load_predictor(model, o, device)) for name in (variants or VARIANTS)
+    ]
+    methods += [(None, lambda p=p: load_predictor(p, device=device)) for p in peers]
+    methods += [(f"{b} (true masks)", lambda b=b: MaskBaseline(b)) for b in BASELINES]
+    rows = []
+    for data in datas:
+        part = split if split and _has_split(data, split) else ""
+        for name, make in methods:
+            predictor = make()
+            name = name or predictor.name
+            folder = out / _slug(data.stem) / _slug(name)
+            timings: list[float] = []
+            with GraspFile(data) as f:
+                predict(predictor, model, f, folder / "predictions.h5", part, 5, progress, timings)
+            rows.append(_row(data, name, folder, part, timings))
+    _write(out, rows)
+    return rows
+
+
+def _has_split(data: Path, split: str) -> bool:
+    name, _, part = split.rpartition("/")
+    with GraspFile(data) as f:
+        return part in f.splits().get(name, {})
+
+
+def _write(out: Path, rows: list[dict[str, Any]]) -> None:
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    write_text(out / "ablate.csv", buffer.getvalue())
+    write_text(out / "ablate.json", json.dumps(rows, indent=2) + "\n")
+    write_text(out / "ablate.md", markdown(rows) + "\n")
+
+
+def _pct(value: float | None) -> str:
+    return "-" if value is None or value != value else f"{100 * value:.1f}"
+
+
+def markdown(rows: list[dict[str, Any]]) -> str:
+    """The table: rectangle-metric accuracy (exact IoU, 95% CI), legacy-IoU accuracy and ms per frame."""
+    lines = [
+        "| data | method | accuracy % (exact IoU) | 95% CI | legacy IoU % | samples | ms / frame |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        ms = "-" if r["ms_per_frame"] is None else f"{r['ms_per_frame']:.0f}"
+        lines.append(
+            f"| {r['data']} | {r['method']} | {_pct(r['accuracy'])} | {_pct(r['ci_low'])}-{_pct(r['ci_high'])} "
+            f"| {_pct(r['legacy_accuracy'])} | {r['scored']} | {ms} |"
+        )
+    return "\n".join(lines)

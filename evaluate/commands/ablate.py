@@ -1,0 +1,40 @@
+"""`grasp-eval ablate --model BUNDLE --data FILE ... [--split NAME/PART] [--peer BUNDLE ...] -o RUN_DIR`."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from evaluate.ablate import VARIANTS, ablate, markdown
+from graspdata.errors import GraspDataError
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("ablate", help="the paper's ablations, the peers and the baselines in one table")
+    parser.add_argument("--model", type=Path, required=True, help="cascade bundle directory")
+    parser.add_argument("--data", type=Path, nargs="+", required=True, help="unified .h5 files")
+    parser.add_argument(
+        "--split", default="", metavar="NAME/PART", help="the part to score (files without it: all)"
+    )
+    parser.add_argument(
+        "--peer", type=Path, action="append", default=[], help="a peer bundle scored alongside"
+    )
+    parser.add_argument(
+        "--variants", nargs="+", choices=list(VARIANTS), help="a subset of the cascade variants"
+    )
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument("-o", "--output", type=Path, required=True, help="run directory to create")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.output.exists() and any(args.output.iterdir()):
+        raise GraspDataError("already holds files; choose another -o", args.output)
+    rows = ablate(
+        args.model, args.data, args.output, split=args.split, peers=args.peer, variants=args.variants,
+        device=args.device, progress=not args.quiet,
+    )  # fmt: skip
+    print(markdown(rows))
+    print(f"\nwrote {args.output}/ablate.md, ablate.csv, ablate.json")
+    return 0

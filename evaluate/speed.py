@@ -1,0 +1,92 @@
+"""Speed per stage: warmed-up repeats over the same images, median and inter-quartile range of milliseconds.
+
+Every model is timed on the same images in the same process, so ratios between them are meaningful even on a
+noisy machine; the thread count and the device are part of the result.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+import torch
+
+from evaluate.models import CascadePredictor, Predictor, load_predictor
+
+
+def summary(values: Sequence[float]) -> dict[str, float]:
+    """Median and inter-quartile range (ms) of repeated timings."""
+    q1, median, q3 = np.percentile(np.asarray(values, np.float64), [25, 50, 75])
+    return {"median_ms": float(median), "iqr_ms": float(q3 - q1)}
+
+
+def _stages(predictor: Predictor) -> dict[str, float]:
+    watch = predictor.cascade.watch if isinstance(predictor, CascadePredictor) else predictor.peer.watch
+    return dict(watch.ms)
+
+
+def time_model(
+    predictor: Predictor, images: list[dict[str, np.ndarray]], warmup: int, repeats: int
+) -> dict[str, Any]:
+    """Per-stage and end-to-end timings of `predictor` over `repeats` passes of `images` after `warmup` calls."""
+    for k in range(warmup):
+        predictor(images[k % len(images)], 1)
+    totals, stages = [], {}
+    for _ in range(repeats):
+        for arrays in images:
+            start = time.perf_counter()
+            predictor(arrays, 1)
+            totals.append(1000 * (time.perf_counter() - start))
+            for name, ms in _stages(predictor).items():
+                stages.setdefault(name, []).append(ms)
+    total = summary(totals)
+    return {
+        "stages": {name: summary(v) for name, v in stages.items()},
+        "total": total,
+        "fps": 1000.0 / total["median_ms"] if total["median_ms"] else float("inf"),
+        "calls": len(totals),
+    }
+
+
+def measure(
+    model: str,
+    images: list[dict[str, np.ndarray]],
+    *,
+    peers: Sequence[str] = (),
+    device: str = "cpu",
+    warmup: int = 3,
+    repeats: int = 5,
+    sampling: bool = True,
+) -> dict[str, Any]:
+    """Timings of the model, the peers and (for a cascade) the sampling-evaluation baseline, same run."""
+    main = load_predictor(model, device=device)
+    models = {main.name: main}
+    if sampling and isinstance(main, CascadePredictor):
+        options = replace(main.cascade.options, angle="sampling")
+        sampled = load_predictor(model, options, device)
+        models[sampled.name] = sampled
+    for path in peers:
+        peer = load_predictor(path, device=device)
+        models[peer.name] = peer
+    out = {
+        "device": device,
+        "threads": torch.get_num_threads(),
+        "images": len(images),
+        "repeats": repeats,
+        "warmup": warmup,
+        "models": {name: time_model(p, images, warmup, repeats) for name, p in models.items()},
+    }
+    if len(models) > 1 and "cascade" in out["models"] and sampling:
+        ynet = out["models"]["cascade"]["stages"]["ynet"]["median_ms"]
+        sampled_ms = next(v for k, v in out["models"].items() if "sampling" in k)["stages"]["ynet"][
+            "median_ms"
+        ]
+        out["ynet_vs_sampling"] = {
+            "ynet_ms": ynet,
+            "sampling_ms": sampled_ms,
+            "ratio": sampled_ms / ynet if ynet else None,
+        }
+    return out
