@@ -22,7 +22,7 @@ from tqdm import tqdm
 from graspdata.errors import GraspDataError
 from train import checkpoint, distributed
 from train.data.sampler import StepBatches, fixed_batches
-from train.runs import METRICS, TIMING_COLUMNS, TIMINGS, CsvLog, RunDir
+from train.runs import METRICS, TIMING_COLUMNS, TIMINGS, Board, CsvLog, RunDir
 from train.tasks.base import Task
 
 EXIT_INTERRUPTED = 130
@@ -116,12 +116,13 @@ class Trainer:
             self.model = DistributedDataParallel(self.model, find_unused_parameters=False)
         columns = ("step", "epoch", "phase", "lr", *self.task.train_metrics, *self.task.val_metrics)
         logs = self._logs(columns)
+        self.board = Board(run.path / "tb") if self.dist.main else None
         previous = signal.signal(signal.SIGINT, self._request_stop)
         try:
             return self._loop(*logs)
         finally:
             signal.signal(signal.SIGINT, previous)
-            for log in logs:
+            for log in (*logs, self.board):
                 if log is not None:
                     log.close()
 
@@ -177,6 +178,8 @@ class Trainer:
                 bar.set_postfix(loss=f"{row['loss']:.4g}")
                 self._write(metrics, row)
                 self._write(timings, clock.row(s.step, c.batch_size))
+                if self.board is not None:
+                    self.board.write(row)
             stop_early = self._maybe_validate(metrics)
             stop = distributed.broadcast_flag(self.dist, self._stop or stop_early, self.device)
             if stop or (c.checkpoint_every and s.step % c.checkpoint_every == 0) or s.step == c.steps:
@@ -244,7 +247,9 @@ class Trainer:
         if self.dist.main:
             values = self.validate()
             s.last_val = values
-            self._write(metrics, {**self._where("val"), **values})
+            row = {**self._where("val"), **values}
+            self._write(metrics, row)
+            self.board.write(row)
             self._track_best(values[self.metric])
         distributed.barrier(self.dist)
         return bool(c.early_stop) and s.stale >= c.early_stop

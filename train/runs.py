@@ -167,3 +167,26 @@ def environment() -> dict[str, Any]:
         "cuda": torch.cuda.get_device_name() if torch.cuda.is_available() else None,
     }
     return env
+
+
+class Board:
+    """TensorBoard event files in RUN/tb when the tensorboard package is installed; otherwise nothing."""
+
+    def __init__(self, folder: Path):
+        try:
+            from torch.utils.tensorboard import SummaryWriter
+        except ImportError:
+            self.writer = None
+        else:
+            self.writer = SummaryWriter(str(folder))
+
+    def write(self, row: dict[str, Any]) -> None:
+        if self.writer is None:
+            return
+        for key, value in row.items():
+            if key not in ("step", "epoch", "phase") and isinstance(value, int | float) and value == value:
+                self.writer.add_scalar(f"{row['phase']}/{key}", value, row["step"])
+
+    def close(self) -> None:
+        if self.writer is not None:
+            self.writer.close()

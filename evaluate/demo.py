@@ -1,0 +1,165 @@
+"""`make demo`: from nothing to a report. Capture simulated scenes, convert, expand, train the cascade's three
+networks and a peer (demo-cpu preset), score the rectangle metric on held-out scenes of test objects (and on
+../shared/realdata when it is there, as a sim-to-real figure), run simulated grasping trials of the four scene
+kinds with the baselines, time the models, and write the report.
+
+Every step is one graspkit command, printed before it runs, so the demo doubles as a walk-through. Outputs go
+to demo/ (a previous demo there is removed first; a folder holding anything else is refused): captures, unified
+files, training runs, the bundles (demo/bundles/cascade, demo/bundles/grconvnet), evaluation runs and
+demo/report/report.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+REALDATA = Path(__file__).resolve().parents[1].parent / "shared" / "realdata"
+OUTPUTS = {"capture", "data", "runs", "bundles", "eval", "report"}
+HELD = "image-2fold-seed0"  # held-out scenes: fold0 validates (checkpoint choice), fold1 tests
+
+
+@dataclass(frozen=True)
+class Plan:
+    """How much the demo captures, trains and evaluates (`--quick` shrinks it for the end-to-end test)."""
+
+    labelled: int = 160  # labelled scenes of train objects (every network)
+    masks_only: int = 240  # scenes of train objects without grasp trials (more detector data)
+    held_out: int = 60  # labelled scenes of test objects: validation and test
+    sim_scenes: int = 25  # simulated trials per scene kind
+    steps: tuple[tuple[str, int], ...] = ()  # per-network step overrides (none: the preset's)
+    peer: str = "grconvnet"
+    seed: int = 0
+
+
+QUICK = Plan(labelled=8, masks_only=4, held_out=6, sim_scenes=2,
+             steps=(("detector", 4), ("ynet", 4), ("qnet", 4), ("grconvnet", 4)))  # fmt: skip
+
+
+class Demo:
+    """Runs the steps in order, each a fresh process, with a progress line per stage."""
+
+    def __init__(self, out: Path, plan: Plan):
+        self.out, self.plan = out, plan
+        self.start = time.perf_counter()
+        self.stage = 0
+
+    def heading(self, text: str) -> None:
+        self.stage += 1
+        print(f"\n[{self.stage}/{STAGES}] {text}  ({time.perf_counter() - self.start:.0f} s)", flush=True)
+
+    def run(self, module: str, *args: str) -> None:
+        """One command in a fresh process, echoed; a failure stops the demo."""
+        shown = {"graspdata": "graspdata", "train": "grasp-train", "evaluate": "grasp-eval"}[module]
+        print(f"$ {shown} {' '.join(args)}", flush=True)
+        result = subprocess.run([sys.executable, "-m", module, *args])
+        if result.returncode != 0:
+            raise SystemExit(f"demo: step failed (exit {result.returncode}): {shown} {' '.join(args)}")
+
+    def path(self, *parts: str) -> str:
+        return str(self.out.joinpath(*parts))
+
+
+STAGES = 9
+
+
+def capture(d: Demo) -> None:
+    p = d.plan
+    d.heading("capture simulated scenes (PyBullet; grasp labels from simulated trials)")
+    jobs = (("train", p.labelled, "train", []), ("masks", p.masks_only, "train", ["--candidates", "0"]),
+            ("held-out", p.held_out, "test", []))  # fmt: skip
+    for k, (name, scenes, objects, extra) in enumerate(jobs):
+        d.run("graspdata", "capture", "--kind", "mixed", "--scenes", str(scenes), "--seed", str(p.seed + k),
+              "--objects", objects, "--jitter", "-o", d.path("capture", name), "--quiet", *extra)  # fmt: skip
+
+
+def convert(d: Demo) -> None:
+    d.heading("convert to the unified format, split the held-out scenes, expand, validate")
+    for name in ("train", "masks", "held-out"):
+        d.run("graspdata", "convert", "sim", d.path("capture", name), "-o", d.path("data", f"{name}.h5"), "--quiet")
+    d.run("graspdata", "split", d.path("data", "held-out.h5"), "--kind", "image", "--folds", "2", "--seed", "0")
+    d.run("graspdata", "expand", d.path("data", "train.h5"), "--scheme", "ynet-1deg", "--positive-only", "--lazy",
+          "--limit", "4", "-o", d.path("data", "train-ynet-1deg.h5"), "--quiet")  # fmt: skip
+    for name in ("train", "held-out", "train-ynet-1deg"):
+        d.run("graspdata", "validate", d.path("data", f"{name}.h5"), "--quiet")
+    if REALDATA.is_dir():
+        d.run("graspdata", "convert", "cornell", str(REALDATA / "cornell"), "-o", d.path("data", "real-cornell.h5"),
+              "--quiet")  # fmt: skip
+        d.run("graspdata", "convert", "jacquard", str(REALDATA / "jacquard"), "-o",
+              d.path("data", "real-jacquard.h5"), "--size", "480", "480", "--quiet")  # fmt: skip
+
+
+def train(d: Demo) -> None:
+    d.heading("train the detector, Y-Net, Q-Net and the peer (demo-cpu preset, validated on held-out fold0)")
+    steps = dict(d.plan.steps)
+    val = [f"val_data=[{d.path('data', 'held-out.h5')}]", f"val_split={HELD}/fold0"]
+    for net in ("detector", "ynet", "qnet", d.plan.peer):
+        data = [d.path("data", "train.h5")] + ([d.path("data", "masks.h5")] if net == "detector" else [])
+        extra = [f"steps={steps[net]}", "val_every=2"] if net in steps else []
+        d.run("train", net, "--preset", "demo-cpu", "--data", *data, "--out", d.path("runs", net), "--set", *val,
+              *extra)  # fmt: skip
+    d.heading("bundle the trained networks (safetensors weights + configs)")
+    d.run("train", "bundle", "--detector", d.path("runs", "detector"), "--ynet", d.path("runs", "ynet"),
+          "--qnet", d.path("runs", "qnet"), "-o", d.path("bundles", "cascade"))  # fmt: skip
+    d.run("train", "bundle", "--generative", d.path("runs", d.plan.peer), "-o", d.path("bundles", d.plan.peer))
+
+
+def evaluate(d: Demo) -> None:
+    cascade, peer = d.path("bundles", "cascade"), d.path("bundles", d.plan.peer)
+    d.heading("rectangle metric: ablations, peer and baselines on held-out fold1 (and real data)")
+    datas = [d.path("data", "held-out.h5")]
+    datas += [d.path("data", f) for f in ("real-cornell.h5", "real-jacquard.h5") if (d.out / "data" / f).exists()]
+    d.run("evaluate", "ablate", "--model", cascade, "--peer", peer, "--data", *datas, "--split", f"{HELD}/fold1",
+          "-o", d.path("eval", "ablate"), "--quiet")  # fmt: skip
+    d.heading("simulated grasping trials of test objects: the four scene kinds, with the baselines")
+    d.run("evaluate", "sim", "--model", cascade, "--peer", peer, "--kind", "all", "--scenes", str(d.plan.sim_scenes),
+          "--seed", str(d.plan.seed), "-o", d.path("eval", "sim"))  # fmt: skip
+    d.heading("speed per stage, against the peer and the sampling baseline")
+    d.run("evaluate", "speed", "--model", cascade, "--peer", peer, "--images", "4", "-o", d.path("eval", "speed.json"))
+
+
+def report(d: Demo) -> None:
+    d.heading("write the report")
+    runs = [d.path("runs", n) for n in ("detector", "ynet", "qnet", d.plan.peer)]
+    runs += [d.path("eval", n) for n in ("ablate", "sim", "speed.json")]
+    d.run("evaluate", "report", *runs, "-o", d.path("report"))
+    from evaluate.report import headline
+
+    print("\n" + headline([Path(r) for r in runs]))
+    print(f"\ndemo finished in {time.perf_counter() - d.start:.0f} s")
+    print(f"  report        {d.path('report', 'report.md')}")
+    print(f"  bundles       {d.path('bundles', 'cascade')}, {d.path('bundles', d.plan.peer)}")
+
+
+def clear(out: Path) -> None:
+    """Remove a previous demo's outputs; refuse a folder holding anything else (it is not the demo's)."""
+    if out.is_dir():
+        foreign = sorted(p.name for p in out.iterdir() if p.name not in OUTPUTS)
+        if foreign:
+            raise SystemExit(f"demo: {out} holds other files ({', '.join(foreign[:3])}); choose another -o")
+        shutil.rmtree(out)
+    elif out.exists():
+        raise SystemExit(f"demo: {out} is not a folder; choose another -o")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m evaluate.demo", description=__doc__.splitlines()[0])
+    parser.add_argument("-o", "--output", type=Path, default=Path("demo"), help="demo folder (default demo/)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--quick", action="store_true", help="a shrunken demo (minutes: the end-to-end test)")
+    args = parser.parse_args(argv)
+    plan = replace(QUICK if args.quick else Plan(), seed=args.seed)
+    clear(args.output)
+    demo = Demo(args.output, plan)
+    for step in (capture, convert, train, evaluate, report):
+        step(demo)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
