@@ -1,0 +1,229 @@
+"""The runs a report reads: each path is recognised by the files its command writes, and loaded.
+
+training   grasp-train run directory: config.yaml, metrics.csv, summary.json (timings.csv, env.json)
+rect       grasp-eval rect run directory: predictions.h5 and score.json
+ablate     grasp-eval ablate run directory: ablate.json (and ablate.md, ablate.csv)
+speed      grasp-eval speed -o FILE.json: {device, threads, models, ...}
+sim        grasp-eval sim run directory (run.json, summary.json {results, scenes, run}), or the JSON that
+           `grasp-eval sim --json` prints: {kind: {method: {successes, attempts, rate, ...}}}
+A path that is none of these is a one-line error.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from evaluate.predictions import read_predictions
+from graspdata.errors import GraspDataError
+
+KINDS = ("training", "rect", "ablate", "speed", "sim")
+KNOWN = "a training, rect, ablate or sim run directory, or a speed or sim JSON file"
+
+
+@dataclass
+class Run:
+    path: Path
+    name: str = ""
+
+    kind = ""
+
+
+@dataclass
+class TrainingRun(Run):
+    record: dict[str, Any] = field(default_factory=dict)  # config.yaml: net, origin, config
+    summary: dict[str, Any] = field(default_factory=dict)
+    metrics: list[dict[str, float | str | None]] = field(default_factory=list)
+    timings: list[dict[str, float | str | None]] = field(default_factory=list)
+    env: dict[str, Any] = field(default_factory=dict)
+
+    kind = "training"
+
+    @property
+    def net(self) -> str:
+        return str(self.record["net"])
+
+
+@dataclass
+class RectRun(Run):
+    score: dict[str, Any] = field(default_factory=dict)
+    attrs: dict[str, Any] = field(default_factory=dict)  # the predictions file's root attributes
+
+    kind = "rect"
+
+    @property
+    def predictions(self) -> Path:
+        return self.path / "predictions.h5"
+
+
+@dataclass
+class AblateRun(Run):
+    rows: list[dict[str, Any]] = field(default_factory=list)
+
+    kind = "ablate"
+
+
+@dataclass
+class SpeedRun(Run):
+    result: dict[str, Any] = field(default_factory=dict)
+
+    kind = "speed"
+
+
+@dataclass
+class SimRun(Run):
+    results: dict[str, dict[str, dict[str, Any]]] = field(default_factory=dict)  # kind -> method -> entry
+    notes: dict[str, Any] = field(default_factory=dict)  # per kind: scenes, objects, occlusion
+    settings: dict[str, Any] = field(default_factory=dict)  # run.json
+
+    kind = "sim"
+
+
+def _json(path: Path) -> Any:
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise GraspDataError(f"cannot read ({exc.strerror or exc})", path) from None
+    except ValueError as exc:
+        raise GraspDataError(f"is not valid JSON ({exc})", path) from None
+
+
+def _number(text: str) -> float | str | None:
+    if text == "":
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def _csv(path: Path) -> list[dict[str, float | str | None]]:
+    if not path.is_file():
+        return []
+    try:
+        with path.open(encoding="utf-8", newline="") as f:
+            return [{k: _number(v or "") for k, v in row.items()} for row in csv.DictReader(f)]
+    except (OSError, csv.Error) as exc:
+        raise GraspDataError(f"cannot read the CSV ({exc})", path) from None
+
+
+def _training(path: Path) -> TrainingRun:
+    try:
+        record = yaml.safe_load((path / "config.yaml").read_text(encoding="utf-8"))
+    except (OSError, yaml.YAMLError) as exc:
+        raise GraspDataError(f"cannot read the run's config ({exc})", path / "config.yaml") from None
+    if not isinstance(record, dict) or not {"net", "config"} <= set(record):
+        raise GraspDataError("not a training run's config (needs net and config)", path / "config.yaml")
+    if not (path / "summary.json").is_file():
+        raise GraspDataError("a training run without summary.json (still running, or interrupted?)", path)
+    env = _json(path / "env.json") if (path / "env.json").is_file() else {}
+    return TrainingRun(
+        path,
+        record=record,
+        summary=_json(path / "summary.json"),
+        metrics=_csv(path / "metrics.csv"),
+        timings=_csv(path / "timings.csv"),
+        env=env,
+    )
+
+
+def _rect(path: Path) -> RectRun:
+    score = _json(path / "score.json")
+    if not isinstance(score, dict) or "accuracy" not in score:
+        raise GraspDataError("not a rectangle-metric summary (no accuracy)", path / "score.json")
+    return RectRun(path, score=score, attrs=read_predictions(path / "predictions.h5").attrs)
+
+
+def _ablate(path: Path) -> AblateRun:
+    rows = _json(path / "ablate.json")
+    if not isinstance(rows, list) or not rows or not all(isinstance(r, dict) and "method" in r for r in rows):
+        raise GraspDataError("not an ablation table (a list of rows with a method)", path / "ablate.json")
+    return AblateRun(path, rows=rows)
+
+
+def is_sim_results(value: Any) -> bool:
+    """Whether `value` is {kind: {method: {successes, attempts, rate, ...}}}."""
+    return (
+        isinstance(value, dict)
+        and bool(value)
+        and all(
+            isinstance(methods, dict)
+            and bool(methods)
+            and all(
+                isinstance(e, dict) and {"successes", "attempts", "rate"} <= set(e) for e in methods.values()
+            )
+            for methods in value.values()
+        )
+    )
+
+
+def _sim(path: Path, data: Any, settings: dict[str, Any]) -> SimRun:
+    wrapped = isinstance(data, dict) and "results" in data  # summary.json, not the bare --json output
+    results = data["results"] if wrapped else data
+    if not is_sim_results(results):
+        raise GraspDataError("not a simulation summary ({kind: {method: {successes, attempts, rate}}})", path)
+    notes = data.get("scenes", {}) if wrapped else {}
+    return SimRun(
+        path, results=results, notes=notes, settings=settings or (data.get("run", {}) if wrapped else {})
+    )
+
+
+def _sim_dir(path: Path) -> SimRun:
+    if not (path / "summary.json").is_file():
+        raise GraspDataError(
+            "a simulation run without summary.json (unfinished? run grasp-eval sim on it)", path
+        )
+    return _sim(path / "summary.json", _json(path / "summary.json"), _json(path / "run.json"))
+
+
+def _json_file(path: Path) -> Run:
+    data = _json(path)
+    if isinstance(data, dict) and {"device", "threads", "models"} <= set(data) and data["models"]:
+        return SpeedRun(path, result=data)
+    if isinstance(data, dict) and ("results" in data or is_sim_results(data)):
+        return _sim(path, data, {})
+    raise GraspDataError(f"not a run of a known kind (expected {KNOWN})", path)
+
+
+def _is_sim_dir(path: Path) -> bool:
+    run = path / "run.json"
+    return run.is_file() and '"graspkit-sim-eval"' in run.read_text(encoding="utf-8", errors="replace")
+
+
+def load_run(path: str | Path) -> Run:
+    """The run at `path`, recognised by its files; a one-line error for anything else."""
+    path = Path(path)
+    if not path.exists():
+        raise GraspDataError("no such file or directory", path)
+    if path.is_file() and path.name == "summary.json" and _is_sim_dir(path.parent):
+        path = path.parent
+    if path.is_file():
+        run = _json_file(path) if path.suffix == ".json" else None
+    elif (path / "config.yaml").is_file():
+        run = _training(path)
+    elif (path / "ablate.json").is_file():
+        run = _ablate(path)
+    elif (path / "score.json").is_file() and (path / "predictions.h5").is_file():
+        run = _rect(path)
+    elif _is_sim_dir(path):
+        run = _sim_dir(path)
+    else:
+        run = None
+    if run is None:
+        raise GraspDataError(f"not a run of a known kind (expected {KNOWN})", path)
+    run.path = path
+    return run
+
+
+def load_runs(paths: list[str | Path]) -> list[Run]:
+    """Every run, named by its folder or file name (with its parent's when two share one)."""
+    runs = [load_run(p) for p in paths]
+    names = [r.path.stem if r.path.is_file() else r.path.name for r in runs]
+    for run, name in zip(runs, names, strict=True):
+        run.name = f"{run.path.parent.name}/{name}" if names.count(name) > 1 else name
+    return runs

@@ -1,0 +1,199 @@
+"""Sim runs: success rates per scene kind in the layout of the paper's Table III (methods by kinds, rate with
+its 95% interval), a grouped bar chart, and the failure reasons."""
+
+from __future__ import annotations
+
+import statistics
+
+import numpy as np
+
+from evaluate.report import fmt, plot
+from evaluate.report.runs import SimRun
+
+METHODS = {
+    "cascade": "cascade",
+    "centre": "rectangle centre + detected angle (no Q-Net)",
+    "random": "random grasp on the mask",
+    "heuristic": "mask heuristic",
+    "oracle": "upper bound: best simulation-verified label",
+}
+REASONS = {
+    "nothing_grasped": "missed",
+    "slipped": "slipped",
+    "collision": "collision",
+    "no_grasp_found": "no grasp found",
+    "wrong_object": "wrong object",
+}
+
+
+def label(method: str) -> str:
+    return METHODS.get(method, f"{method} (peer)")
+
+
+def kinds(run: SimRun) -> list[str]:
+    return list(run.results)
+
+
+def methods(run: SimRun) -> list[str]:
+    """Every method of any kind, in the order the run lists them."""
+    out: list[str] = []
+    for per_kind in run.results.values():
+        out += [m for m in per_kind if m not in out]
+    return out
+
+
+def _entry(run: SimRun, kind: str, method: str) -> dict | None:
+    return run.results.get(kind, {}).get(method)
+
+
+def _mean(values: list[float | None]) -> str:
+    known = [v for v in values if not fmt.missing(v)]
+    return f" (mean {fmt.pct(statistics.fmean(known))})" if len(known) > 1 else ""
+
+
+def with_intervals(run: SimRun, method: str) -> str:
+    """'90.0% [81.3-94.9%], 85.0% [...], ... (mean 87.5%)' over the kinds, clutter's cleared share added."""
+    cells, values = [], []
+    for kind in kinds(run):
+        e = _entry(run, kind, method)
+        if e is not None:
+            values.append(e["rate"])
+            cleared = f" ({fmt.pct(e['cleared'])} cleared)" if e.get("cleared") is not None else ""
+            cells.append(fmt.rate(e["rate"], e.get("ci")) + cleared)
+    return ", ".join(cells) + _mean(values)
+
+
+def plain(run: SimRun, method: str) -> str:
+    """'88 / 89 / 56 / 35% (mean 67%)' over the kinds."""
+    values = [(_entry(run, k, method) or {}).get("rate") for k in kinds(run)]
+    cells = ["-" if fmt.missing(v) else f"{100 * v:.0f}" for v in values]
+    return " / ".join(cells) + "%" + _mean(values)
+
+
+def headline(runs: list[SimRun]) -> list[str]:
+    lines = []
+    for run in runs:
+        names = methods(run)
+        main = next((m for m in names if m == "cascade"), names[0])
+        text = f"Success in simulation ({_scenes(run)}; {' / '.join(kinds(run))}): {label(main)} "
+        text += with_intervals(run, main)
+        others = [f"{label(m)} {plain(run, m)}" for m in names if m != main]
+        lines.append(text + (f"; same scenes: {'; '.join(others)}" if others else ""))
+    return lines
+
+
+def _scenes(run: SimRun) -> str:
+    counts = {n.get("scenes") for n in run.notes.values() if isinstance(n, dict)}
+    scenes = f"{counts.pop()} scenes per kind" if len(counts) == 1 else "scenes per kind as listed"
+    seed = run.settings.get("seed")
+    return scenes + (f", seed {seed}" if seed is not None else "") + ", test objects"
+
+
+def table3(run: SimRun) -> list[str]:
+    head = ["method", *kinds(run)]
+    rows = []
+    for m in methods(run):
+        for camera in ("", "calibrated"):
+            cells, any_cell = [], False
+            for kind in kinds(run):
+                e = _entry(run, kind, m)
+                e = e.get(camera) if e is not None and camera else e
+                any_cell |= e is not None
+                cell = "-" if e is None else fmt.rate(e["rate"], e.get("ci"), e["successes"], e["attempts"])
+                if e is not None and e.get("cleared") is not None:
+                    cell += f", {fmt.pct(e['cleared'])} cleared"
+                cells.append(cell)
+            if any_cell:
+                rows.append([label(m) + (" (calibrated camera)" if camera else ""), *cells])
+    return fmt.table(head, rows)
+
+
+def reasons(run: SimRun) -> list[str]:
+    """Failure reasons per method, summed over the scene kinds."""
+    head = ["method", "attempts", "successes", *REASONS.values()]
+    rows = []
+    for m in methods(run):
+        entries = [e for k in kinds(run) if (e := _entry(run, k, m)) is not None]
+        total = {r: sum(e.get("reasons", {}).get(r, 0) for e in entries) for r in REASONS}
+        rows.append(
+            [
+                label(m),
+                sum(e["attempts"] for e in entries),
+                sum(e["successes"] for e in entries),
+                *total.values(),
+            ]
+        )
+    return fmt.table(head, rows)
+
+
+def _bars(entries: list[dict | None]) -> tuple[np.ndarray, np.ndarray]:
+    """Rates (%) and their (2, K) error bars down to and up to the interval; 0 where nothing is known."""
+    rate = np.array([100 * e["rate"] if e and e.get("rate") is not None else 0.0 for e in entries])
+    ci = 100 * np.array([(e or {}).get("ci") or [np.nan, np.nan] for e in entries], np.float64).reshape(-1, 2)
+    err = np.nan_to_num(np.abs(ci - rate[:, None]).T)
+    return rate, err
+
+
+def chart(run: SimRun):
+    """Bars per kind, one per method, with the Wilson 95% intervals."""
+    ks, ms = kinds(run), methods(run)
+    fig, ((ax,),) = plot.new(7.5, 3.4)
+    width = 0.8 / max(len(ms), 1)
+    x = np.arange(len(ks))
+    for n, m in enumerate(ms):
+        rate, err = _bars([_entry(run, k, m) for k in ks])
+        ax.bar(x + (n - (len(ms) - 1) / 2) * width, rate, width * 0.95, label=label(m), yerr=err, capsize=2)
+    ax.set_xticks(x, ks)
+    ax.set(ylim=(0, 105), ylabel="success rate %, 95% CI", title=f"{run.name}: simulated grasping trials")
+    fig.legend(fontsize=7, ncols=3, loc="outside lower center")
+    ax.grid(alpha=0.3, axis="y")
+    return fig
+
+
+def section(runs: list[SimRun], figures: plot.Figures) -> list[str]:
+    lines = [
+        "## Simulated grasping trials",
+        "",
+        "Grasps executed by the simulated gripper in PyBullet scenes of test objects: one attempt per scene "
+        "(single, multiple, occluded) or clutter-removal rounds (cluttered; cleared = share of the placed "
+        "objects removed). Every method ran on the same scenes in the same run.",
+    ]
+    for run in runs:
+        path = figures.save(chart(run), f"sim-{run.name}")
+        lines += [
+            "",
+            f"### {run.name} ({_scenes(run)})",
+            "",
+            "Success rate per scene kind, the paper's Table III (rate, Wilson 95% CI, successes/attempts):",
+            "",
+            *table3(run),
+            "",
+            fmt.figure(path, f"success rates, {run.name}"),
+            "",
+            "Failure reasons (attempts summed over the scene kinds):",
+            "",
+            *reasons(run),
+        ]
+        occluded = run.notes.get("occluded", {})
+        if occluded.get("visible_median") is not None:
+            lines += [
+                "",
+                f"Occluded targets: median {fmt.pct(occluded['visible_median'])} of the silhouette visible, "
+                f"{occluded.get('visible_over_80')} over 80%.",
+            ]
+    return lines
+
+
+def provenance(runs: list[SimRun]) -> list[str]:
+    out = []
+    for run in runs:
+        s = run.settings
+        models = ", ".join(p for p in [s.get("model"), *(s.get("peers") or [])] if p) or "-"
+        objects = ", ".join(
+            f"{k} {n['objects']:.1f}" for k, n in run.notes.items() if n.get("objects") is not None
+        )
+        out.append(
+            f"- sim run {run.name}: {_scenes(run)}; models {models}; renderer {s.get('renderer', '?')}, "
+            f"device {s.get('device', '?')}; objects per scene: {objects or '?'}"
+        )
+    return out

@@ -1,0 +1,199 @@
+"""Training runs: what each reached next to its same-run baselines, the curves, how it was trained."""
+
+from __future__ import annotations
+
+import statistics
+from typing import Any
+
+from evaluate.report import fmt, plot
+from evaluate.report.runs import TrainingRun
+
+# net -> [(validation metric, [its same-run baselines])]; the first pair is the headline's when no best_metric
+CURVES: dict[str, list[tuple[str, list[str]]]] = {
+    "ynet": [("acc_30", ["random_30", "mask_30"]), ("acc_15", ["random_15", "mask_15"])],
+    "qnet": [("hit_rate", ["centre_rate", "random_rate"])],
+    "detector": [("box_ap50", []), ("box_ap", []), ("mask_ap50", []), ("mask_ap", [])],
+    "ggcnn2": [("rect_acc", [])],
+    "grconvnet": [("rect_acc", [])],
+}
+LABELS = {
+    "acc_30": "angle within 30 deg",
+    "acc_15": "angle within 15 deg",
+    "random_30": "random angle, within 30",
+    "random_15": "random angle, within 15",
+    "mask_30": "mask rectangle's angle, within 30",
+    "mask_15": "mask rectangle's angle, within 15",
+    "hit_rate": "Q-Net's point on a positive",
+    "centre_rate": "crop centre on a positive",
+    "random_rate": "random mask pixel on a positive",
+    "box_ap50": "box AP50",
+    "box_ap": "box AP",
+    "mask_ap50": "mask AP50",
+    "mask_ap": "mask AP",
+    "rect_acc": "rectangle metric (val)",
+    "val_loss": "validation loss",
+}
+SHORT = {  # the baselines' names in the headline
+    "random_30": "random angle",
+    "random_15": "random angle",
+    "mask_30": "mask rectangle",
+    "mask_15": "mask rectangle",
+    "centre_rate": "crop centre",
+    "random_rate": "random mask pixel",
+}
+PERCENT = {"acc_30", "acc_15", "acc_5", "acc_exact", "hit_rate", "rect_acc"}  # and their baselines
+
+
+def label(metric: str) -> str:
+    return LABELS.get(metric, metric)
+
+
+def value(metric: str, v: Any) -> str:
+    """A metric's value as the report writes it: rates in %, AP and losses as numbers."""
+    if fmt.missing(v):
+        return "-"
+    is_rate = metric in PERCENT or metric.startswith(("random_", "mask_", "centre_"))
+    return fmt.pct(v) if is_rate else fmt.num(float(v))
+
+
+def baselines_of(net: str, metric: str) -> list[str]:
+    return dict(CURVES.get(net, [])).get(metric, [])
+
+
+def val_rows(run: TrainingRun) -> list[dict[str, Any]]:
+    return [r for r in run.metrics if r.get("phase") == "val"]
+
+
+def at_best(run: TrainingRun) -> dict[str, Any]:
+    """The validation row of the best step (else the last validation values)."""
+    step = run.summary.get("best_step")
+    rows = [r for r in val_rows(run) if r.get("step") == step]
+    return rows[-1] if rows else dict(run.summary.get("last_val") or {})
+
+
+def best_metric(run: TrainingRun) -> str:
+    return str(run.summary.get("best_metric") or (CURVES.get(run.net) or [("val_loss", [])])[0][0])
+
+
+def reached(run: TrainingRun) -> str:
+    """'angle within 30 deg 36.4% at step 100 (random angle 30.9%, mask rectangle 36.1%)'."""
+    metric, row, s = best_metric(run), at_best(run), run.summary
+    text = f"{label(metric)} {value(metric, s.get('best_value'))} at step {s.get('best_step')}"
+    bases = [f"{SHORT.get(b, b)} {value(b, row.get(b))}" for b in baselines_of(run.net, metric) if b in row]
+    return text + (f" ({', '.join(bases)})" if bases else " (no baseline in the run)")
+
+
+def title(run: TrainingRun) -> str:
+    return run.name if run.name == run.net else f"{run.name} ({run.net})"
+
+
+def samples_per_s(run: TrainingRun) -> float | None:
+    values = [r["samples_per_s"] for r in run.timings if isinstance(r.get("samples_per_s"), float)]
+    return statistics.median(values) if values else None
+
+
+def headline(runs: list[TrainingRun]) -> list[str]:
+    if not runs:
+        return []
+    return [
+        "Training (validation, best step; same-run baselines): "
+        + "; ".join(f"{title(r)} {reached(r)}" for r in runs)
+    ]
+
+
+def _table(runs: list[TrainingRun]) -> list[str]:
+    head = [
+        "run",
+        "net",
+        "steps",
+        "best (validation)",
+        "same-run baselines at that step",
+        "samples/s (median)",
+        "train / val items",
+    ]
+    rows = []
+    for r in runs:
+        s, metric, row = r.summary, best_metric(r), at_best(r)
+        bases = ", ".join(f"{label(b)} {value(b, row.get(b))}" for b in baselines_of(r.net, metric)) or "none"
+        data = s.get("data", {})
+        rows.append(
+            [
+                r.name,
+                r.net,
+                f"{s.get('step')} / {s.get('steps')}",
+                f"{label(metric)} {value(metric, s.get('best_value'))} at step {s.get('best_step')}",
+                bases,
+                fmt.num(samples_per_s(r)),
+                f"{data.get('train_items', '-')} / {data.get('val_items', '-')}",
+            ]
+        )
+    return fmt.table(head, rows)
+
+
+def _line(ax, rows: list[dict[str, Any]], key: str, style: str, **kwargs) -> None:
+    """Plot column `key` of `rows` against the step, if it has any value."""
+    pairs = [(r["step"], r[key]) for r in rows if isinstance(r.get(key), float)]
+    if pairs:
+        ax.plot(*zip(*pairs, strict=True), style, **kwargs)
+
+
+def _groups(run: TrainingRun) -> list[tuple[str, list[str]]]:
+    """The validation metrics to draw, each with its baselines (an unknown net: its rates and accuracies)."""
+    known = CURVES.get(run.net)
+    if known:
+        return known
+    row = val_rows(run)[0] if val_rows(run) else {}
+    return [(k, []) for k in row if k.endswith(("acc", "rate"))]
+
+
+def curves(run: TrainingRun, figures: plot.Figures) -> str:
+    """Train loss and validation loss; the validation metrics, each with its same-run baselines dashed."""
+    fig, ((loss, metrics),) = plot.new(8, 2.8, 1, 2)
+    _line(loss, [r for r in run.metrics if r.get("phase") == "train"], "loss", "-", label="train loss")
+    _line(loss, val_rows(run), "val_loss", "o-", label="validation loss")
+    loss.set(xlabel="step", title=f"{run.name}: loss")
+    for n, (metric, bases) in enumerate(_groups(run)):
+        colour = f"C{n % 10}"
+        _line(metrics, val_rows(run), metric, "o-", color=colour, label=label(metric))
+        for base, style in zip(bases, ("--", ":"), strict=False):
+            _line(metrics, val_rows(run), base, style, marker=".", color=colour, label=label(base))
+    metrics.set(xlabel="step", title="validation; dashed, dotted: baselines")
+    for ax in (loss, metrics):
+        if ax.lines:
+            ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
+    return figures.save(fig, f"training-{run.name}")
+
+
+def section(runs: list[TrainingRun], figures: plot.Figures) -> list[str]:
+    lines = [
+        "## Training runs",
+        "",
+        "What each run reached on its validation data, next to the baselines the same",
+        "validation computed (Y-Net: a random angle and the object mask rectangle's angle; Q-Net: the crop",
+        "centre and a random mask pixel). AP and the peers' rectangle metric have no baseline in the run.",
+        "",
+        *_table(runs),
+    ]
+    for run in runs:
+        lines += [
+            "",
+            f"### {run.name}",
+            "",
+            fmt.figure(curves(run, figures), f"training curves of {run.name}"),
+        ]
+    return lines
+
+
+def provenance(runs: list[TrainingRun]) -> list[str]:
+    lines = []
+    for r in runs:
+        c, data, env = r.record.get("config", {}), r.summary.get("data", {}), r.env
+        device = env.get("device", "?") + (f" ({env['cuda']})" if env.get("cuda") else "")
+        lines.append(
+            f"- training run {r.name} ({r.net}, {r.record.get('origin', '?')}): {c.get('steps')} steps of "
+            f"batch {c.get('batch_size')}, seed {c.get('seed')}; data {', '.join(data.get('files', [])) or '?'}, "
+            f"split {data.get('split') or '-'}; {device}, {env.get('threads', '?')} threads, world size "
+            f"{env.get('world_size', 1)}, torch {env.get('torch', '?')}, commit {env.get('git_commit', '?')}"
+        )
+    return lines
