@@ -13,6 +13,7 @@ from PIL import Image
 from evaluate.cli import main as eval_main
 from evaluate.report import fmt, headline, picks, qmaps, write_report, ynetbins
 from evaluate.report.options import Options
+from evaluate.report.runs import load_run
 from graspdata.splits import SplitSpec, add_splits
 from tests.factories import make_file
 from train.cli import main as train_main
@@ -23,6 +24,7 @@ SETS = {
     "detector": ["image_size=[96,128]", "batch_size=2", "warmup_steps=1"],
     "ynet": ["fc_width=32", "crop_size=32", "batch_size=8"],
     "qnet": ["crop_size=32", "batch_size=4"],
+    "grconvnet": ["crop_size=64", "batch_size=4", "channel_size=8"],
 }
 FAST = Options(samples=1, ynet_grasps=3, progress=False)
 
@@ -64,10 +66,14 @@ def runs(tmp_path_factory) -> dict[str, Path]:
     data = make_file(root / "tiny.h5", n=8, instance_mask_method="test")
     add_splits(data, [SplitSpec(kind="image", fractions=(0.5, 0.25, 0.25), seed=0)])
     trained = {net: _train(root, data, net) for net in SETS}
-    bundle = root / "bundle"
-    assert train_main(["bundle", *(f"--{n}={p}" for n, p in trained.items()), "-o", str(bundle)]) == 0
+    bundle, peer = root / "bundle", root / "peer"
+    cascade = [f"--{n}={trained[n]}" for n in ("detector", "ynet", "qnet")]
+    assert train_main(["bundle", *cascade, "-o", str(bundle)]) == 0
+    assert train_main(["bundle", "--generative", str(trained["grconvnet"]), "-o", str(peer)]) == 0
     common = ["--model", str(bundle), "--data", str(data), "--split", f"{SPLIT}/test", "--quiet"]
     assert eval_main(["rect", *common, "--detector", "oracle", "-o", str(root / "rect")]) == 0
+    peer_rect = ["rect", *common[2:], "--model", str(peer), "-o", str(root / "rect-peer")]
+    assert eval_main(peer_rect) == 0
     assert eval_main(["ablate", *common, "--variants", "cascade", "-o", str(root / "abl")]) == 0
     speed = ["speed", "--model", str(bundle), "--data", str(data), "--images", "1", "--repeats", "1",
              "--warmup", "0", "--no-sampling", "-o", str(root / "speed.json")]  # fmt: skip
@@ -76,6 +82,7 @@ def runs(tmp_path_factory) -> dict[str, Path]:
     return {
         **trained,
         "rect": root / "rect",
+        "rect-peer": root / "rect-peer",
         "abl": root / "abl",
         "speed": root / "speed.json",
         "sim": _sim(root),
@@ -122,6 +129,9 @@ def test_the_report_holds_every_runs_numbers_and_valid_small_figures(tmp_path, r
         with Image.open(png) as image:
             image.verify()
         assert png.stat().st_size < 400_000
+    widths = {p.stem: Image.open(p).size[0] for p in figures}
+    assert widths["rect-rect-best"] == 900 and widths["rect-rect-peer-best"] == 600  # heat maps: cascade only
+    assert "rect-rect-peer-ynet-bins" not in names
     assert not list(tmp_path.glob(".*tmp*"))
 
 
@@ -129,9 +139,10 @@ def test_the_report_holds_every_runs_numbers_and_valid_small_figures(tmp_path, r
 def test_the_headline_gives_each_kind_its_result_and_baselines(runs):
     lines = headline(list(runs.values())).splitlines()
     starts = ["- Success in simulation", "- Rectangle metric", "- Ablations", "- Speed", "- Training"]
-    assert [next(s for s in starts if line.startswith(s)) for line in lines] == starts
-    rect = next(line for line in lines if line.startswith("- Rectangle metric"))
-    assert "against random grasp on the true mask" in rect and "mask heuristic on the true mask" in rect
+    kinds = [next(s for s in starts if line.startswith(s)) for line in lines]
+    assert list(dict.fromkeys(kinds)) == starts and kinds.count("- Rectangle metric") == 2  # cascade, peer
+    for rect in (line for line in lines if line.startswith("- Rectangle metric")):
+        assert "against random grasp on the true mask" in rect and "mask heuristic on the true mask" in rect
     training = lines[-1]
     assert "Q-Net's point on a positive" in training and "crop centre" in training
 
@@ -236,3 +247,13 @@ def test_every_label_group_holds_every_grasp_once():
     result = ynetbins.per_group(errors, label, np.full(len(label), -1), 3)
     assert np.isfinite(result.ynet).all() and np.isnan(result.mask).all()
     assert result.ynet[0] == pytest.approx(errors[label // 10 == 0].mean())
+
+
+def test_sim_results_are_read_from_the_run_its_summary_or_the_printed_json(tmp_path):
+    folder = _sim(tmp_path)
+    printed = tmp_path / "printed.json"
+    printed.write_text(json.dumps(json.loads((folder / "summary.json").read_text())["results"]))
+    from_dir, from_summary, from_json = (load_run(p) for p in (folder, folder / "summary.json", printed))
+    assert from_dir.kind == from_summary.kind == from_json.kind == "sim"
+    assert from_dir.results == from_summary.results == from_json.results
+    assert from_summary.path == folder and from_dir.settings["seed"] == 3 and from_json.settings == {}
