@@ -23,6 +23,7 @@ from evaluate.predictions import read_predictions
 from graspdata.errors import GraspDataError
 
 KINDS = ("training", "rect", "ablate", "speed", "sim")
+SIM_FORMAT = "graspkit-sim-eval"  # run.json's format (evaluate.sim.runner)
 KNOWN = "a training, rect, ablate or sim run directory, or a speed or sim JSON file"
 
 
@@ -191,8 +192,12 @@ def _json_file(path: Path) -> Run:
 
 
 def _is_sim_dir(path: Path) -> bool:
-    run = path / "run.json"
-    return run.is_file() and '"graspkit-sim-eval"' in run.read_text(encoding="utf-8", errors="replace")
+    """Whether `path` holds the run.json of `grasp-eval sim`."""
+    try:
+        record = json.loads((path / "run.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return isinstance(record, dict) and record.get("format") == SIM_FORMAT
 
 
 def load_run(path: str | Path) -> Run:

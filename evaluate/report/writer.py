@@ -27,7 +27,8 @@ def _grouped(runs: Sequence[Run]) -> dict[str, list[Run]]:
 def _loaded(runs: Sequence[Path | str | Run]) -> list[Run]:
     if not runs:
         raise GraspDataError("no runs given")
-    return [r for r in runs if isinstance(r, Run)] + load_runs([r for r in runs if not isinstance(r, Run)])
+    loaded = iter(load_runs([r for r in runs if not isinstance(r, Run)]))
+    return [r if isinstance(r, Run) else next(loaded) for r in runs]
 
 
 def headline_lines(runs: Sequence[Run]) -> list[str]:
