@@ -4,7 +4,7 @@ The decode floor is the time to only read and decode the same image files (RGB P
 the decoders the converters use (graspdata.convert.images); the floor with OpenCV + tifffile, which the
 converters used before, is printed too. Each round times the floor and the conversion back to back, so both
 see the same load on a shared machine; the ratio is printed per round (a range) and for the best times.
-Then where a sample's milliseconds go, each stage timed alone on the same samples: decode (the converter's
+Then where a sample's milliseconds go, each stage timed alone on the same samples (best of 3): decode (the converter's
 reading and parsing of the files), labels (the quality/angle/width maps), hole filling, encode (deflating the
 image chunks as the file stores them) and write (HDF5 writes of the encoded chunks, grasps and close).
 One worker overlaps decoding the next sample with the other stages of this one, so its time per sample can
@@ -114,13 +114,13 @@ def measure(kind: str, rounds: int) -> bool:
     n = len(files["rgb"])
     tasks = make_tasks(src)
     convert(module, src)  # warm the page cache and the imports
-    floor, before, conversion, ratios, breakdown = [], [], [], [], []
+    floor, before, conversion, ratios = [], [], [], []
     for _ in range(rounds):
         floor.append(timed(lambda: decode(files)))
         before.append(timed(lambda: decode_before(files)))
         conversion.append(timed(lambda: convert(module, src)))
         ratios.append(floor[-1] / conversion[-1])
-        breakdown.append(stages(module, tasks))
+    breakdown = [stages(module, tasks) for _ in range(3)]
     best = min(floor) / min(conversion)
     verdict = "ok" if best >= TARGET else "BELOW TARGET"
     print(
@@ -139,7 +139,7 @@ def measure(kind: str, rounds: int) -> bool:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--rounds", type=int, default=5, help="floor/conversion rounds (default 5)")
+    parser.add_argument("--rounds", type=int, default=8, help="floor/conversion rounds (default 8)")
     args = parser.parse_args()
     if not REALDATA.is_dir():
         print(f"no real data at {REALDATA}; nothing to measure")

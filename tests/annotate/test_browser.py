@@ -50,11 +50,17 @@ def drag(page: Page, view, a: tuple[float, float], b: tuple[float, float], steps
 
 
 def keep_screenshot(png: bytes) -> None:
-    """Write the README's screenshot, unless the committed one shows the same picture (no churn)."""
+    """Write the README's screenshot, unless the committed one shows the same picture (no churn).
+
+    The same picture: after a slight blur, under 0.1% of the pixels differ visibly. Each run drags by a pixel
+    more or less, which moves every edge a little; a changed panel or colour differs on far more pixels.
+    """
     new = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
     old = cv2.imread(str(SCREENSHOT)) if SCREENSHOT.exists() else None
-    if old is not None and old.shape == new.shape and (old != new).any(-1).mean() < 1e-3:
-        return
+    if old is not None and old.shape == new.shape:
+        blurred = [cv2.GaussianBlur(image.astype(np.float32), (0, 0), 2) for image in (old, new)]
+        if (np.abs(blurred[0] - blurred[1]).max(-1) > 24).mean() < 1e-3:
+            return
     SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
     SCREENSHOT.write_bytes(png)
 
