@@ -1,0 +1,111 @@
+"""`grasp-eval sim [--model BUNDLE] --kind K --scenes N --seed S -o RUN_DIR [--peer BUNDLE ...] [--methods ...]
+[--workers W] [--calibration CALIB.json] [--json]`: predicted grasps executed in PyBullet (docs/sim-eval.md)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+
+from evaluate.sim.methods import BASELINES, METHODS, MODEL_METHODS, check_bundle, peer_names
+from evaluate.sim.report import markdown, scene_notes, summarise, table_csv
+from evaluate.sim.runner import Job, Settings, calibration_error, claim, resolve_renderer, run
+from evaluate.sim.scene import SceneConfig
+from evaluate.sim.trials import PLACEMENTS
+from graspdata.errors import GraspDataError
+from graspdata.sim.scenes import KINDS
+from graspdata.sim.world import RENDERERS
+from train.runs import write_text
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("sim", help="execute predicted grasps in PyBullet scenes (Table III, clutter removal)")
+    p.add_argument("--model", type=Path, help="cascade bundle (needed by the cascade and centre methods)")
+    p.add_argument("--peer", type=Path, action="append", default=[], metavar="BUNDLE", help="a peer's bundle")
+    p.add_argument("--kind", default="all", help=f"{', '.join(KINDS)} or all (default)")
+    p.add_argument("--scenes", type=int, required=True, help="scenes per kind (clutter: rounds)")
+    p.add_argument("--seed", type=int, default=0, help="scene i of kind K draws from (seed, K, i)")
+    p.add_argument("-o", "--output", type=Path, required=True, help="run directory (re-run it to resume)")
+    p.add_argument(
+        "--methods",
+        help=f"comma-separated, of {', '.join(METHODS)} (default: all that apply); peers always run",
+    )
+    p.add_argument("--objects-per-round", type=int, default=5, help="objects of a clutter round (default 5)")
+    p.add_argument("--calibration", type=Path, help="CALIB.json: also place grasps by the calibrated camera")
+    p.add_argument("--score-threshold", type=float, default=0.5, help="the cascade drops detections below")
+    p.add_argument("--workers", type=int, help="scene processes (default: all cores)")
+    p.add_argument("--device", default="cpu", help="torch device of the networks (default cpu)")
+    p.add_argument("--renderer", choices=RENDERERS, default="auto", help="EGL plugin or tiny renderer")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run_command)
+
+
+def _kinds(text: str) -> list[str]:
+    if text == "all":
+        return list(KINDS)
+    if text not in KINDS:
+        raise GraspDataError(f"unknown scene kind {text!r} (one of {', '.join(KINDS)}, all)")
+    return [text]
+
+
+def _methods(text: str | None, model: Path | None) -> tuple[str, ...]:
+    if text is None:
+        return tuple(m for m in METHODS if model is not None or m in BASELINES)
+    names = [m.strip() for m in text.split(",") if m.strip()]
+    unknown = [m for m in names if m not in METHODS]
+    if unknown or not names:
+        raise GraspDataError(f"unknown method {', '.join(unknown) or '(none)'} (of {', '.join(METHODS)})")
+    if model is None and any(m in MODEL_METHODS for m in names):
+        raise GraspDataError("the cascade and centre methods need --model BUNDLE")
+    return tuple(m for m in METHODS if m in names)
+
+
+def _check(args: argparse.Namespace) -> None:
+    for flag, value in (("--scenes", args.scenes), ("--objects-per-round", args.objects_per_round)):
+        if value < 1:
+            raise GraspDataError(f"{flag} must be at least 1")
+    if args.workers is not None and args.workers < 1:
+        raise GraspDataError("--workers must be at least 1")
+
+
+def run_command(args: argparse.Namespace) -> int:
+    _check(args)
+    kinds, methods = _kinds(args.kind), _methods(args.methods, args.model)
+    if args.model is not None:
+        check_bundle(args.model, "cascade", "--model")
+    peers = peer_names(args.peer)
+    error = calibration_error(args.calibration) if args.calibration else None
+    settings = Settings(
+        seed=args.seed,
+        methods=methods,
+        model=None if args.model is None or not set(methods) & set(MODEL_METHODS) else str(args.model),
+        peers=tuple(str(p) for p in args.peer),
+        calibration=None if args.calibration is None else str(args.calibration),
+        device=args.device,
+        score_threshold=args.score_threshold,
+        renderer=resolve_renderer(args.renderer),
+        scene=SceneConfig(objects_per_round=args.objects_per_round),
+    )
+    record = settings.record()
+    claim(args.output, record)
+    wanted = [(kind, i) for kind in kinds for i in range(args.scenes)]
+    job = Job(settings, None if error is None else error.tolist())
+    trials, scenes = run(args.output, job, wanted, args.workers or os.cpu_count() or 1, not args.quiet)
+    names = [m for m in methods if m in MODEL_METHODS] + peers + [m for m in methods if m in BASELINES]
+    cameras = list(PLACEMENTS if error is not None else PLACEMENTS[:1])
+    summary = summarise(trials, scenes, kinds, names, cameras)
+    notes = scene_notes(scenes, kinds)
+    title = f"Simulated grasping trials: seed {args.seed}, {args.scenes} scenes per kind, test objects"
+    write_text(
+        args.output / "summary.json",
+        json.dumps({"results": summary, "scenes": notes, "run": record}, indent=1) + "\n",
+    )
+    write_text(args.output / "table.md", markdown(summary, notes, title))
+    write_text(args.output / "table.csv", table_csv(summary))
+    print(
+        json.dumps(summary, indent=2) if args.json else markdown(summary, notes, title),
+        end="" if not args.json else "\n",
+    )
+    return 0

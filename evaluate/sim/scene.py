@@ -1,0 +1,142 @@
+"""A seeded evaluation scene of test objects: built, rendered by the jittered capture camera with depth noise.
+
+Scene `index` of kind K draws everything from (seed, K, index), one independent generator per use (scene,
+camera, noise, the random baseline, the oracle's candidates) and per attempt, as graspdata.sim.capture's
+`streams` does for a capture; so any worker reproduces any scene, and every method sees the same renders.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from graspdata.sim import scenes
+from graspdata.sim.camera import Camera, CameraConfig, DepthNoise
+from graspdata.sim.gripper import Gripper, TrialConfig
+from graspdata.sim.labels import LabelConfig
+from graspdata.sim.world import World
+
+KIND_IDS = {kind: i for i, kind in enumerate(scenes.KINDS)}
+STREAMS = ("scene", "camera", "noise", "random", "oracle")
+MIN_PIXELS = LabelConfig().min_pixels  # objects with fewer visible pixels are not offered to mask methods
+SETTLE_STEPS = scenes.SETTLE_STEPS  # after an attempt of a clutter round, the pile comes to rest
+
+
+@dataclass(frozen=True)
+class SceneKey:
+    kind: str
+    index: int
+    seed: int
+
+    def rng(self, stream: str, attempt: int = 0) -> np.random.Generator:
+        """The generator of one use (`stream`) at one attempt of this scene."""
+        entropy = [self.seed, KIND_IDS[self.kind], self.index]
+        return np.random.default_rng(
+            np.random.SeedSequence(entropy, spawn_key=(STREAMS.index(stream), attempt))
+        )
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    """The capture camera (jittered per scene), its depth noise, the trial and the size of a clutter round."""
+
+    camera: CameraConfig = field(default_factory=lambda: CameraConfig().jittered())
+    noise: DepthNoise | None = field(default_factory=DepthNoise)
+    trial: TrialConfig = field(default_factory=TrialConfig)
+    objects_per_round: int = 5
+
+
+@dataclass
+class Observation:
+    """One render as the methods get it: RGB, noisy depth (NaN holes), the clean depth (the oracle's labels
+    use it, as the capture's do), the true instance mask (mask id k = scene object k), the true camera, and
+    the target's mask id (occluded scenes)."""
+
+    rgb: np.ndarray
+    depth: np.ndarray
+    clean: np.ndarray
+    mask: np.ndarray
+    camera: Camera
+    target: int | None = None
+
+    @property
+    def focal(self) -> float:
+        return self.camera.focal
+
+    def visible(self) -> list[int]:
+        """Mask ids of the objects with at least MIN_PIXELS pixels in view."""
+        ids, counts = np.unique(self.mask[self.mask > 0], return_counts=True)
+        return [int(k) for k, n in zip(ids, counts, strict=True) if n >= MIN_PIXELS]
+
+
+@dataclass
+class Stage:
+    """A built scene in its world: the camera, the gripper and the objects still on the table."""
+
+    world: World
+    key: SceneKey
+    config: SceneConfig
+    scene: scenes.Scene
+    camera: Camera
+    gripper: Gripper
+    bodies: dict[int, int]  # mask id -> body id, for the objects still in the scene
+
+    def observe(self, attempt: int = 0) -> Observation:
+        """Render the scene as it is now; depth noise drawn for this attempt."""
+        frame = self.camera.render(self.world)
+        mask = np.zeros(frame.seg.shape, np.uint16)
+        for k, body in self.bodies.items():
+            mask[frame.seg == body] = k
+        noise = self.config.noise
+        depth = frame.depth if noise is None else noise.apply(frame.depth, self.key.rng("noise", attempt))
+        return Observation(frame.rgb, depth, frame.depth, mask, self.camera, self.scene.target)
+
+    def mask_id(self, body: int) -> int | None:
+        return next((k for k, b in self.bodies.items() if b == body), None)
+
+    def name(self, k: int) -> str:
+        return self.scene.objects[k - 1].name
+
+    def remove(self, k: int) -> None:
+        """Take object k out of the world (a grasped object leaves the scene)."""
+        self.world.bc.removeBody(self.bodies.pop(k))
+
+    def settle(self) -> None:
+        """After an attempt: park the gripper, let the pile come to rest, drop objects that left the table."""
+        self.gripper.snapshot()
+        self.world.step(SETTLE_STEPS)
+        for k in [k for k, body in self.bodies.items() if not on_table(self.world, body)]:
+            self.remove(k)
+        self.gripper.snapshot()
+
+
+def on_table(world: World, body: int) -> bool:
+    """Whether a body rests within the scene builders' KEEP of the table centre, not below the table."""
+    x, y, z = world.pose(body)[0]
+    return abs(x) <= scenes.KEEP and abs(y) <= scenes.KEEP and z >= -0.02
+
+
+def stage(world: World, key: SceneKey, config: SceneConfig) -> Stage:
+    """Build scene `key` of test objects (a clutter round keeps its first objects_per_round objects)."""
+    camera = Camera.from_config(config.camera, key.rng("camera"))
+    scene = scenes.build(world, key.kind, key.rng("scene"), "test", camera)
+    if key.kind == "cluttered":
+        _trim(world, scene, config.objects_per_round)
+    bodies = {k: obj.body for k, obj in enumerate(scene.objects, 1)}
+    gripper = Gripper(world, config.trial)
+    gripper.snapshot()
+    return Stage(world, key, config, scene, camera, gripper, bodies)
+
+
+def _trim(world: World, scene: scenes.Scene, count: int) -> None:
+    """Keep the first `count` objects dropped into the pile (the ones below); the pile settles again."""
+    if len(scene.objects) <= count:
+        return
+    for obj in scene.objects[count:]:
+        world.bc.removeBody(obj.body)
+    world.step(SETTLE_STEPS)
+    kept = scene.objects[:count]
+    for obj in [o for o in kept if not on_table(world, o.body)]:
+        world.bc.removeBody(obj.body)
+    scene.objects = [o for o in kept if o.body in world.bodies()]

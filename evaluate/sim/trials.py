@@ -1,0 +1,186 @@
+"""Executing proposed grasps: one attempt per scene (single, multiple, occluded) or clutter-removal rounds.
+
+An image grasp becomes a gripper pose through graspdata.sim.planar.planar_to_pose with the camera the grasp
+is placed by: the true one, or the hand-eye calibrated one (the scene is always rendered by the true camera).
+Single, multiple, occluded: every method gets the same render and its first grasp runs from the same saved
+state (trials are independent of their order). Cluttered: each method clears its own copy of the scene, as
+ethz-asl/vgn runs clutter removal: attempts go on until the table is clear, the method proposes nothing, or
+MAX_FAILURES grasps fail in a row; a lifted object is removed and the world continues (re-rendered) from the
+state the attempt left it in.
+"""
+
+from __future__ import annotations
+
+import itertools
+import statistics
+import time
+import warnings
+from collections import Counter
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+
+from evaluate.grasps import PlanarGrasp
+from evaluate.sim.methods import Method
+from evaluate.sim.scene import Observation, SceneConfig, SceneKey, Stage, stage
+from graspdata.sim.camera import Camera
+from graspdata.sim.gripper import Outcome
+from graspdata.sim.planar import planar_to_pose
+from graspdata.sim.world import World
+
+NO_GRASP = "no_grasp_found"
+WRONG_OBJECT = "wrong_object"
+FAILURES = ("nothing_grasped", "slipped", "collision", NO_GRASP, WRONG_OBJECT)
+MAX_FAILURES = 2  # consecutive failed attempts that end a clutter round
+PLACEMENTS = ("true", "calibrated")
+
+
+@dataclass(frozen=True)
+class Placement:
+    """How grasps are placed in the world: by the true camera, or with a calibration's error applied to it."""
+
+    name: str
+    error: np.ndarray | None = None  # 4x4 true-camera-from-calibrated-camera (None: the true camera)
+
+    def camera(self, true: Camera) -> Camera:
+        if self.error is None:
+            return true
+        return Camera(true.K, true.pose @ self.error, true.width, true.height, true.near, true.far)
+
+
+def placements(error: np.ndarray | None) -> list[Placement]:
+    """The true placement, and the calibrated one when a calibration error is given."""
+    return [Placement("true")] + ([] if error is None else [Placement("calibrated", error)])
+
+
+def judge(st: Stage, outcome: Outcome) -> tuple[bool, str, int | None]:
+    """(success, reason, mask id of the lifted object); lifting anything but an occluded scene's target fails."""
+    k = st.mask_id(outcome.body) if outcome.body >= 0 else None
+    if outcome.success and st.scene.target is not None and k != st.scene.target:
+        return False, WRONG_OBJECT, k
+    return outcome.success, outcome.reason, k
+
+
+def execute(st: Stage, camera: Camera, g: PlanarGrasp) -> Outcome:
+    pose, _ = planar_to_pose(camera, g.u, g.v, g.depth, g.theta, g.opening)
+    return st.gripper.trial(pose, g.opening_m)
+
+
+def grasp_record(g: PlanarGrasp) -> dict:
+    fields = {"u": g.u, "v": g.v, "theta": g.theta, "opening": g.opening, "jaw": g.jaw, "depth": g.depth}
+    fields.update(opening_m=g.opening_m, quality=g.quality)
+    return {k: round(float(v), 6) for k, v in fields.items()}
+
+
+def attempt(st: Stage, method: Method, grasps: Iterable[PlanarGrasp], placement: Placement) -> dict:
+    """Execute a method's first grasp (every grasp until one succeeds if exhaustive); the attempt's record."""
+    camera = placement.camera(st.camera)
+    reasons: Counter = Counter()
+    for g in grasps:
+        success, reason, k = judge(st, execute(st, camera, g))
+        reasons[reason] += 1
+        if success or not method.exhaustive:
+            break
+    tries = sum(reasons.values())
+    if not tries:
+        return {"success": False, "reason": NO_GRASP, "object": None, "grasp": None, "tries": 0}
+    if not success:  # the exhaustive oracle: its most frequent failure (ties in FAILURES order)
+        reason = max(FAILURES, key=lambda r: reasons[r])
+    return {"success": bool(success), "reason": reason, "object": k, "grasp": grasp_record(g), "tries": tries}
+
+
+def _base(key: SceneKey, method: Method, placement: Placement, t: int) -> dict:
+    return {"kind": key.kind, "index": key.index, "seed": key.seed, "method": method.name,
+            "camera": placement.name, "attempt": t}  # fmt: skip
+
+
+def _named(st: Stage, record: dict) -> dict:
+    record["name"] = None if record["object"] is None else st.name(record["object"])
+    return record
+
+
+def one_attempt(
+    world: World, key: SceneKey, config: SceneConfig, methods: list[Method], places: list[Placement]
+) -> tuple[list[dict], dict]:
+    """Single, multiple, occluded: every method's first grasp on the same render, from the same state."""
+    start = time.perf_counter()
+    st, warning = _stage(world, key, config)
+    obs = st.observe()
+    seconds = {"setup": time.perf_counter() - start}
+    records = []
+    for method in methods:
+        start = time.perf_counter()
+        proposals = itertools.tee(method.propose(obs, key.rng(method.stream)), len(places))
+        for placement, grasps in zip(places, proposals, strict=True):
+            record = _base(key, method, placement, 0) | attempt(st, method, grasps, placement)
+            records.append(_named(st, record) | {"objects": len(st.bodies)})
+        seconds[method.name] = time.perf_counter() - start
+    return records, _scene_record(key, st, seconds, warning)
+
+
+def clutter_round(st: Stage, method: Method, placement: Placement) -> list[dict]:
+    """One clutter-removal round of `method` on a freshly built scene; the records of its attempts."""
+    key = st.key
+    placed, failures, t, records = len(st.bodies), 0, 0, []
+    while st.bodies and failures < MAX_FAILURES:
+        obs: Observation = st.observe(t)
+        record = attempt(st, method, method.propose(obs, key.rng(method.stream, t)), placement)
+        if record["success"]:
+            st.remove(record["object"])
+        failures = 0 if record["success"] else failures + 1
+        if record["reason"] != NO_GRASP:
+            st.settle()
+        records.append(_named(st, _base(key, method, placement, t) | record) | {"objects": placed})
+        records[-1]["remaining"] = len(st.bodies)
+        if record["reason"] == NO_GRASP:
+            break
+        t += 1
+    return records
+
+
+def clutter_scene(
+    world: World, key: SceneKey, config: SceneConfig, methods: list[Method], places: list[Placement]
+) -> tuple[list[dict], dict]:
+    """Every method's clutter-removal round (one per placement), each on its own build of the same scene.
+
+    A method's seconds exclude its builds; `setup` is the mean build."""
+    records, builds, seconds = [], [], {}
+    for method in methods:
+        seconds[method.name] = 0.0
+        for placement in places:
+            start = time.perf_counter()
+            st, warning = _stage(world, key, config)
+            built = time.perf_counter()
+            records += clutter_round(st, method, placement)
+            builds.append(built - start)
+            seconds[method.name] += time.perf_counter() - built
+    return records, _scene_record(key, st, {"setup": statistics.fmean(builds), **seconds}, warning)
+
+
+def run_scene(
+    world: World, key: SceneKey, config: SceneConfig, methods: list[Method], places: list[Placement]
+) -> tuple[list[dict], dict]:
+    """The trial records and the scene record of one scene."""
+    run = clutter_scene if key.kind == "cluttered" else one_attempt
+    return run(world, key, config, methods, places)
+
+
+def _stage(world: World, key: SceneKey, config: SceneConfig) -> tuple[Stage, str | None]:
+    """The built scene, and the scene builder's warning (an occluded scene that could not occlude)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        st = stage(world, key, config)
+    return st, "; ".join(str(w.message) for w in caught) or None
+
+
+def _scene_record(key: SceneKey, st: Stage, seconds: dict, warning: str | None) -> dict:
+    scene = st.scene
+    return {
+        "scene": {"kind": key.kind, "index": key.index, "seed": key.seed},
+        "objects": [o.name for o in scene.objects],
+        "target": scene.target,
+        "visible": None if scene.visible is None else round(float(scene.visible), 4),
+        "warning": warning,
+        "seconds": {k: round(v, 4) for k, v in seconds.items()},
+    }
