@@ -79,14 +79,10 @@ def measure(
         "warmup": warmup,
         "models": {name: time_model(p, images, warmup, repeats) for name, p in models.items()},
     }
-    if len(models) > 1 and "cascade" in out["models"] and sampling:
-        ynet = out["models"]["cascade"]["stages"]["ynet"]["median_ms"]
-        sampled_ms = next(v for k, v in out["models"].items() if "sampling" in k)["stages"]["ynet"][
-            "median_ms"
-        ]
-        out["ynet_vs_sampling"] = {
-            "ynet_ms": ynet,
-            "sampling_ms": sampled_ms,
-            "ratio": sampled_ms / ynet if ynet else None,
-        }
+    sampled = [v for k, v in out["models"].items() if "angle=sampling" in k]
+    if sampled and "ynet" in out["models"][main.name]["stages"] and "ynet" in sampled[0]["stages"]:
+        ynet = out["models"][main.name]["stages"]["ynet"]["median_ms"]
+        sampled_ms = sampled[0]["stages"]["ynet"]["median_ms"]
+        ratio = sampled_ms / ynet if ynet else None
+        out["ynet_vs_sampling"] = {"ynet_ms": ynet, "sampling_ms": sampled_ms, "ratio": ratio}
     return out
