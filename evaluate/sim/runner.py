@@ -12,6 +12,7 @@ import hashlib
 import json
 import multiprocessing
 import os
+import signal
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -167,6 +168,12 @@ def _init(job: Job) -> None:
     _PLACES = placements(None if job.error is None else np.asarray(job.error, np.float64))
 
 
+def _init_worker(job: Job) -> None:
+    """A pool worker leaves Ctrl-C to the main process (which stops the pool)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _init(job)
+
+
 def _work(key: tuple[str, int]) -> list[dict]:
     """One scene's trial records followed by its scene record."""
     kind, index = key
@@ -192,7 +199,7 @@ def _results(todo: list[tuple[str, int]], job: Job, workers: int) -> Iterator[li
             _release()
         return
     ctx = multiprocessing.get_context("forkserver")
-    with ctx.Pool(workers, initializer=_init, initargs=(job,)) as pool:
+    with ctx.Pool(workers, initializer=_init_worker, initargs=(job,)) as pool:
         yield from pool.imap(_work, todo)
 
 
