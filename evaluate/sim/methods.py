@@ -54,7 +54,7 @@ def objects_to_grasp(obs: Observation) -> list[int]:
     if obs.target is not None:
         return [obs.target] if obs.target in obs.visible() else []
     visible = obs.visible()
-    height = [np.nanpercentile(np.where(obs.mask == k, obs.depth, np.nan), 5) for k in visible]
+    height = [np.nanpercentile(obs.depth[obs.mask == k], 5) for k in visible]  # camera_z: the highest first
     return [visible[i] for i in np.argsort(height, kind="stable")]
 
 
