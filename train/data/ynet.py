@@ -4,8 +4,9 @@ A crop is centred on the rectangle (jittered in training) and rotated by a whole
 label is bin(theta + a), exactly as `graspdata expand --scheme ynet-1deg` labels its crops. Training draws a new
 rotation per draw; validation gives every crop one fixed rotation (seeded by the item), so all 180 bins occur.
 The side of the crop follows `crop_scale` (docs/train.md): the grasp rectangle's diagonal ("grasp", the
-expansion's rule), the long side of the object's minimum-area rectangle ("object", what the cascade can
-reproduce at inference) or a fixed number of pixels ("fixed").
+expansion's rule), the short side of the object's minimum-area rectangle ("object": about a grasp's opening,
+and what the cascade can reproduce at inference, where the grasp is not known yet) or a fixed number of
+pixels ("fixed"); times crop_margin, at least crop_min.
 
 A file made by `graspdata expand --scheme ynet-1deg` (lazy or materialised) already holds every rotation: its
 samples are read as they are (resized to crop_size if needed), each labelled with the bin of its one grasp.
@@ -35,7 +36,7 @@ def crop_side(scale: str, margin: float, minimum: float, grasp: np.ndarray, rect
     if scale == "fixed":
         return float(minimum)
     object_scale = scale == "object" and rect is not None
-    side = max(rect[3], rect[4]) if object_scale else math.hypot(grasp[3], grasp[4])
+    side = min(rect[3], rect[4]) if object_scale else math.hypot(grasp[3], grasp[4])
     return max(float(side) * margin, float(minimum))
 
 

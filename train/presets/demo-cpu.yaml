@@ -29,6 +29,10 @@ detector:
 ynet:
   fc_width: 512
   label_sigma: 4.0
+  # A fixed 56 px crop (the median grasp diagonal of the simulated data at 640x480, 0.7 m) learned fastest of the
+  # crops the cascade can cut at inference (docs/train.md).
+  crop_scale: fixed
+  crop_min: 56
   optimizer: adam
   lr: 0.001
   weight_decay: 0.0001

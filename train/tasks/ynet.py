@@ -35,7 +35,7 @@ class YNetConfig(RunConfig):
     dropout: float = 0.0
     crop_size: int = 112
     crop_scale: str = "object"
-    crop_margin: float = 1.2
+    crop_margin: float = 1.8
     crop_min: float = 32.0
     jitter: float = 0.05
     best_metric: str = "acc_30"
