@@ -25,7 +25,7 @@ format: $(STAMP)
 	.venv/bin/ruff check --fix .
 
 demo: $(STAMP)
-	$(PY) -m graspdata.demo
+	$(PY) -m evaluate.demo
 
 bench: $(STAMP)
 	status=0; for b in bench/*.py; do [ $$b = bench/common.py ] || $(PY) $$b || status=1; done; exit $$status

@@ -123,7 +123,7 @@ class Cascade:
         with self.watch.stage("preprocess"):
             filled = hole_filled(depth) if filled is None else filled
         with self.watch.stage("detector"):
-            objects = self.objects(rgb, filled, instance_mask)
+            objects = self.detected = self.objects(rgb, filled, instance_mask)
         if not objects:
             return []
         with self.watch.stage("qnet"):

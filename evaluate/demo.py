@@ -81,8 +81,18 @@ def capture(d: Demo) -> None:
 def convert(d: Demo) -> None:
     d.heading("convert to the unified format, split the held-out scenes, expand, validate")
     for name in ("train", "masks", "held-out"):
-        d.run("graspdata", "convert", "sim", d.path("capture", name), "-o", d.path("data", f"{name}.h5"), "--quiet")
-    d.run("graspdata", "split", d.path("data", "held-out.h5"), "--kind", "image", "--folds", "2", "--seed", "0")
+        d.run(
+            "graspdata",
+            "convert",
+            "sim",
+            d.path("capture", name),
+            "-o",
+            d.path("data", f"{name}.h5"),
+            "--quiet",
+        )
+    d.run(
+        "graspdata", "split", d.path("data", "held-out.h5"), "--kind", "image", "--folds", "2", "--seed", "0"
+    )
     d.run("graspdata", "expand", d.path("data", "train.h5"), "--scheme", "ynet-1deg", "--positive-only", "--lazy",
           "--limit", "4", "-o", d.path("data", "train-ynet-1deg.h5"), "--quiet")  # fmt: skip
     for name in ("train", "held-out", "train-ynet-1deg"):
@@ -106,21 +116,36 @@ def train(d: Demo) -> None:
     d.heading("bundle the trained networks (safetensors weights + configs)")
     d.run("train", "bundle", "--detector", d.path("runs", "detector"), "--ynet", d.path("runs", "ynet"),
           "--qnet", d.path("runs", "qnet"), "-o", d.path("bundles", "cascade"))  # fmt: skip
-    d.run("train", "bundle", "--generative", d.path("runs", d.plan.peer), "-o", d.path("bundles", d.plan.peer))
+    d.run(
+        "train", "bundle", "--generative", d.path("runs", d.plan.peer), "-o", d.path("bundles", d.plan.peer)
+    )
 
 
 def evaluate(d: Demo) -> None:
     cascade, peer = d.path("bundles", "cascade"), d.path("bundles", d.plan.peer)
     d.heading("rectangle metric: ablations, peer and baselines on held-out fold1 (and real data)")
     datas = [d.path("data", "held-out.h5")]
-    datas += [d.path("data", f) for f in ("real-cornell.h5", "real-jacquard.h5") if (d.out / "data" / f).exists()]
+    datas += [
+        d.path("data", f) for f in ("real-cornell.h5", "real-jacquard.h5") if (d.out / "data" / f).exists()
+    ]
     d.run("evaluate", "ablate", "--model", cascade, "--peer", peer, "--data", *datas, "--split", f"{HELD}/fold1",
           "-o", d.path("eval", "ablate"), "--quiet")  # fmt: skip
     d.heading("simulated grasping trials of test objects: the four scene kinds, with the baselines")
     d.run("evaluate", "sim", "--model", cascade, "--peer", peer, "--kind", "all", "--scenes", str(d.plan.sim_scenes),
           "--seed", str(d.plan.seed), "-o", d.path("eval", "sim"))  # fmt: skip
     d.heading("speed per stage, against the peer and the sampling baseline")
-    d.run("evaluate", "speed", "--model", cascade, "--peer", peer, "--images", "4", "-o", d.path("eval", "speed.json"))
+    d.run(
+        "evaluate",
+        "speed",
+        "--model",
+        cascade,
+        "--peer",
+        peer,
+        "--images",
+        "4",
+        "-o",
+        d.path("eval", "speed.json"),
+    )
 
 
 def report(d: Demo) -> None:

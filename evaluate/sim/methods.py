@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from evaluate.baselines import random_grasp
 from evaluate.cascade import Cascade, CascadeOptions, DetectedObject, hole_filled
 from evaluate.grasps import PlanarGrasp, complete
 from evaluate.peers import Peer
@@ -64,10 +65,7 @@ def random_grasps(obs: Observation, rng: np.random.Generator) -> list[PlanarGras
     if not objects:
         return []
     mask = obs.mask == objects[int(rng.integers(len(objects)))]
-    rows, cols = np.nonzero(mask)
-    k = int(rng.integers(len(rows)))
-    theta = float(rng.uniform(0.0, np.pi))
-    return [complete(float(cols[k]), float(rows[k]), theta, mask, obs.depth, obs.focal)]
+    return [complete(*random_grasp(mask, rng), mask, obs.depth, obs.focal)]
 
 
 def heuristic_grasps(obs: Observation, rng: np.random.Generator) -> list[PlanarGrasp]:
@@ -102,7 +100,7 @@ def cascade_method(name: str, cascade: Cascade) -> Method:
         grasps = cascade(obs.rgb, obs.depth, K=obs.camera.K, pose=obs.camera.pose, filled=filled)
         if obs.target is None:
             return grasps
-        k = best_overlap(cascade.objects(obs.rgb, filled, None), obs.mask == obs.target)
+        k = best_overlap(cascade.detected, obs.mask == obs.target)
         return [g for g in grasps if k is not None and g.extra["object"] == k]
 
     return Method(name, propose)
