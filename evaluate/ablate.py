@@ -16,8 +16,8 @@ from evaluate.cascade import CascadeOptions
 from evaluate.models import load_predictor
 from evaluate.predict import predict
 from evaluate.rectmetric import score_files
+from graspdata.atomic import write_text
 from graspdata.format import GraspFile
-from train.runs import write_text
 
 VARIANTS: dict[str, CascadeOptions] = {
     "cascade": CascadeOptions(),

@@ -20,11 +20,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from graspdata.atomic import write_text
 from graspdata.errors import GraspDataError
 from graspdata.sim import marker
 from graspdata.sim.camera import Camera, CameraConfig
 from graspdata.sim.world import World
-from train.runs import write_text
 
 SOLVERS = {
     "tsai": cv2.CALIB_HAND_EYE_TSAI,

@@ -13,15 +13,13 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from datetime import datetime
 from pathlib import Path
 
 import yaml
 
 from graspdata import __version__
-from graspdata.atomic import remove_temporaries
-from graspdata.errors import GraspDataError
+from graspdata.commandline import run
 from train.bundle import register as register_bundle
 from train.config import RunConfig, build, load_file, load_preset, parse_sets, preset_names, section
 from train.tasks import NETS, task_class
@@ -107,14 +105,4 @@ def _train(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """Run one command; user errors print one line and return a non-zero exit code."""
-    args = build_parser().parse_args(argv)
-    try:
-        return int(args.func(args) or 0)
-    except GraspDataError as exc:
-        remove_temporaries()
-        print(f"grasp-train: error: {exc}", file=sys.stderr)
-        return exc.exit_code
-    except KeyboardInterrupt:
-        remove_temporaries()
-        print("grasp-train: interrupted", file=sys.stderr)
-        return 130
+    return run("grasp-train", build_parser, argv)

@@ -9,7 +9,6 @@ from __future__ import annotations
 import csv
 import io
 import json
-import os
 import platform
 import subprocess
 import sys
@@ -23,7 +22,7 @@ import torch
 import yaml
 
 import graspdata
-from graspdata.atomic import temporary_path
+from graspdata.atomic import write_text
 from graspdata.errors import GraspDataError
 
 CONFIG, ENV, METRICS, TIMINGS, SUMMARY = (
@@ -43,13 +42,6 @@ def fmt(value: Any) -> str:
     if isinstance(value, float | np.floating):
         return f"{float(value):.6g}"
     return str(value)
-
-
-def write_text(path: Path, text: str) -> None:
-    """Replace a small file atomically."""
-    tmp = temporary_path(path)
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
 
 
 class RunDir:

@@ -15,9 +15,9 @@ from evaluate.commands.score import table
 from evaluate.models import load_predictor
 from evaluate.predict import predict
 from evaluate.rectmetric import score_files
+from graspdata.atomic import write_text
 from graspdata.errors import GraspDataError
 from graspdata.format import GraspFile
-from train.runs import write_text
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -10,13 +10,13 @@ from pathlib import Path
 
 from evaluate.sim.methods import BASELINES, METHODS, MODEL_METHODS, check_bundle, peer_names
 from evaluate.sim.report import markdown, scene_notes, summarise, table_csv
-from evaluate.sim.runner import Job, Settings, calibration_error, claim, resolve_renderer, run
+from evaluate.sim.runner import Job, Settings, calibration_error, claim, run
 from evaluate.sim.scene import SceneConfig
 from evaluate.sim.trials import PLACEMENTS
+from graspdata.atomic import write_text
 from graspdata.errors import GraspDataError
 from graspdata.sim.scenes import KINDS
-from graspdata.sim.world import RENDERERS
-from train.runs import write_text
+from graspdata.sim.world import RENDERERS, resolve_renderer
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -11,11 +11,11 @@ import torch
 
 from evaluate.predict import FIELDS
 from evaluate.speed import measure
+from graspdata.atomic import write_text
 from graspdata.format import GraspFile
 from graspdata.sim import scenes
 from graspdata.sim.camera import Camera, CameraConfig, DepthNoise
 from graspdata.sim.world import World
-from train.runs import write_text
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -25,7 +25,7 @@ from evaluate.calibration import load_calibration
 from evaluate.sim.methods import Method, load_methods
 from evaluate.sim.scene import SceneConfig, SceneKey
 from evaluate.sim.trials import Placement, placements, run_scene
-from graspdata.atomic import temporary_path
+from graspdata.atomic import write_text
 from graspdata.errors import GraspDataError
 from graspdata.sim.world import World
 
@@ -81,18 +81,6 @@ def calibration_error(path: str | Path) -> np.ndarray:
     return np.linalg.inv(truth) @ estimate
 
 
-def resolve_renderer(requested: str) -> str:
-    """The renderer this machine draws with ("auto" resolved)."""
-    try:
-        world = World(requested)
-    except RuntimeError as exc:
-        raise GraspDataError(f"--renderer {requested}: {exc}") from None
-    try:
-        return world.renderer
-    finally:
-        world.close()
-
-
 def claim(run_dir: Path, record: dict) -> None:
     """Write RUN_DIR/run.json, or check that the one there describes the same run."""
     path = run_dir / RUN
@@ -102,17 +90,11 @@ def claim(run_dir: Path, record: dict) -> None:
             if json.loads(path.read_text(encoding="utf-8")) != record:
                 raise GraspDataError("holds a simulation run with other settings; use another -o", path)
             return
-        _write_atomic(path, json.dumps(record, indent=2) + "\n")
+        write_text(path, json.dumps(record, indent=2) + "\n")
     except OSError as exc:
         raise GraspDataError(f"cannot write the run directory ({exc.strerror or exc})", run_dir) from None
     except ValueError:
         raise GraspDataError("is not valid JSON", path) from None
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = temporary_path(path)
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
 
 
 def scene_id(record: dict) -> tuple[str, int]:
@@ -140,7 +122,7 @@ def load_records(run_dir: Path) -> tuple[list[dict], list[dict]]:
         else:
             pending.append(record)
     if kept < len(lines):
-        _write_atomic(path, "".join(line + "\n" for line in lines[:kept]))
+        write_text(path, "".join(line + "\n" for line in lines[:kept]))
     return trials, scenes
 
 

@@ -11,14 +11,14 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from graspdata.atomic import temporary_path
+from graspdata.atomic import write_text
 from graspdata.errors import GraspDataError
 from graspdata.rawcapture import CAPTURE, write
 from graspdata.sim.camera import CameraConfig
 from graspdata.sim.capture import CAPTURE_KINDS, CaptureConfig, capture_scene
 from graspdata.sim.labels import LabelConfig
 from graspdata.sim.objects import SPLITS
-from graspdata.sim.world import RENDERERS, World
+from graspdata.sim.world import RENDERERS, World, resolve_renderer
 
 
 def _shard(text: str) -> tuple[int, int]:
@@ -96,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
     _check(args)
     config = config_from(args)
     out: Path = args.output
-    renderer = _renderer(args.renderer)
+    renderer = resolve_renderer(args.renderer)
     _claim(out, {"scenes": args.scenes, "config": config.to_json(), "renderer": renderer})
     shard, shards = args.shard
     mine = range(shard, args.scenes, shards)  # this shard's scenes
@@ -114,18 +114,6 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _renderer(requested: str) -> str:
-    """The renderer this machine draws with ("auto" resolved), so that capture.json can record it."""
-    try:
-        world = World(requested)
-    except RuntimeError as exc:
-        raise GraspDataError(f"--renderer {requested}: {exc}") from None
-    try:
-        return world.renderer
-    finally:
-        world.close()
-
-
 def _claim(out: Path, record: dict) -> None:
     """Write DIR/capture.json, or check that an existing one describes the same capture."""
     path = out / CAPTURE
@@ -134,9 +122,7 @@ def _claim(out: Path, record: dict) -> None:
         if path.exists():
             _check_same(json.loads(path.read_text()), json.loads(json.dumps(record)), path)
             return
-        tmp = temporary_path(path)
-        tmp.write_text(json.dumps(record, indent=2) + "\n")
-        os.replace(tmp, path)
+        write_text(path, json.dumps(record, indent=2) + "\n")
     except OSError as exc:
         raise GraspDataError(f"cannot write the capture folder ({exc.strerror or exc})", out) from None
     except ValueError:

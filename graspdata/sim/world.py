@@ -11,6 +11,8 @@ from collections.abc import Iterator
 
 import numpy as np
 
+from graspdata.errors import GraspDataError
+
 RENDERERS = ("auto", "egl", "tiny")
 TIME_STEP = 1.0 / 240.0
 SOLVER_ITERATIONS = 20  # PyBullet's 50 doubles the cost; trial outcomes agree 93-100% (bench/sim.py)
@@ -156,3 +158,15 @@ class World:
     def __del__(self) -> None:
         if not sys.is_finalizing():
             self.close()
+
+
+def resolve_renderer(requested: str) -> str:
+    """The renderer this machine draws with for `requested` ("auto" resolved), as runs record it."""
+    try:
+        world = World(requested)
+    except RuntimeError as exc:
+        raise GraspDataError(f"--renderer {requested}: {exc}") from None
+    try:
+        return world.renderer
+    finally:
+        world.close()

@@ -58,11 +58,10 @@ def test_cascade_keeps_the_detection_that_best_overlaps_the_target():
     assert best_overlap(detections[:1], own) is None
 
     class FakeCascade:
+        detected = detections
+
         def __call__(self, rgb, depth, K=None, pose=None, filled=None):
             return [_grasp(10, 25, object=0), _grasp(58, 25, object=1), _grasp(40, 25, object=2)]
-
-        def objects(self, rgb, filled, instance_mask):
-            return detections
 
     method = cascade_method("cascade", FakeCascade())
     assert [g.extra["object"] for g in method.propose(obs, None)] == [1]

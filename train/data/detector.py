@@ -2,7 +2,9 @@
 
 Images are resized to `image_size` with the field rules of graspdata.expand.transform (area for images,
 exact nearest for masks); instances with fewer than `min_object_pixels` pixels after resizing are dropped.
-Training flips left-right and up-down (each with probability 1/2, seeded by the stream position).
+Training flips left-right and up-down (each with probability 1/2, seeded by the stream position) and, with
+`rotate90`, turns the image by a quarter turn with probability 1/2 (a camera looking down sees a scene the
+same way at any turn).
 """
 
 from __future__ import annotations
@@ -47,6 +49,17 @@ def instance_targets(mask: np.ndarray, min_pixels: int) -> dict[str, torch.Tenso
     return {"boxes": boxes, "labels": torch.ones(len(ids), dtype=torch.int64), "masks": masks.to(torch.uint8)}
 
 
+def augmented(arrays: dict[str, np.ndarray], rng: np.random.Generator, flips: bool, turn: bool) -> dict:
+    """Random flips (left-right, up-down) and a random quarter turn of every field alike."""
+    draws = rng.random(3)
+    for axis, draw in zip((1, 0), draws[:2], strict=True):
+        if flips and draw < 0.5:
+            arrays = {name: np.flip(a, axis) for name, a in arrays.items()}
+    if turn and draws[2] < 0.5:
+        arrays = {name: np.rot90(a) for name, a in arrays.items()}
+    return arrays
+
+
 class DetectorScenes(Dataset):
     """Items are samples (file, sample); `__getitem__` takes (item, stream position) keys."""
 
@@ -62,10 +75,7 @@ class DetectorScenes(Dataset):
         c = self.config
         f, i = (int(v) for v in self.rows[k])
         arrays = resized(self.reader.read(f, i, self.fields), c.image_size or None)
-        if self.augment and c.flips:
-            rng = np.random.default_rng([c.seed, position])
-            for axis in (1, 0):
-                if rng.random() < 0.5:
-                    arrays = {name: np.flip(a, axis) for name, a in arrays.items()}
+        if self.augment:
+            arrays = augmented(arrays, np.random.default_rng([c.seed, position]), c.flips, c.rotate90)
         image = detector_image(arrays["rgb"], arrays.get("depth_filled"))
         return image, instance_targets(np.ascontiguousarray(arrays["instance_mask"]), c.min_object_pixels)

@@ -42,6 +42,7 @@ class DetectorConfig(RunConfig):
     box_detections_per_img: int = 100
     weights: str = ""
     flips: bool = True
+    rotate90: bool = False
     min_object_pixels: int = 20
     mask_threshold: float = 0.5
     batch_size: int = 2

@@ -1,0 +1,45 @@
+"""What every graspkit command line shares: sub-commands from a package, one-line errors, SIGTERM cleanup."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import pkgutil
+import signal
+import sys
+from collections.abc import Callable
+from types import ModuleType
+
+from graspdata.atomic import remove_temporaries
+from graspdata.errors import GraspDataError
+
+
+def add_commands(sub: argparse._SubParsersAction, package: ModuleType) -> None:
+    """Register every module of `package`: each defines `register(subparsers)` and sets `func`."""
+    for info in sorted(pkgutil.iter_modules(package.__path__), key=lambda m: m.name):
+        importlib.import_module(f"{package.__name__}.{info.name}").register(sub)
+
+
+def run(prog: str, build_parser: Callable[[], argparse.ArgumentParser], argv: list[str] | None) -> int:
+    """Parse and run one command: user errors print one line and give their exit code, Ctrl-C exits 130, and
+    SIGTERM removes the unfinished outputs and exits at once (an exception raised from the handler could be
+    swallowed by a callback running inside h5py, and the run would go on)."""
+
+    def terminate(signum: int, frame: object) -> None:
+        remove_temporaries()
+        print(f"{prog}: terminated; unfinished outputs were removed", file=sys.stderr)
+        os._exit(128 + signum)
+
+    signal.signal(signal.SIGTERM, terminate)
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except GraspDataError as exc:
+        remove_temporaries()
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        remove_temporaries()
+        print(f"{prog}: interrupted; unfinished outputs were removed", file=sys.stderr)
+        return 130
