@@ -28,10 +28,10 @@ HELD = "image-2fold-seed0"  # held-out scenes: fold0 validates (checkpoint choic
 class Plan:
     """How much the demo captures, trains and evaluates (`--quick` shrinks it for the end-to-end test)."""
 
-    labelled: int = 160  # labelled scenes of train objects (every network)
+    labelled: int = 120  # labelled scenes of train objects (every network)
     masks_only: int = 240  # scenes of train objects without grasp trials (more detector data)
     held_out: int = 60  # labelled scenes of test objects: validation and test
-    sim_scenes: int = 25  # simulated trials per scene kind
+    sim_scenes: int = 15  # simulated trials per scene kind
     steps: tuple[tuple[str, int], ...] = ()  # per-network step overrides (none: the preset's)
     peer: str = "grconvnet"
     seed: int = 0

@@ -136,7 +136,7 @@ def test_an_interrupted_command_leaves_the_old_file_and_no_temporary(tmp_path, m
     def interrupted(src, dst):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr("train.runs.os.replace", interrupted)
+    monkeypatch.setattr("graspdata.atomic.os.replace", interrupted)
     assert main(["calibrate", "--poses", "3", *SMALL, "-o", str(out)]) == 130
     assert out.read_text() == "old" and sorted(p.name for p in tmp_path.iterdir()) == ["calib.json"]
     assert "interrupted" in capsys.readouterr().err

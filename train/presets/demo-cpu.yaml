@@ -18,13 +18,14 @@ detector:
   lr: 0.002
   weight_decay: 0.0001
   scheduler: cosine
-  warmup_steps: 30
-  batch_size: 4
-  steps: 320
+  warmup_steps: 40
+  # Batch 2 for 460 steps learned more in the 8-minute budget than batch 4 for 230-320 (docs/train.md).
+  batch_size: 2
+  steps: 460
   log_every: 10
-  val_every: 80
-  checkpoint_every: 80
-  val_limit: 60
+  val_every: 230
+  checkpoint_every: 230
+  val_limit: 40
   workers: 1
 ynet:
   fc_width: 512
@@ -37,17 +38,17 @@ ynet:
   lr: 0.001
   weight_decay: 0.0001
   batch_size: 64
-  steps: 300
+  steps: 250
   log_every: 10
-  val_every: 100
-  checkpoint_every: 100
+  val_every: 125
+  checkpoint_every: 125
   val_limit: 1500
   workers: 1
 qnet:
   optimizer: adam
   lr: 0.001
   batch_size: 32
-  steps: 300
+  steps: 200
   log_every: 10
   val_every: 100
   checkpoint_every: 100
@@ -70,8 +71,9 @@ grconvnet:
   optimizer: adam
   lr: 0.001
   batch_size: 8
-  steps: 300
+  steps: 150
   log_every: 10
-  val_every: 100
-  checkpoint_every: 100
+  val_every: 75
+  checkpoint_every: 75
+  val_limit: 20
   workers: 1
