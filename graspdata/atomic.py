@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
+from collections.abc import Callable
 from pathlib import Path
+
+from graspdata.errors import GraspDataError
 
 _ISSUED: set[Path] = set()
 
@@ -44,3 +48,18 @@ def write_text(path: str | Path, text: str) -> None:
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
+
+
+def claim_record(path: Path, record: dict, check: Callable[[dict], None], what: str) -> None:
+    """Write a run's JSON record (its folder made), or pass the one already there to `check`, which raises
+    when it describes another run; a folder that cannot be written or broken JSON is one line."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if path.exists():
+            check(json.loads(path.read_text(encoding="utf-8")))
+            return
+        write_text(path, json.dumps(record, indent=2) + "\n")
+    except OSError as exc:
+        raise GraspDataError(f"cannot write the {what} ({exc.strerror or exc})", path.parent) from None
+    except ValueError:
+        raise GraspDataError("is not valid JSON", path) from None

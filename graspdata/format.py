@@ -64,19 +64,18 @@ DATASET_CACHE_BYTES = (
     512 << 10
 )  # HDF5's chunk cache per open dataset: table chunks fit, image chunks bypass it
 _CACHE_SLOTS = 1009
-CORE_ATTRS = frozenset(  # the root attributes GraspWriter always writes
-    {
-        "format",
-        "format_version",
-        "created",
-        "producer",
-        "image_size",
-        "depth_kind",
-        "quality_mode",
-        "angle_bins",
-        "sources",
-    }
+ROOT_ATTRS = (  # the root attributes GraspWriter always writes, in the order validate reports them
+    "format",
+    "format_version",
+    "created",
+    "producer",
+    "image_size",
+    "depth_kind",
+    "quality_mode",
+    "angle_bins",
+    "sources",
 )
+CORE_ATTRS = frozenset(ROOT_ATTRS)
 _FLUSH_EVERY = 256  # samples whose small values and grasps are buffered before one block write
 
 

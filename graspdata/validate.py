@@ -11,22 +11,19 @@ import h5py
 import numpy as np
 from tqdm import tqdm
 
-from graspdata.format import DEPTH_KINDS, FORMAT_VERSION, GRASP_FIELDS, SAMPLE_FIELDS, STR, GraspFile
+from graspdata.format import (
+    DEPTH_KINDS,
+    FORMAT_VERSION,
+    GRASP_FIELDS,
+    ROOT_ATTRS,
+    SAMPLE_FIELDS,
+    STR,
+    GraspFile,
+)
 from graspdata.geometry import angle_bin, angle_diff, corners_to_params
 from graspdata.labels import QUALITY_MODES, label_maps
 
 MAX_PER_CHECK = 20
-ROOT_ATTRS = (
-    "format",
-    "format_version",
-    "created",
-    "producer",
-    "image_size",
-    "depth_kind",
-    "quality_mode",
-    "angle_bins",
-    "sources",
-)
 PIXEL_TOL = 1e-2
 ANGLE_TOL = 1e-3
 

@@ -25,7 +25,7 @@ from evaluate.calibration import load_calibration
 from evaluate.sim.methods import Method, load_methods
 from evaluate.sim.scene import SceneConfig, SceneKey
 from evaluate.sim.trials import Placement, placements, run_scene
-from graspdata.atomic import write_text
+from graspdata.atomic import claim_record, write_text
 from graspdata.errors import GraspDataError
 from graspdata.sim.world import World
 
@@ -84,17 +84,12 @@ def calibration_error(path: str | Path) -> np.ndarray:
 def claim(run_dir: Path, record: dict) -> None:
     """Write RUN_DIR/run.json, or check that the one there describes the same run."""
     path = run_dir / RUN
-    try:
-        run_dir.mkdir(parents=True, exist_ok=True)
-        if path.exists():
-            if json.loads(path.read_text(encoding="utf-8")) != record:
-                raise GraspDataError("holds a simulation run with other settings; use another -o", path)
-            return
-        write_text(path, json.dumps(record, indent=2) + "\n")
-    except OSError as exc:
-        raise GraspDataError(f"cannot write the run directory ({exc.strerror or exc})", run_dir) from None
-    except ValueError:
-        raise GraspDataError("is not valid JSON", path) from None
+
+    def same(old: dict) -> None:
+        if old != record:
+            raise GraspDataError("holds a simulation run with other settings; use another -o", path)
+
+    claim_record(path, record, same, "run directory")
 
 
 def scene_id(record: dict) -> tuple[str, int]:

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from graspdata.atomic import write_text
+from graspdata.atomic import claim_record
 from graspdata.errors import GraspDataError
 from graspdata.rawcapture import CAPTURE, write
 from graspdata.sim.camera import CameraConfig
@@ -117,16 +117,8 @@ def run(args: argparse.Namespace) -> int:
 def _claim(out: Path, record: dict) -> None:
     """Write DIR/capture.json, or check that an existing one describes the same capture."""
     path = out / CAPTURE
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        if path.exists():
-            _check_same(json.loads(path.read_text()), json.loads(json.dumps(record)), path)
-            return
-        write_text(path, json.dumps(record, indent=2) + "\n")
-    except OSError as exc:
-        raise GraspDataError(f"cannot write the capture folder ({exc.strerror or exc})", out) from None
-    except ValueError:
-        raise GraspDataError("is not valid JSON", path) from None
+    normal = json.loads(json.dumps(record))
+    claim_record(path, record, lambda old: _check_same(old, normal, path), "capture folder")
 
 
 def _check_same(old: dict, new: dict, path: Path) -> None:
