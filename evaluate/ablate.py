@@ -17,7 +17,7 @@ from evaluate.models import load_predictor
 from evaluate.predict import predict
 from evaluate.rectmetric import score_files
 from graspdata.atomic import write_text
-from graspdata.format import GraspFile
+from graspdata.format import GraspFile, mask_method
 
 VARIANTS: dict[str, CascadeOptions] = {
     "cascade": CascadeOptions(),
@@ -26,6 +26,7 @@ VARIANTS: dict[str, CascadeOptions] = {
     "object crop (the paper's order)": CascadeOptions(order="object-crop"),
     "oracle detector": CascadeOptions(detector="oracle"),
 }
+NEEDS_MASKS = {"oracle detector", *(f"{b} (true masks)" for b in BASELINES)}  # left out of mask-less files
 COLUMNS = (
     "data",
     "method",
@@ -82,7 +83,10 @@ def ablate(
     rows = []
     for data in datas:
         part = split if split and _has_split(data, split) else ""
+        masked = _masked(data)
         for name, make in methods:
+            if name in NEEDS_MASKS and not masked:
+                continue
             predictor = make()
             name = name or predictor.name
             folder = out / _slug(data.stem) / _slug(name)
@@ -90,8 +94,13 @@ def ablate(
             with GraspFile(data) as f:
                 predict(predictor, model, f, folder / "predictions.h5", part, 5, progress, timings)
             rows.append(_row(data, name, folder, part, timings))
-    _write(out, rows)
+    _write(out, rows, [d.name for d in datas if not _masked(d)])
     return rows
+
+
+def _masked(data: Path) -> bool:
+    with GraspFile(data) as f:
+        return mask_method(f) != "none"
 
 
 def _has_split(data: Path, split: str) -> bool:
@@ -100,22 +109,23 @@ def _has_split(data: Path, split: str) -> bool:
         return part in f.splits().get(name, {})
 
 
-def _write(out: Path, rows: list[dict[str, Any]]) -> None:
+def _write(out: Path, rows: list[dict[str, Any]], maskless: list[str]) -> None:
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, COLUMNS, lineterminator="\n")
     writer.writeheader()
     writer.writerows(rows)
     write_text(out / "ablate.csv", buffer.getvalue())
     write_text(out / "ablate.json", json.dumps(rows, indent=2) + "\n")
-    write_text(out / "ablate.md", markdown(rows) + "\n")
+    write_text(out / "ablate.md", markdown(rows, maskless) + "\n")
 
 
 def _pct(value: float | None) -> str:
     return "-" if value is None or value != value else f"{100 * value:.1f}"
 
 
-def markdown(rows: list[dict[str, Any]]) -> str:
-    """The table: rectangle-metric accuracy (exact IoU, 95% CI), legacy-IoU accuracy and ms per frame."""
+def markdown(rows: list[dict[str, Any]], maskless: list[str] = ()) -> str:
+    """The table: rectangle-metric accuracy (exact IoU, 95% CI), legacy-IoU accuracy and ms per frame; a note
+    names the files without instance masks, where the oracle detector and the mask baselines cannot run."""
     lines = [
         "| data | method | accuracy % (exact IoU) | 95% CI | legacy IoU % | samples | ms / frame |",
         "|---|---|---|---|---|---|---|",
@@ -126,4 +136,6 @@ def markdown(rows: list[dict[str, Any]]) -> str:
             f"| {r['data']} | {r['method']} | {_pct(r['accuracy'])} | {_pct(r['ci_low'])}-{_pct(r['ci_high'])} "
             f"| {_pct(r['legacy_accuracy'])} | {r['scored']} | {ms} |"
         )
+    if maskless:
+        lines += ["", f"{', '.join(maskless)}: no instance masks, so no oracle detector and no mask baselines."]
     return "\n".join(lines)

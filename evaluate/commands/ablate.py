@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from evaluate.ablate import VARIANTS, ablate, markdown
+from evaluate.ablate import VARIANTS, ablate
 from graspdata.errors import GraspDataError
 
 
@@ -31,10 +31,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.output.exists() and any(args.output.iterdir()):
         raise GraspDataError("already holds files; choose another -o", args.output)
-    rows = ablate(
+    ablate(
         args.model, args.data, args.output, split=args.split, peers=args.peer, variants=args.variants,
         device=args.device, progress=not args.quiet,
     )  # fmt: skip
-    print(markdown(rows))
+    print((args.output / "ablate.md").read_text(encoding="utf-8"), end="")
     print(f"\nwrote {args.output}/ablate.md, ablate.csv, ablate.json")
     return 0

@@ -254,6 +254,8 @@ def test_ynet_options():
     net = YNet(fc_width=512, in_channels=4, input_size=64, dropout=0.5)
     assert net(torch.rand(3, 4, 64, 64)).shape == (3, 180)
     assert n_params(net) < n_params(YNet(fc_width=512))
+    norms = [sum(isinstance(m, nn.BatchNorm1d) for m in YNet(fc_norm=f).modules()) for f in (True, False)]
+    assert norms == [1, 0]
     with pytest.raises(ValueError, match="multiple of 16"):
         YNet(input_size=100)
 

@@ -10,7 +10,8 @@ from train.models.init import init_xavier
 
 class YNet(nn.Module):
     """Four 3x3 conv layers (16, 32, 64, 128 kernels) with BatchNorm and ReLU, each followed by 2x2 max
-    pooling; one fully connected layer of `fc_width` neurons (ReLU, optional dropout); `bins` logits.
+    pooling; one fully connected layer of `fc_width` neurons (BatchNorm unless `fc_norm` is false, ReLU,
+    optional dropout); `bins` logits.
 
     The paper gives the layer widths, not the kernel size or where the last pooling sits: 3x3 kernels and a
     pooling after every conv make the 112 px crop a 7x7x128 map, so FC 4,096 holds 25.7M weights.
@@ -25,6 +26,7 @@ class YNet(nn.Module):
         bins: int = 180,
         channels: tuple[int, ...] = (16, 32, 64, 128),
         dropout: float = 0.0,
+        fc_norm: bool = True,
     ):
         super().__init__()
         side, rest = divmod(input_size, 2 ** len(channels))
@@ -39,7 +41,8 @@ class YNet(nn.Module):
         )
         self.classifier = nn.Sequential(
             nn.Flatten(),
-            nn.Linear(channels[-1] * side * side, fc_width),
+            nn.Linear(channels[-1] * side * side, fc_width, bias=not fc_norm),
+            nn.BatchNorm1d(fc_width) if fc_norm else nn.Identity(),
             nn.ReLU(inplace=True),
             nn.Dropout(dropout),
             nn.Linear(fc_width, bins),

@@ -33,6 +33,7 @@ class YNetConfig(RunConfig):
     fc_width: int = 4096
     label_sigma: float = 0.0
     dropout: float = 0.0
+    fc_norm: bool = True
     crop_size: int = 112
     crop_scale: str = "object"
     crop_margin: float = 1.8
@@ -73,7 +74,7 @@ class YNetTask(Task):
 
     def model(self) -> nn.Module:
         c = self.config
-        return YNet(fc_width=c.fc_width, input_size=c.crop_size, dropout=c.dropout)
+        return YNet(fc_width=c.fc_width, input_size=c.crop_size, dropout=c.dropout, fc_norm=c.fc_norm)
 
     def datasets(self):
         reader = Reader(self.selection.files)
