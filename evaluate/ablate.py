@@ -137,5 +137,8 @@ def markdown(rows: list[dict[str, Any]], maskless: list[str] = ()) -> str:
             f"| {_pct(r['legacy_accuracy'])} | {r['scored']} | {ms} |"
         )
     if maskless:
-        lines += ["", f"{', '.join(maskless)}: no instance masks, so no oracle detector and no mask baselines."]
+        lines += [
+            "",
+            f"{', '.join(maskless)}: no instance masks, so no oracle detector and no mask baselines.",
+        ]
     return "\n".join(lines)
