@@ -21,6 +21,7 @@ from pathlib import Path
 
 REALDATA = Path(__file__).resolve().parents[1].parent / "shared" / "realdata"
 OUTPUTS = {"capture", "data", "runs", "bundles", "eval", "report"}
+REAL = ("real-cornell.h5", "real-jacquard.h5")  # ../shared/realdata converted (a sim-to-real figure)
 HELD = "image-2fold-seed0"  # held-out scenes: fold0 validates (checkpoint choice), fold1 tests
 
 
@@ -29,9 +30,9 @@ class Plan:
     """How much the demo captures, trains and evaluates (`--quick` shrinks it for the end-to-end test)."""
 
     labelled: int = 120  # labelled scenes of train objects (every network)
-    masks_only: int = 240  # scenes of train objects without grasp trials (more detector data)
-    held_out: int = 60  # labelled scenes of test objects: validation and test
-    sim_scenes: int = 15  # simulated trials per scene kind
+    masks_only: int = 200  # scenes of train objects without grasp trials (more detector data)
+    held_out: int = 40  # labelled scenes of test objects: validation and test
+    sim_scenes: int = 12  # simulated trials per scene kind
     steps: tuple[tuple[str, int], ...] = ()  # per-network step overrides (none: the preset's)
     peer: str = "grconvnet"
     seed: int = 0
@@ -124,12 +125,12 @@ def train(d: Demo) -> None:
 def evaluate(d: Demo) -> None:
     cascade, peer = d.path("bundles", "cascade"), d.path("bundles", d.plan.peer)
     d.heading("rectangle metric: ablations, peer and baselines on held-out fold1 (and real data)")
-    datas = [d.path("data", "held-out.h5")]
-    datas += [
-        d.path("data", f) for f in ("real-cornell.h5", "real-jacquard.h5") if (d.out / "data" / f).exists()
-    ]
-    d.run("evaluate", "ablate", "--model", cascade, "--peer", peer, "--data", *datas, "--split", f"{HELD}/fold1",
-          "-o", d.path("eval", "ablate"), "--quiet")  # fmt: skip
+    d.run("evaluate", "ablate", "--model", cascade, "--peer", peer, "--data", d.path("data", "held-out.h5"),
+          "--split", f"{HELD}/fold1", "-o", d.path("eval", "ablate"), "--quiet")  # fmt: skip
+    real = [d.path("data", f) for f in REAL if (d.out / "data" / f).exists()]
+    if real:
+        d.run("evaluate", "ablate", "--model", cascade, "--peer", peer, "--data", *real, "--variants", "cascade",
+              "-o", d.path("eval", "ablate-real"), "--quiet")  # fmt: skip
     d.heading("simulated grasping trials of test objects: the four scene kinds, with the baselines")
     d.run("evaluate", "sim", "--model", cascade, "--peer", peer, "--kind", "all", "--scenes", str(d.plan.sim_scenes),
           "--seed", str(d.plan.seed), "-o", d.path("eval", "sim"))  # fmt: skip
@@ -151,7 +152,11 @@ def evaluate(d: Demo) -> None:
 def report(d: Demo) -> None:
     d.heading("write the report")
     runs = [d.path("runs", n) for n in ("detector", "ynet", "qnet", d.plan.peer)]
-    runs += [d.path("eval", n) for n in ("ablate", "sim", "speed.json")]
+    runs += [
+        d.path("eval", n)
+        for n in ("ablate", "ablate-real", "sim", "speed.json")
+        if (d.out / "eval" / n).exists()
+    ]
     d.run("evaluate", "report", *runs, "-o", d.path("report"))
     from evaluate.report import headline
 

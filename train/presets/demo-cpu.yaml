@@ -19,12 +19,13 @@ detector:
   weight_decay: 0.0001
   scheduler: cosine
   warmup_steps: 40
-  # Batch 2 for 460 steps learned more in the 8-minute budget than batch 4 for 230-320 (docs/train.md).
+  # Batch 2 learned more per minute than batch 4 (docs/train.md); 360 steps (about 6 minutes) leave the demo
+  # its evaluation inside 20 minutes.
   batch_size: 2
-  steps: 460
+  steps: 360
   log_every: 10
-  val_every: 230
-  checkpoint_every: 230
+  val_every: 180
+  checkpoint_every: 180
   val_limit: 40
   workers: 1
 ynet:
@@ -38,20 +39,20 @@ ynet:
   lr: 0.001
   weight_decay: 0.0001
   batch_size: 64
-  steps: 250
+  steps: 200
   log_every: 10
-  val_every: 125
-  checkpoint_every: 125
+  val_every: 100
+  checkpoint_every: 100
   val_limit: 1500
   workers: 1
 qnet:
   optimizer: adam
   lr: 0.001
   batch_size: 32
-  steps: 200
+  steps: 150
   log_every: 10
-  val_every: 100
-  checkpoint_every: 100
+  val_every: 75
+  checkpoint_every: 75
   workers: 1
 ggcnn2:
   input: depth
@@ -71,9 +72,9 @@ grconvnet:
   optimizer: adam
   lr: 0.001
   batch_size: 8
-  steps: 150
+  steps: 100
   log_every: 10
-  val_every: 75
-  checkpoint_every: 75
+  val_every: 50
+  checkpoint_every: 50
   val_limit: 20
   workers: 1
