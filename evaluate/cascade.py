@@ -3,8 +3,9 @@
 1. Mask R-CNN finds the objects (or `detector="oracle"`: the ground-truth instance masks); each object's
    rectangle is its mask's minimum-area rectangle (closing across the short side).
 2. Q-Net scores the hole-filled depth crop around each object's rectangle (the crop its training used); the
-   grasp point is the best-scoring pixel on the object's mask, and Q its score (`point="centre"`: the
-   rectangle's centre instead, Q read there).
+   heat map is smoothed (Gaussian, `q_sigma`) and the grasp point is its best pixel on the object's mask
+   eroded by `point_margin` crop pixels, Q the unsmoothed score there (`point="centre"`: the rectangle's
+   centre instead, Q read there).
 3. Y-Net classifies the RGB crop centred on that point, at the scale of its training crops, into 180 angle bins
    (`order="object-crop"`: the paper's order, the crop of the whole object's rectangle; `angle="sampling"`:
    every candidate angle scored by its own forward pass, the paper's sampling-evaluation baseline).
@@ -55,6 +56,8 @@ class CascadeOptions:
     score_threshold: float = 0.5  # detections below are dropped
     min_pixels: int = 20  # objects with smaller masks are dropped
     sampling_step: float = 5.0  # degrees between the sampling baseline's candidates
+    q_sigma: float = 2.0  # Gaussian smoothing of Q-Net's map before its peak is taken, crop pixels (0: none)
+    point_margin: int = 4  # the point keeps this many crop pixels inside the mask (where the mask allows)
 
 
 @dataclass
@@ -191,12 +194,22 @@ class Cascade:
                 k = int(np.clip(round(cv), 0, len(q) - 1)) * len(q) + int(np.clip(round(cu), 0, len(q) - 1))
                 out.append((float(obj.rect[0]), float(obj.rect[1]), float(q.flat[k])))
                 continue
-            scores = np.where(m if m.any() else np.ones_like(m), q, -np.inf)
-            k = int(np.argmax(scores))
+            k = self._peak(q, m)
             u, v = inverse @ np.array([k % q.shape[1], k // q.shape[1], 1.0])
             out.append((float(u), float(v), float(q.flat[k])))
         self.heatmaps = [(q, matrix) for q, (matrix, _) in zip(pred, frames, strict=True)]
         return out
+
+    def _peak(self, q: np.ndarray, mask: np.ndarray) -> int:
+        """Flat index of the smoothed map's best pixel on the eroded mask (the mask itself if erosion empties
+        it, the whole crop for an empty mask)."""
+        o = self.options
+        smooth = cv2.GaussianBlur(q, (0, 0), o.q_sigma) if o.q_sigma > 0 else q
+        if o.point_margin > 0:
+            side = 2 * o.point_margin + 1
+            inner = cv2.erode(mask.astype(np.uint8), np.ones((side, side), np.uint8)) > 0
+            mask = inner if inner.any() else mask
+        return int(np.argmax(np.where(mask if mask.any() else np.ones_like(mask), smooth, -np.inf)))
 
     def _y_matrix(self, obj: DetectedObject, u: float, v: float, angle: float = 0.0) -> np.ndarray:
         c = self.y_conv

@@ -32,7 +32,7 @@ class Plan:
     labelled: int = 120  # labelled scenes of train objects (every network)
     masks_only: int = 200  # scenes of train objects without grasp trials (more detector data)
     held_out: int = 40  # labelled scenes of test objects: validation and test
-    sim_scenes: int = 12  # simulated trials per scene kind
+    sim_scenes: int = 20  # simulated trials per scene kind
     steps: tuple[tuple[str, int], ...] = ()  # per-network step overrides (none: the preset's)
     peer: str = "grconvnet"
     seed: int = 0

@@ -41,7 +41,7 @@ def test_shipped_registry(no_dataset_variables) -> None:
         )
         assert (full.output, dev.output) == (REPO / f"data/{name}.h5", REPO / f"data/{name}-dev.h5")
     sim = registry["sim-demo"]
-    assert (sim.kind, sim.path, sim.output) == ("sim", REPO / "demo/capture", REPO / "demo/sim.h5")
+    assert (sim.kind, sim.path, sim.output) == ("sim", REPO / "demo/capture/train", REPO / "data/sim-demo.h5")
     assert SplitSpec("object", 0, folds=4) in registry["jacquard-dev"].splits
     assert SplitSpec("object", 0, folds=5) in registry["jacquard"].splits
 

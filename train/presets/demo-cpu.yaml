@@ -1,4 +1,4 @@
-# What trains to a useful level in minutes on 2 CPU cores (measured: docs/train.md, "What the presets reach").
+# What trains to a useful level in minutes on 2 CPU cores (measured: docs/train.md, "Presets and what they reach here").
 # The detector is the probe's recipe from scratch: ResNet-18 with BatchNorm, layers 1-3 into a 128-channel FPN,
 # 320x240 RGB-D input, small anchors, a short AdamW schedule with warm-up and cosine decay.
 detector:
