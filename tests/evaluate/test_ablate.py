@@ -1,0 +1,114 @@
+"""`grasp-eval ablate`: one row per variant, peer and mask baseline on the same samples, in ablate.md, .csv
+and .json; --variants; files without instance masks; an output folder holding files."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+
+from evaluate.ablate import COLUMNS, VARIANTS
+from evaluate.cli import main
+from evaluate.predictions import read_predictions
+from tests.evaluate.tinybundles import SPLIT, part_ids, patch_blob_detector
+from tests.factories import make_file
+
+pytestmark = pytest.mark.usefixtures("one_thread", "blob_detector")
+
+BASELINES = ["random (true masks)", "heuristic (true masks)"]
+NEED_MASKS = {"oracle detector", *BASELINES}
+
+
+def _ablate(capsys, *argv) -> tuple[int, str, str]:
+    code = main(["ablate", *(str(a) for a in argv), "--quiet"])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def _rows(run: Path) -> list[dict]:
+    return json.loads((run / "ablate.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def full_run(tiny, tmp_path_factory) -> Path:
+    """Every variant, the peer and the baselines on the test part of the tiny file."""
+    run = tmp_path_factory.mktemp("ablate") / "run"
+    argv = ["ablate", "--model", tiny.bundle, "--data", tiny.data, "--split", f"{SPLIT}/test",
+            "--peer", tiny.peer, "--quiet", "-o", run]  # fmt: skip
+    with pytest.MonkeyPatch.context() as mp:
+        patch_blob_detector(mp)
+        assert main([str(a) for a in argv]) == 0
+    return run
+
+
+def test_every_variant_peer_and_baseline_is_one_row_on_the_same_samples(full_run, tiny):
+    rows = _rows(full_run)
+    assert [r["method"] for r in rows] == [*VARIANTS, "grconvnet", *BASELINES]
+    assert {r["scored"] for r in rows} == {len(part_ids(tiny.data))}  # the test part; all have positives
+    assert {r["data"] for r in rows} == {"tiny.h5"}
+    for r in rows:
+        assert 0 <= r["accuracy"] <= 1 and r["ci_low"] - 1e-12 <= r["accuracy"] <= r["ci_high"] + 1e-12
+        assert r["correct"] == round(r["accuracy"] * r["scored"]) and 0 <= r["legacy_accuracy"] <= 1
+        assert r["ms_per_frame"] > 0
+
+
+def test_the_csv_and_the_markdown_hold_the_same_rows(full_run):
+    rows = _rows(full_run)
+    with (full_run / "ablate.csv").open(newline="") as f:
+        table = list(csv.DictReader(f))
+    assert list(table[0]) == list(COLUMNS)
+    assert [r["method"] for r in table] == [r["method"] for r in rows]
+    assert [int(r["scored"]) for r in table] == [r["scored"] for r in rows]
+    md = (full_run / "ablate.md").read_text().splitlines()
+    body = [line for line in md if line.startswith("| tiny.h5 |")]
+    assert [line.split(" | ")[1] for line in body] == [r["method"] for r in rows]
+    assert "no instance masks" not in "\n".join(md)
+
+
+def test_each_row_keeps_its_predictions_and_score(full_run, tiny):
+    folders = sorted(p.parent.name for p in (full_run / "tiny").glob("*/predictions.h5"))
+    assert len(folders) == len(VARIANTS) + 1 + len(BASELINES)
+    for folder in (full_run / "tiny").iterdir():
+        pred = read_predictions(folder / "predictions.h5")
+        assert pred.attrs["split"] == f"{SPLIT}/test" and pred.sample_id == part_ids(tiny.data)
+        score = json.loads((folder / "score.json").read_text())
+        assert score["scored"] == len(pred) and score["iou"] == "exact"
+    oracle = read_predictions(full_run / "tiny" / "oracle-detector" / "predictions.h5")
+    assert oracle.attrs["options"]["detector"] == "oracle"
+
+
+def test_variants_restrict_the_cascade_rows(tiny, tmp_path, capsys):
+    run = tmp_path / "run"
+    argv = ["--model", tiny.bundle, "--data", tiny.data, "--split", f"{SPLIT}/test", "--variants", "cascade"]
+    code, printed, _ = _ablate(capsys, *argv, "-o", run)
+    assert code == 0 and f"wrote {run}/ablate.md" in printed
+    assert [r["method"] for r in _rows(run)] == ["cascade", *BASELINES]
+
+
+def test_a_file_without_instance_masks_has_no_mask_rows_and_a_note(tiny, tmp_path, capsys):
+    maskless = make_file(tmp_path / "maskless.h5", n=3)  # instance_mask_method "none"
+    run = tmp_path / "run"
+    argv = ["--model", tiny.bundle, "--data", tiny.data, maskless, "--split", f"{SPLIT}/test"]
+    code, printed, _ = _ablate(capsys, *argv, "--variants", "cascade", "oracle detector", "-o", run)
+    assert code == 0
+    rows = _rows(run)
+    by_file = {name: [r["method"] for r in rows if r["data"] == name] for name in ("tiny.h5", "maskless.h5")}
+    assert by_file["tiny.h5"] == ["cascade", "oracle detector", *BASELINES]
+    assert by_file["maskless.h5"] == ["cascade"] and not NEED_MASKS & set(by_file["maskless.h5"])
+    # maskless.h5 has no such split: all its samples are scored
+    assert [r["scored"] for r in rows if r["data"] == "maskless.h5"] == [3]
+    notes = [line for line in (run / "ablate.md").read_text().splitlines() if "no instance masks" in line]
+    assert len(notes) == 1 and notes[0].startswith("maskless.h5: ") and "tiny.h5" not in notes[0]
+    assert "maskless.h5: no instance masks" in printed
+
+
+def test_an_output_folder_holding_files_is_refused(tiny, tmp_path, capsys):
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "keep.txt").write_text("mine")
+    code, _, err = _ablate(capsys, "--model", tiny.bundle, "--data", tiny.data, "-o", run)
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert str(run) in err and "already holds files" in err
+    assert [p.name for p in run.iterdir()] == ["keep.txt"]

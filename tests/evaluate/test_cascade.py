@@ -1,0 +1,276 @@
+"""evaluate.cascade.Cascade on a hand-made scene: one grasp per object by Q, on the objects, each analysis
+option, the world-frame grasp (the paper's eq. 9) against a hand computation, one forward pass per network."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import pytest
+import torch
+
+import evaluate.cascade as cascade_module
+from evaluate.cascade import STAGES, Cascade, CascadeOptions
+from evaluate.grasps import LABELS
+from graspdata.errors import GraspDataError
+from graspdata.render import warp
+from graspdata.sim.gripper import STROKE
+from tests.evaluate.tinybundles import SIZE
+from train.bundle import Bundle
+
+pytestmark = pytest.mark.usefixtures("one_thread")
+
+TABLE, TOP = 0.70, 0.60  # m: the table's and the objects' (flat) camera_z
+RADIUS = 13
+FX, FY, CX, CY = 400.0, 420.0, 63.5, 47.5  # 1.5 mm per px at the top: openings below the stroke
+
+
+@dataclass
+class Scene:
+    rgb: np.ndarray
+    depth: np.ndarray
+    mask: np.ndarray  # 1: a disc, 2: an axis-aligned bar, 3: a speck below min_pixels
+    K: np.ndarray
+    pose: np.ndarray
+
+
+def _scene() -> Scene:
+    h, w = SIZE
+    rgb = np.full((h, w, 3), 180, np.uint8)
+    mask = np.zeros((h, w), np.uint16)
+    cv2.circle(mask, (36, 48), RADIUS, 1, -1)
+    mask[38:52, 80:110] = 2  # 30 x 14 px, centre (94.5, 44.5)
+    mask[80:84, 120:124] = 3  # 16 px
+    rgb[mask == 1] = (200, 60, 40)
+    rgb[mask == 2] = (40, 160, 60)
+    rgb[mask == 3] = (10, 10, 10)
+    depth = np.where(mask > 0, TOP, TABLE).astype(np.float32)
+    K = np.array([[FX, 0, CX], [0, FY, CY], [0, 0, 1]])
+    yaw = np.deg2rad(30)
+    rz = np.array([[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]])
+    pose = np.eye(4)
+    pose[:3, :3] = rz @ np.diag([1.0, -1.0, -1.0])  # looking straight down, turned 30 deg about world z
+    pose[:3, 3] = (0.1, -0.05, 0.7)
+    return Scene(rgb, depth, mask, K, pose)
+
+
+@pytest.fixture(scope="module")
+def scene() -> Scene:
+    return _scene()
+
+
+def _cascade(tiny, **options) -> Cascade:
+    return Cascade(Bundle(tiny.bundle), "cpu", CascadeOptions(**options))
+
+
+def _count(module, calls: list[int]):
+    """Record the batch size of every forward pass of `module`."""
+
+    def hook(_module, inputs, _output):
+        x = inputs[0]
+        calls.append(len(x))
+
+    return module.register_forward_hook(hook)
+
+
+def test_oracle_gives_one_grasp_per_object_best_q_first_on_its_mask(tiny, scene):
+    cascade = _cascade(tiny, detector="oracle")
+    grasps = cascade(scene.rgb, scene.depth, instance_mask=scene.mask)
+    assert len(grasps) == 2  # the 16 px speck is under min_pixels (20)
+    assert [g.quality for g in grasps] == sorted((g.quality for g in grasps), reverse=True)
+    assert sorted(g.extra["object"] for g in grasps) == [0, 1]
+    assert [d.score for d in cascade.detected] == [1.0, 1.0]
+    for g in grasps:
+        k = g.extra["object"]
+        near = cv2.dilate(cascade.detected[k].mask.astype(np.uint8), np.ones((3, 3), np.uint8))
+        assert near[round(g.v), round(g.u)] and (scene.mask == k + 1).sum() == cascade.detected[k].mask.sum()
+        assert 0 <= g.theta < np.pi and g.opening > 0 and g.jaw > 0
+    assert set(cascade.watch.ms) == set(STAGES) and all(ms >= 0 for ms in cascade.watch.ms.values())
+
+
+def _crop_masks(cascade: Cascade, k: int, margin: int) -> tuple[np.ndarray, np.ndarray]:
+    """Object k's mask in its Q-Net crop, and that mask eroded by `margin` crop pixels."""
+    size = cascade.q_conv["crop_size"]
+    _, matrix = cascade.heatmaps[k]
+    m = warp("instance_mask", cascade.detected[k].mask.astype(np.uint16), matrix, (size, size)) > 0
+    side = 2 * margin + 1
+    return m, cv2.erode(m.astype(np.uint8), np.ones((side, side), np.uint8)) > 0
+
+
+def test_without_smoothing_or_margin_q_is_qnets_best_pixel_on_the_mask(tiny, scene):
+    cascade = _cascade(tiny, detector="oracle", q_sigma=0.0, point_margin=0)
+    grasps = cascade(scene.rgb, scene.depth, instance_mask=scene.mask)
+    for g in grasps:
+        q, _ = cascade.heatmaps[g.extra["object"]]
+        on_mask, _ = _crop_masks(cascade, g.extra["object"], 0)
+        assert g.quality == pytest.approx(float(q[on_mask].max()))
+
+
+def test_the_point_keeps_its_margin_inside_the_mask_and_q_is_the_raw_score_there(tiny, scene):
+    cascade = _cascade(tiny, detector="oracle")
+    assert (cascade.options.q_sigma, cascade.options.point_margin) == (2.0, 4)  # docs/evaluate.md
+    cascade(scene.rgb, scene.depth, instance_mask=scene.mask)
+    with torch.no_grad():
+        points = cascade.points(scene.depth, cascade.detected)
+    for k, (u, v, quality) in enumerate(points):
+        q, matrix = cascade.heatmaps[k]
+        on_mask, inner = _crop_masks(cascade, k, 4)
+        assert inner.any()  # both objects are wide enough for the margin
+        col, row = np.rint(matrix @ np.array([u, v, 1.0])).astype(int)
+        assert inner[row, col] and quality == pytest.approx(float(q[row, col]))
+        assert quality <= q[on_mask].max()
+
+
+def test_the_centre_point_is_the_rectangle_centre(tiny, scene):
+    cascade = _cascade(tiny, detector="oracle", point="centre")
+    grasps = cascade(scene.rgb, scene.depth, instance_mask=scene.mask)
+    with torch.no_grad():
+        points = cascade.points(scene.depth, cascade.detected)
+    for obj, (u, v, _) in zip(cascade.detected, points, strict=True):
+        assert (u, v) == (float(obj.rect[0]), float(obj.rect[1]))
+    assert cascade.detected[1].rect[:2] == pytest.approx([94.5, 44.5], abs=0.01)
+    for g in grasps:  # both objects are symmetric: the chord's middle stays at the centre
+        rect = cascade.detected[g.extra["object"]].rect
+        assert np.hypot(g.u - rect[0], g.v - rect[1]) <= 1.0
+
+
+def test_ynet_angles_are_whole_degrees_and_the_sampling_baseline_steps_of_5(tiny, scene):
+    for angle, step in (("ynet", 1.0), ("sampling", 5.0)):
+        cascade = _cascade(tiny, detector="oracle", angle=angle)
+        grasps = cascade(scene.rgb, scene.depth, instance_mask=scene.mask)
+        assert len(grasps) == 2
+        for g in grasps:
+            assert 0 <= g.theta < np.pi
+            steps = np.rad2deg(g.theta) / step
+            assert steps == pytest.approx(round(steps), abs=1e-6)
+
+
+def test_sampling_runs_one_ynet_pass_per_candidate_angle(tiny, scene):
+    cascade = _cascade(tiny, detector="oracle", angle="sampling")
+    calls: list[int] = []
+    handle = _count(cascade.ynet, calls)
+    cascade(scene.rgb, scene.depth, instance_mask=scene.mask)
+    handle.remove()
+    assert calls == [1] * (2 * 36)  # 2 objects x 180 / 5 candidates
+
+
+@pytest.mark.parametrize("order", ["point-first", "object-crop"])
+def test_ynet_crops_centre_on_the_point_or_on_the_object(tiny, scene, monkeypatch, order):
+    centres: list[tuple[float, float]] = []
+    real = cascade_module.crop_matrix
+
+    def recording(cu, cv, *args, **kwargs):
+        centres.append((float(cu), float(cv)))
+        return real(cu, cv, *args, **kwargs)
+
+    monkeypatch.setattr(cascade_module, "crop_matrix", recording)
+    cascade = _cascade(tiny, detector="oracle", order=order)
+    grasps = cascade(scene.rgb, scene.depth, instance_mask=scene.mask)
+    assert len(grasps) == 2
+    q_crops, y_crops = centres[:2], centres[2:4]
+    rects = [(float(o.rect[0]), float(o.rect[1])) for o in cascade.detected]
+    assert q_crops == rects  # Q-Net always sees the object's crop
+    with torch.no_grad():
+        points = [(u, v) for u, v, _ in cascade.points(scene.depth, cascade.detected)]
+    assert y_crops == (rects if order == "object-crop" else points)
+
+
+def test_with_k_and_pose_the_world_grasp_is_the_back_projection_of_eq_9(tiny, scene):
+    grasps = _cascade(tiny, detector="oracle")(
+        scene.rgb, scene.depth, K=scene.K, pose=scene.pose, instance_mask=scene.mask
+    )
+    rot, t = scene.pose[:3, :3], scene.pose[:3, 3]
+    focal = (FX + FY) / 2
+    for g in grasps:
+        # The fingertips reach grasp_depth below the flat top, well above the table.
+        assert g.depth == pytest.approx(TOP + LABELS.grasp_depth, abs=1e-6)
+        camera_point = np.array([(g.u - CX) * g.depth / FX, (g.v - CY) * g.depth / FY, g.depth])
+        assert g.pose[:3, 3] == pytest.approx(rot @ camera_point + t, abs=1e-9)
+        closing = np.array([np.cos(g.theta) / FX, -np.sin(g.theta) / FY, 0.0])
+        x = rot @ (closing / np.linalg.norm(closing))
+        z = rot[:, 2]  # the approach is the optical axis
+        assert g.pose[:3, :3] == pytest.approx(np.stack([x, np.cross(z, x), z], axis=1), abs=1e-9)
+        assert np.linalg.det(g.pose[:3, :3]) == pytest.approx(1.0) and g.pose[3].tolist() == [0, 0, 0, 1]
+        assert z[2] == pytest.approx(-1.0)  # the camera looks down: the gripper approaches downwards
+        # Opening: the chord in metres at the top's depth plus the margin, drawn in px at that depth.
+        assert LABELS.margin < g.opening_m < STROKE
+        assert g.opening_m == pytest.approx(g.opening * TOP / focal, rel=1e-6)
+    disc = next(g for g in grasps if g.extra["object"] == 0)
+    assert disc.opening_m <= (2 * RADIUS + 1) * TOP / focal + LABELS.margin + 1e-9
+
+
+def test_without_pose_no_world_grasp_and_without_k_no_metric_opening(tiny, scene):
+    cascade = _cascade(tiny, detector="oracle")
+    with_k = cascade(scene.rgb, scene.depth, K=scene.K, instance_mask=scene.mask)
+    assert all(g.pose is None and g.opening_m is not None for g in with_k)
+    without = cascade(scene.rgb, scene.depth, instance_mask=scene.mask)
+    assert all(g.pose is None and g.opening_m is None for g in without)
+    unknown = np.full((3, 3), np.nan)
+    nan_k = cascade(scene.rgb, scene.depth, K=unknown, pose=scene.pose, instance_mask=scene.mask)
+    assert all(g.pose is None and g.opening_m is None for g in nan_k)
+
+
+def test_each_network_runs_once_per_image_on_the_batch_of_its_objects(tiny, scene):
+    cascade = _cascade(tiny, detector="oracle")
+    qnet, ynet = [], []
+    handles = [_count(cascade.qnet, qnet), _count(cascade.ynet, ynet)]
+    cascade(scene.rgb, scene.depth, instance_mask=scene.mask)
+    cascade(scene.rgb, scene.depth, instance_mask=scene.mask)
+    for h in handles:
+        h.remove()
+    assert qnet == [2, 2] and ynet == [2, 2]  # two images, two objects each
+
+
+def test_the_detector_runs_once_on_the_image_resized_to_its_training_size(tiny, scene):
+    cascade = _cascade(tiny, score_threshold=0.0)
+    sizes: list[tuple[int, ...]] = []
+
+    def hook(_module, inputs, _output):
+        sizes.extend(tuple(x.shape[-2:]) for x in inputs[0])
+
+    handle = cascade.detector.register_forward_hook(hook)
+    big = [cv2.resize(a, (256, 192), interpolation=cv2.INTER_NEAREST) for a in (scene.rgb, scene.depth)]
+    grasps = cascade(*big)
+    handle.remove()
+    assert sizes == [SIZE]
+    assert all(o.mask.shape == (192, 256) for o in cascade.detected)
+    assert len(grasps) == len(cascade.detected)
+    assert all(g.extra["detector_score"] >= 0.0 and 0 <= g.u < 256 and 0 <= g.v < 192 for g in grasps)
+
+
+def test_detections_under_the_score_threshold_are_dropped(tiny, scene):
+    cascade = _cascade(tiny, score_threshold=1.01)  # no score reaches it
+    calls: list[int] = []
+    handle = _count(cascade.qnet, calls)
+    assert cascade(scene.rgb, scene.depth) == []
+    handle.remove()
+    assert cascade.detected == [] and calls == []
+
+
+def test_the_oracle_detector_without_an_instance_mask_is_an_error(tiny, scene):
+    with pytest.raises(ValueError, match="instance mask"):
+        _cascade(tiny, detector="oracle")(scene.rgb, scene.depth)
+
+
+def test_depth_holes_are_filled_before_the_networks_see_them(tiny, scene):
+    depth = scene.depth.copy()
+    depth[::7, ::5] = np.nan
+    cascade = _cascade(tiny, detector="oracle")
+    grasps = cascade(scene.rgb, depth, K=scene.K, pose=scene.pose, instance_mask=scene.mask)
+    assert len(grasps) == 2
+    assert all(np.isfinite([g.u, g.v, g.theta, g.opening, g.jaw, g.depth, g.quality]).all() for g in grasps)
+    assert all(np.isfinite(g.pose).all() for g in grasps)
+
+
+def test_from_bundle_loads_the_same_cascade_and_refuses_a_peer(tiny, scene):
+    options = CascadeOptions(detector="oracle")
+    loaded = Cascade.from_bundle(tiny.bundle, options=options)
+    assert loaded.options == options and loaded.detector is None and str(loaded.device) == "cpu"
+    direct = Cascade(Bundle(tiny.bundle), "cpu", options)
+    a = loaded(scene.rgb, scene.depth, instance_mask=scene.mask)
+    b = direct(scene.rgb, scene.depth, instance_mask=scene.mask)
+    assert [g.params.tolist() for g in a] == [g.params.tolist() for g in b]
+    assert Cascade.from_bundle(tiny.bundle).options == CascadeOptions()
+    with pytest.raises(GraspDataError, match="no detector network"):
+        Cascade.from_bundle(tiny.peer)
