@@ -75,16 +75,18 @@ def ablate(
     progress: bool = True,
 ) -> list[dict[str, Any]]:
     """Every variant, peer and baseline on every data file; writes ablate.md / .csv / .json into `out`."""
-    methods: list[tuple[str, Any]] = [
-        (name, lambda o=VARIANTS[name]: load_predictor(model, o, device)) for name in (variants or VARIANTS)
+    # (row name, the bundle its predictions name as their model, how to make the predictor)
+    methods: list[tuple[str | None, Path, Any]] = [
+        (name, model, lambda o=VARIANTS[name]: load_predictor(model, o, device))
+        for name in (variants or VARIANTS)
     ]
-    methods += [(None, lambda p=p: load_predictor(p, device=device)) for p in peers]
-    methods += [(f"{b} (true masks)", lambda b=b: MaskBaseline(b)) for b in BASELINES]
+    methods += [(None, p, lambda p=p: load_predictor(p, device=device)) for p in peers]
+    methods += [(f"{b} (true masks)", model, lambda b=b: MaskBaseline(b)) for b in BASELINES]
     rows = []
     for data in datas:
         part = split if split and _has_split(data, split) else ""
         masked = _masked(data)
-        for name, make in methods:
+        for name, source, make in methods:
             if name in NEEDS_MASKS and not masked:
                 continue
             predictor = make()
@@ -92,7 +94,7 @@ def ablate(
             folder = out / _slug(data.stem) / _slug(name)
             timings: list[float] = []
             with GraspFile(data) as f:
-                predict(predictor, model, f, folder / "predictions.h5", part, 5, progress, timings)
+                predict(predictor, source, f, folder / "predictions.h5", part, 5, progress, timings)
             rows.append(_row(data, name, folder, part, timings))
     _write(out, rows, [d.name for d in datas if not _masked(d)])
     return rows

@@ -76,7 +76,9 @@ def test_each_row_keeps_its_predictions_and_score(full_run, tiny):
         score = json.loads((folder / "score.json").read_text())
         assert score["scored"] == len(pred) and score["iou"] == "exact"
     oracle = read_predictions(full_run / "tiny" / "oracle-detector" / "predictions.h5")
-    assert oracle.attrs["options"]["detector"] == "oracle"
+    assert oracle.attrs["options"]["detector"] == "oracle" and oracle.attrs["model"] == str(tiny.bundle)
+    peer = read_predictions(full_run / "tiny" / "grconvnet" / "predictions.h5")
+    assert peer.attrs["model"] == str(tiny.peer) and peer.attrs["model_name"] == "grconvnet"
 
 
 def test_variants_restrict_the_cascade_rows(tiny, tmp_path, capsys):
