@@ -81,16 +81,9 @@ def capture(d: Demo) -> None:
 
 def convert(d: Demo) -> None:
     d.heading("convert to the unified format, split the held-out scenes, expand, validate")
-    for name in ("train", "masks", "held-out"):
-        d.run(
-            "graspdata",
-            "convert",
-            "sim",
-            d.path("capture", name),
-            "-o",
-            d.path("data", f"{name}.h5"),
-            "--quiet",
-        )
+    for name in ("train", "masks", "held-out"):  # quality labels on the central third of each rectangle
+        d.run("graspdata", "convert", "sim", d.path("capture", name), "-o", d.path("data", f"{name}.h5"),
+              "--quality-mode", "center-third", "--quiet")  # fmt: skip
     d.run(
         "graspdata", "split", d.path("data", "held-out.h5"), "--kind", "image", "--folds", "2", "--seed", "0"
     )
