@@ -7,6 +7,7 @@ import shutil
 from pathlib import Path
 
 import pytest
+import torch
 
 REALDATA = Path(__file__).resolve().parents[1].parent / "shared" / "realdata"
 IN_CI = os.environ.get("CI", "").lower() in ("1", "true", "yes")
@@ -33,3 +34,12 @@ def chromium() -> str:
     path = shutil.which("chromium")
     _require(path is not None, "chromium")
     return path
+
+
+@pytest.fixture
+def one_thread():
+    """One intra-op torch thread while a test runs (the same arithmetic on every machine), restored after."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)

@@ -1,20 +1,10 @@
-"""Shared fixtures of the evaluation tests: tiny bundles (tests/evaluate/tinybundles.py), one torch thread."""
+"""Shared fixtures of the evaluation tests: tiny bundles (tests/evaluate/tinybundles.py), a blob detector."""
 
 from __future__ import annotations
 
 import pytest
-import torch
 
 from tests.evaluate.tinybundles import Tiny, make_tiny, patch_blob_detector
-
-
-@pytest.fixture
-def one_thread():
-    """One intra-op thread while a test runs (the machine is shared), restored afterwards."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
 
 
 @pytest.fixture(scope="session")

@@ -5,7 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-import torch
 
 from graspdata.splits import SplitSpec, add_splits
 from tests.factories import make_file
@@ -14,12 +13,8 @@ SPLIT = "image-50-25-25-seed0"
 
 
 @pytest.fixture(autouse=True)
-def _one_thread():
+def _one_thread(one_thread):
     """Training tests run on one intra-op thread: the same arithmetic on every machine."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
 
 
 @pytest.fixture(scope="session")

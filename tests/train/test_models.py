@@ -36,12 +36,9 @@ RECIPE = dict(
 
 
 @pytest.fixture(autouse=True)
-def _one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
+def _seeded():
+    """Every model test starts from the same torch seed (the package conftest sets one thread)."""
     torch.manual_seed(0)
-    yield
-    torch.set_num_threads(threads)
 
 
 def n_params(model: nn.Module) -> int:
