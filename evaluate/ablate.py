@@ -82,10 +82,12 @@ def ablate(
     ]
     methods += [(None, p, lambda p=p: load_predictor(p, device=device)) for p in peers]
     methods += [(f"{b} (true masks)", model, lambda b=b: MaskBaseline(b)) for b in BASELINES]
-    rows = []
+    rows, maskless = [], []
     for data in datas:
         part = split if split and _has_split(data, split) else ""
         masked = _masked(data)
+        if not masked:
+            maskless.append(data.name)
         for name, source, make in methods:
             if name in NEEDS_MASKS and not masked:
                 continue
@@ -96,7 +98,7 @@ def ablate(
             with GraspFile(data) as f:
                 predict(predictor, source, f, folder / "predictions.h5", part, 5, progress, timings)
             rows.append(_row(data, name, folder, part, timings))
-    _write(out, rows, [d.name for d in datas if not _masked(d)])
+    _write(out, rows, maskless)
     return rows
 
 

@@ -14,27 +14,10 @@ from evaluate.cli import main as eval_main
 from evaluate.report import fmt, headline, picks, qmaps, write_report, ynetbins
 from evaluate.report.options import Options
 from evaluate.report.runs import load_run
-from graspdata.splits import SplitSpec, add_splits
-from tests.factories import make_file
-from train.cli import main as train_main
+from tests.evaluate.tinybundles import NETS, SPLIT, make_tiny
 from train.data.reader import crop_matrix
 
-SPLIT = "image-50-25-25-seed0"
-SETS = {
-    "detector": ["image_size=[96,128]", "batch_size=2", "warmup_steps=1"],
-    "ynet": ["fc_width=32", "crop_size=32", "batch_size=8"],
-    "qnet": ["crop_size=32", "batch_size=4"],
-    "grconvnet": ["crop_size=64", "batch_size=4", "channel_size=8"],
-}
 FAST = Options(samples=1, ynet_grasps=3, progress=False)
-
-
-def _train(root: Path, data: Path, net: str) -> Path:
-    out = root / net
-    argv = [net, "--preset", "demo-cpu", "--data", str(data), "--out", str(out), "--set", "steps=2",
-            "workers=0", "log_every=1", "val_every=2", "checkpoint_every=2", "val_limit=4", *SETS[net]]  # fmt: skip
-    assert train_main(argv) == 0
-    return out
 
 
 def _sim(root: Path) -> Path:
@@ -63,13 +46,8 @@ def runs(tmp_path_factory) -> dict[str, Path]:
     before = torch.get_num_threads()
     torch.set_num_threads(1)
     root = tmp_path_factory.mktemp("report-runs")
-    data = make_file(root / "tiny.h5", n=8, instance_mask_method="test")
-    add_splits(data, [SplitSpec(kind="image", fractions=(0.5, 0.25, 0.25), seed=0)])
-    trained = {net: _train(root, data, net) for net in SETS}
-    bundle, peer = root / "bundle", root / "peer"
-    cascade = [f"--{n}={trained[n]}" for n in ("detector", "ynet", "qnet")]
-    assert train_main(["bundle", *cascade, "-o", str(bundle)]) == 0
-    assert train_main(["bundle", "--generative", str(trained["grconvnet"]), "-o", str(peer)]) == 0
+    tiny = make_tiny(root)
+    data, bundle, peer, trained = tiny.data, tiny.bundle, tiny.peer, tiny.runs
     common = ["--model", str(bundle), "--data", str(data), "--split", f"{SPLIT}/test", "--quiet"]
     assert eval_main(["rect", *common, "--detector", "oracle", "-o", str(root / "rect")]) == 0
     peer_rect = ["rect", *common[2:], "--model", str(peer), "-o", str(root / "rect-peer")]
@@ -101,7 +79,7 @@ def test_the_report_holds_every_runs_numbers_and_valid_small_figures(tmp_path, r
     assert path == out / "report.md"
     score = _load(runs["rect"] / "score.json")
     assert fmt.rate(score["accuracy"], score["ci"], score["correct"], score["scored"]) in text
-    for net in SETS:
+    for net in NETS:
         summary = _load(runs[net] / "summary.json")
         assert f"at step {summary['best_step']}" in text and net in text
     for row in _load(runs["abl"] / "ablate.json"):
@@ -124,7 +102,7 @@ def test_the_report_holds_every_runs_numbers_and_valid_small_figures(tmp_path, r
         "speed-speed",
         "sim-sim",
     } <= names
-    assert {f"training-{net}" for net in SETS} <= names
+    assert {f"training-{net}" for net in NETS} <= names
     for png in figures:
         with Image.open(png) as image:
             image.verify()

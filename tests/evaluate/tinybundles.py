@@ -1,6 +1,6 @@
 """Tiny bundles for the evaluation tests: a data file with a split, a cascade bundle and a peer's bundle.
 
-The networks are trained for 2 steps on tiny settings (as tests/evaluate/test_report.py makes them): what they
+The networks are trained for 2 steps on tiny settings (test_report.py builds its runs with make_tiny too): what they
 predict is arbitrary but deterministic, which is all the tests of the evaluation's plumbing need.
 """
 
@@ -36,6 +36,7 @@ class Tiny:
     data: Path  # 8 samples of 96x128 with instance masks and the split SPLIT
     bundle: Path  # cascade bundle (detector, ynet, qnet)
     peer: Path  # generative bundle (grconvnet)
+    runs: dict[str, Path]  # the training run directory of each of NETS
 
 
 def part_ids(data: Path, part: str = f"{SPLIT}/test") -> list[str]:
@@ -67,7 +68,7 @@ def make_tiny(root: Path) -> Tiny:
         assert train_main(["bundle", "--generative", str(runs["grconvnet"]), "-o", str(peer)]) == 0
     finally:
         torch.set_num_threads(before)
-    return Tiny(data, bundle, peer)
+    return Tiny(data, bundle, peer, runs)
 
 
 def patch_blob_detector(mp: pytest.MonkeyPatch) -> None:
