@@ -11,7 +11,9 @@
    every candidate angle scored by its own forward pass, the paper's sampling-evaluation baseline).
 4. The grasp is finished by evaluate.grasps.complete (centre on the chord, opening, jaw, fingertip depth h)
    and, given the camera K and pose, placed in the world (the paper's eq. 9).
-Every network runs once per image on the batch of its objects. docs/evaluate.md describes each step.
+Steps 2-4 run on candidates: a few Q-Net peaks per object times a few Y-Net modes, ranked by Q times the mode's
+probability; an object's grasp is the first whose fingers can come down (evaluate.grasps.fingers_clear).
+Every network runs once per image on the batch of its objects' candidates. docs/evaluate.md describes each step.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from evaluate.grasps import PlanarGrasp, complete
+from evaluate.grasps import PlanarGrasp, complete, fingers_clear
 from graspdata.labels import fill_depth
 from graspdata.masks import min_area_rect
 from graspdata.render import warp
@@ -58,6 +60,10 @@ class CascadeOptions:
     sampling_step: float = 5.0  # degrees between the sampling baseline's candidates
     q_sigma: float = 2.0  # Gaussian smoothing of Q-Net's map before its peak is taken, crop pixels (0: none)
     point_margin: int = 4  # the point keeps this many crop pixels inside the mask (where the mask allows)
+    points_per_object: int = 6  # Q-Net peaks tried per object (step 4), at least peak_spacing crop px apart
+    angles_per_point: int = 4  # Y-Net modes tried per point, at least 15 degrees apart
+    peak_spacing: int = 8
+    collision_check: bool = True  # an object's grasp is its best candidate whose fingers can descend
 
 
 @dataclass
@@ -115,32 +121,39 @@ class Cascade:
         pose: np.ndarray | None = None,
         instance_mask: np.ndarray | None = None,
         filled: np.ndarray | None = None,
+        region: np.ndarray | None = None,
     ) -> list[PlanarGrasp]:
         """Grasps, best Q first, for an (H, W, 3) uint8 image and its (H, W) depth in metres (NaN = missing).
 
         `instance_mask` (H, W) is needed only by the oracle detector. With K (3x3) the grasps carry metric
         openings; with K and the camera-to-world pose (4x4) also the gripper pose in the world. `filled` is the
         hole-filled depth when the caller has it (a unified file's depth_filled); else it is made here.
+        `region` (H, W) bool, a user's selection of the object wanted: every detection is cut to it.
         """
         self.watch = Stopwatch()
         with self.watch.stage("preprocess"):
             filled = hole_filled(depth) if filled is None else filled
         with self.watch.stage("detector"):
-            objects = self.detected = self.objects(rgb, filled, instance_mask)
+            objects = self.detected = self.objects(rgb, filled, instance_mask, region)
         if not objects:
             return []
         with self.watch.stage("qnet"):
-            points = self.points(filled, objects)
+            points = self.point_candidates(filled, objects)
         with self.watch.stage("ynet"):
-            angles = self.angles(rgb, objects, points)
+            angles = self.angle_candidates(rgb, objects, points)
         with self.watch.stage("postprocess"):
             grasps = self._finish(objects, points, angles, depth, K, pose)
         return grasps
 
     def objects(
-        self, rgb: np.ndarray, filled: np.ndarray, instance_mask: np.ndarray | None
+        self,
+        rgb: np.ndarray,
+        filled: np.ndarray,
+        instance_mask: np.ndarray | None,
+        region: np.ndarray | None = None,
     ) -> list[DetectedObject]:
-        """The objects of the image: the detector's (above the score threshold) or the oracle's."""
+        """The objects of the image: the detector's (above the score threshold) or the oracle's, each cut to
+        `region` when one is given."""
         o = self.options
         if self.detector is None:
             if instance_mask is None:
@@ -148,6 +161,8 @@ class Cascade:
             masks = [(instance_mask == k, 1.0) for k in np.unique(instance_mask) if k > 0]
         else:
             masks = self._detect(rgb, filled)
+        if region is not None:
+            masks = [(mask & region, score) for mask, score in masks]
         out = []
         for mask, score in masks:
             if mask.sum() >= o.min_pixels and score >= o.score_threshold:
@@ -178,6 +193,12 @@ class Cascade:
 
     def points(self, filled: np.ndarray, objects: list[DetectedObject]) -> list[tuple[float, float, float]]:
         """(u, v, Q) per object: Q-Net's best pixel on the object's mask (or the rectangle centre)."""
+        return [c[0] for c in self.point_candidates(filled, objects)]
+
+    def point_candidates(
+        self, filled: np.ndarray, objects: list[DetectedObject]
+    ) -> list[list[tuple[float, float, float]]]:
+        """Per object, up to points_per_object (u, v, Q), the best first (the centre alone for "centre")."""
         inputs, frames = [], []
         for obj in objects:
             matrix, size = self._q_crop(obj)
@@ -186,30 +207,40 @@ class Cascade:
             inputs.append(qnet_input(d, m if self.q_conv.get("input") == "depth+mask" else None))
             frames.append((matrix, m))
         pred = self.qnet(torch.stack(inputs).to(self.device)).float().cpu().numpy()[:, 0]
+        self.heatmaps = [(q, matrix) for q, (matrix, _) in zip(pred, frames, strict=True)]
         out = []
         for obj, q, (matrix, m) in zip(objects, pred, frames, strict=True):
-            inverse = cv2.invertAffineTransform(matrix)
             if self.options.point == "centre":
                 cu, cv = matrix @ np.array([obj.rect[0], obj.rect[1], 1.0])
                 k = int(np.clip(round(cv), 0, len(q) - 1)) * len(q) + int(np.clip(round(cu), 0, len(q) - 1))
-                out.append((float(obj.rect[0]), float(obj.rect[1]), float(q.flat[k])))
+                out.append([(float(obj.rect[0]), float(obj.rect[1]), float(q.flat[k]))])
                 continue
-            k = self._peak(q, m)
-            u, v = inverse @ np.array([k % q.shape[1], k // q.shape[1], 1.0])
-            out.append((float(u), float(v), float(q.flat[k])))
-        self.heatmaps = [(q, matrix) for q, (matrix, _) in zip(pred, frames, strict=True)]
+            inverse = cv2.invertAffineTransform(matrix)
+            found = []
+            for k in self._peaks(q, m):
+                u, v = inverse @ np.array([k % q.shape[1], k // q.shape[1], 1.0])
+                found.append((float(u), float(v), float(q.flat[k])))
+            out.append(found)
         return out
 
-    def _peak(self, q: np.ndarray, mask: np.ndarray) -> int:
-        """Flat index of the smoothed map's best pixel on the eroded mask (the mask itself if erosion empties
-        it, the whole crop for an empty mask)."""
+    def _peaks(self, q: np.ndarray, mask: np.ndarray) -> list[int]:
+        """Flat indices of the smoothed map's best pixels on the eroded mask (the mask itself if erosion
+        empties it, the whole crop for an empty mask), best first, each peak_spacing from the ones before."""
         o = self.options
         smooth = cv2.GaussianBlur(q, (0, 0), o.q_sigma) if o.q_sigma > 0 else q
         if o.point_margin > 0:
             side = 2 * o.point_margin + 1
             inner = cv2.erode(mask.astype(np.uint8), np.ones((side, side), np.uint8)) > 0
             mask = inner if inner.any() else mask
-        return int(np.argmax(np.where(mask if mask.any() else np.ones_like(mask), smooth, -np.inf)))
+        score = np.where(mask if mask.any() else np.ones_like(mask), smooth, -np.inf)
+        rows, cols = np.indices(q.shape)
+        peaks: list[int] = []
+        while len(peaks) < max(1, o.points_per_object) and np.isfinite(score).any():
+            k = int(np.argmax(score))
+            peaks.append(k)
+            near = np.hypot(rows - k // q.shape[1], cols - k % q.shape[1]) < o.peak_spacing
+            score[near] = -np.inf
+        return peaks
 
     def _y_matrix(self, obj: DetectedObject, u: float, v: float, angle: float = 0.0) -> np.ndarray:
         c = self.y_conv
@@ -225,12 +256,25 @@ class Cascade:
 
     def angles(self, rgb: np.ndarray, objects: list[DetectedObject], points) -> list[float]:
         """theta per object: Y-Net's bin on the crop at the grasp point, or the sampling baseline's best."""
+        found = self.angle_candidates(rgb, objects, [[p] for p in points])
+        return [options[0][0][0] for options in found]
+
+    def angle_candidates(
+        self, rgb: np.ndarray, objects: list[DetectedObject], points: list[list[tuple[float, float, float]]]
+    ) -> list[list[list[tuple[float, float]]]]:
+        """Per object and point, up to angles_per_point (theta, p): Y-Net's modes, the likeliest first, p the
+        probability within 7 degrees of the mode (the sampling baseline: its one best angle, p 1)."""
+        pairs = [(o, u, v) for o, pts in zip(objects, points, strict=True) for u, v, _ in pts]
         if self.options.angle == "sampling":
-            return [self._sampled(rgb, obj, u, v) for obj, (u, v, _) in zip(objects, points, strict=True)]
-        logits = self._y_logits(
-            rgb, [self._y_matrix(o, u, v) for o, (u, v, _) in zip(objects, points, strict=True)]
-        )
-        return np.deg2rad(logits.argmax(1).cpu().numpy()).tolist()
+            flat = [[(self._sampled(rgb, o, u, v), 1.0)] for o, u, v in pairs]
+        else:
+            probs = self._y_logits(rgb, [self._y_matrix(o, u, v) for o, u, v in pairs]).softmax(1)
+            flat = [angle_modes(p.cpu().numpy(), self.options.angles_per_point) for p in probs]
+        out, k = [], 0
+        for pts in points:
+            out.append(flat[k : k + len(pts)])
+            k += len(pts)
+        return out
 
     def _sampled(self, rgb: np.ndarray, obj: DetectedObject, u: float, v: float) -> float:
         """The candidate angle a whose crop, turned by -a, Y-Net finds most likely to be at bin 0."""
@@ -248,10 +292,49 @@ class Cascade:
                 np.asarray(K, np.float64), np.asarray(pose, np.float64), depth.shape[1], depth.shape[0]
             )
         grasps = []
-        for k, (obj, (u, v, q), theta) in enumerate(zip(objects, points, angles, strict=True)):
-            g = complete(u, v, theta, obj.mask, depth, focal, quality=q)
+        for k, (obj, pts, options) in enumerate(zip(objects, points, angles, strict=True)):
+            g = self.choose(obj, pts, options, depth, focal)
             g.extra.update(object=k, detector_score=obj.score)
             if camera is not None:
                 g.pose, _ = planar_to_pose(camera, g.u, g.v, g.depth, g.theta, g.opening)
             grasps.append(g)
-        return sorted(grasps, key=lambda g: -g.quality)
+        return sorted(grasps, key=lambda g: (not g.extra["clear"], -g.quality))
+
+    def choose(self, obj: DetectedObject, pts, options, depth, focal) -> PlanarGrasp:
+        """The object's best candidate by Q times the angle's p whose fingers are clear (with collision_check;
+        the best one if none is); Q stays the point's own score."""
+        ranked = sorted(
+            (
+                (q * p, u, v, q, theta)
+                for (u, v, q), angles in zip(pts, options, strict=True)
+                for theta, p in angles
+            ),
+            key=lambda c: -c[0],
+        )
+        first = None
+        for tried, (_, u, v, q, theta) in enumerate(ranked, 1):
+            g = complete(u, v, theta, obj.mask, depth, focal, quality=q)
+            g.extra.update(clear=fingers_clear(g, depth, focal), tried=tried)
+            first = first or g
+            if g.extra["clear"] or not self.options.collision_check:
+                return g
+        return first
+
+
+def angle_modes(
+    probs: np.ndarray, count: int, spacing: int = 15, window: int = 7
+) -> list[tuple[float, float]]:
+    """Up to `count` (theta, mass) of a 180-bin distribution: the most likely bins at least `spacing` bins apart
+    (circularly), each with the probability within `window` bins of it."""
+    n = len(probs)
+    mass = sum(np.roll(probs, s) for s in range(-window, window + 1))
+    free = np.ones(n, bool)
+    out = []
+    for _ in range(max(1, count)):
+        k = int(np.argmax(np.where(free, probs, -np.inf)))
+        out.append((float(np.deg2rad(k * 180.0 / n)), float(mass[k])))
+        gap = np.abs((np.arange(n) - k + n // 2) % n - n // 2)
+        free &= gap >= spacing
+        if not free.any():
+            break
+    return out

@@ -30,7 +30,9 @@ class Plan:
     """How much the demo captures, trains and evaluates (`--quick` shrinks it for the end-to-end test)."""
 
     labelled: int = 120  # labelled scenes of train objects (every network)
-    masks_only: int = 200  # scenes of train objects without grasp trials (more detector data)
+    masks_only: int = (
+        200  # occluded and cluttered scenes of train objects without grasp trials (detector data)
+    )
     held_out: int = 40  # labelled scenes of test objects: validation and test
     sim_scenes: int = 20  # simulated trials per scene kind
     steps: tuple[tuple[str, int], ...] = ()  # per-network step overrides (none: the preset's)
@@ -72,10 +74,11 @@ STAGES = 9
 def capture(d: Demo) -> None:
     p = d.plan
     d.heading("capture simulated scenes (PyBullet; grasp labels from simulated trials)")
-    jobs = (("train", p.labelled, "train", []), ("masks", p.masks_only, "train", ["--candidates", "0"]),
-            ("held-out", p.held_out, "test", []))  # fmt: skip
-    for k, (name, scenes, objects, extra) in enumerate(jobs):
-        d.run("graspdata", "capture", "--kind", "mixed", "--scenes", str(scenes), "--seed", str(p.seed + k),
+    jobs = (("train", p.labelled, "train", "mixed", []),
+            ("masks", p.masks_only, "train", "occluded,cluttered", ["--candidates", "0"]),
+            ("held-out", p.held_out, "test", "mixed", []))  # fmt: skip
+    for k, (name, scenes, objects, kinds, extra) in enumerate(jobs):
+        d.run("graspdata", "capture", "--kind", kinds, "--scenes", str(scenes), "--seed", str(p.seed + k),
               "--objects", objects, "--jitter", "-o", d.path("capture", name), "--quiet", *extra)  # fmt: skip
 
 

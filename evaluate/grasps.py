@@ -20,6 +20,11 @@ from graspdata.sim.labels import LabelConfig, span
 
 LABELS = LabelConfig()
 RING = (5, 25)  # px: the ring around an object whose far depths give the surface it stands on
+FINGER_THICKNESS = 0.01  # m along the closing axis (graspdata/sim/assets/gripper_2f85.urdf)
+CLEARANCE = 0.003  # m: a footprint pixel this far above a part's lowest face blocks it (depth noise ~2 mm)
+BLOCKED = 0.02  # a part is blocked when this fraction of its footprint's seen pixels is above it
+MARGIN = 0.003  # m each footprint is grown by on every side
+PALM = (0.11, 0.04, 0.05)  # m: the palm's length along the closing axis, its width, its height over the tips
 
 
 @dataclass
@@ -110,3 +115,58 @@ def complete(
     tcp = min(top + LABELS.grasp_depth, surface - LABELS.table_clearance) if np.isfinite(surface) else top
     opening_m = min(chord * top / focal + LABELS.margin, STROKE)
     return PlanarGrasp(cu, cv, theta, opening_m * focal / top, jaw, tcp, quality, opening_m=opening_m)
+
+
+def _box(grasp: PlanarGrasp, per_m: float, along: tuple[float, float], across: float) -> np.ndarray:
+    """(N, 2) pixel (u, v) grid of the box from along[0] to along[1] m on the closing axis, +-across m off it."""
+    a = np.linspace(*along, _samples((along[1] - along[0]) * per_m)) * per_m
+    c = np.linspace(-across, across, _samples(2 * across * per_m)) * per_m
+    d = np.array([np.cos(grasp.theta), -np.sin(grasp.theta)])
+    n = np.array([-d[1], d[0]])
+    a, c = np.meshgrid(a, c, indexing="ij")
+    return np.array([grasp.u, grasp.v]) + a.reshape(-1, 1) * d + c.reshape(-1, 1) * n
+
+
+def _samples(length_px: float) -> int:
+    """Points along a length so that neighbours are at most half a pixel apart."""
+    return int(np.ceil(2 * length_px)) + 1
+
+
+def footprints(grasp: PlanarGrasp, focal: float) -> list[tuple[np.ndarray, float]]:
+    """(pixel grid, height of its lowest face above the fingertips in m) of each open finger (FINGER_THICKNESS
+    outside either end of the opening, the jaw across) and of the palm, each grown by MARGIN, scaled at the
+    fingertip depth."""
+    per_m = focal / grasp.depth
+    half = (grasp.opening_m if grasp.opening_m is not None else grasp.opening / per_m) / 2
+    finger = (half - MARGIN, half + FINGER_THICKNESS + MARGIN)
+    jaw, palm = FINGER_WIDTH / 2 + MARGIN, (PALM[0] / 2 + MARGIN, PALM[1] / 2 + MARGIN)
+    return [
+        (_box(grasp, per_m, finger, jaw), 0.0),
+        (_box(grasp, per_m, (-finger[1], -finger[0]), jaw), 0.0),
+        (_box(grasp, per_m, (-palm[0], palm[0]), palm[1]), PALM[2]),
+    ]
+
+
+def fingers_clear(grasp: PlanarGrasp, depth: np.ndarray, focal: float | None) -> bool:
+    """Whether the open gripper can come down to the grasp: for each finger and the palm, at most BLOCKED of
+    the seen pixels of its footprint are more than CLEARANCE above its lowest face (a depth-image collision
+    check; always True without a metric camera)."""
+    if not focal:
+        return True
+    h, w = depth.shape
+    for points, lift in footprints(grasp, focal):
+        cols, rows = np.round(points).astype(int).T
+        inside = (cols >= 0) & (cols < w) & (rows >= 0) & (rows < h)
+        values = depth[rows[inside], cols[inside]]
+        values = values[np.isfinite(values)]
+        if values.size and np.mean(values < grasp.depth - lift - CLEARANCE) > BLOCKED:
+            return False
+    return True
+
+
+def clear_first(grasps: list[PlanarGrasp], depth: np.ndarray, focal: float | None) -> list[PlanarGrasp]:
+    """The grasps whose fingers are clear (fingers_clear), then the others, each group in its given order."""
+    clear = [fingers_clear(g, depth, focal) for g in grasps]
+    return [g for g, c in zip(grasps, clear, strict=True) if c] + [
+        g for g, c in zip(grasps, clear, strict=True) if not c
+    ]

@@ -21,7 +21,9 @@ from graspdata.sim.world import RENDERERS, resolve_renderer
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sim", help="execute predicted grasps in PyBullet scenes (Table III, clutter removal)")
-    p.add_argument("--model", type=Path, help="cascade bundle (needed by the cascade and centre methods)")
+    p.add_argument(
+        "--model", type=Path, help="cascade bundle (needed by the cascade, centre and unchecked methods)"
+    )
     p.add_argument("--peer", type=Path, action="append", default=[], metavar="BUNDLE", help="a peer's bundle")
     p.add_argument("--kind", default="all", help=f"{', '.join(KINDS)} or all (default)")
     p.add_argument("--scenes", type=int, required=True, help="scenes per kind (clutter: rounds)")
@@ -58,7 +60,7 @@ def _methods(text: str | None, model: Path | None) -> tuple[str, ...]:
     if unknown or not names:
         raise GraspDataError(f"unknown method {', '.join(unknown) or '(none)'} (of {', '.join(METHODS)})")
     if model is None and any(m in MODEL_METHODS for m in names):
-        raise GraspDataError("the cascade and centre methods need --model BUNDLE")
+        raise GraspDataError("the cascade, centre and unchecked methods need --model BUNDLE")
     return tuple(m for m in METHODS if m in names)
 
 

@@ -13,6 +13,7 @@ from evaluate.report.runs import SimRun
 METHODS = {
     "cascade": "cascade",
     "centre": "rectangle centre + detected angle (no Q-Net)",
+    "unchecked": "cascade, first candidate only (no finger check)",
     "random": "random grasp on the mask",
     "heuristic": "mask heuristic",
     "oracle": "upper bound: best simulation-verified label",

@@ -1,6 +1,8 @@
 """What proposes grasps in the simulated trials: every method maps an Observation to PlanarGrasps, best first.
 
-The cascade and its Q-Net ablation (`centre`) see only RGB-D, K and the camera pose; a peer sees RGB-D and K.
+The cascade, its Q-Net ablation (`centre`) and its first-candidate ablation (`unchecked`: no finger check) see
+only RGB-D, K and the camera pose; a peer sees RGB-D and K. The cascade, `centre` and the peers try their best
+candidate whose fingers can descend (evaluate.grasps.fingers_clear, a depth-image check).
 The random and heuristic baselines get the TRUE instance mask (a strong version of them) and finish their
 grasp point and angle through evaluate.grasps.complete, the rule every method shares. The oracle proposes the
 simulation-verified label candidates (graspdata.sim.labels) on the true masks from the clean depth, as the
@@ -21,7 +23,7 @@ import numpy as np
 
 from evaluate.baselines import random_grasp
 from evaluate.cascade import Cascade, CascadeOptions, DetectedObject, hole_filled
-from evaluate.grasps import PlanarGrasp, complete
+from evaluate.grasps import PlanarGrasp, clear_first, complete
 from evaluate.peers import Peer
 from evaluate.sim.scene import Observation
 from graspdata.errors import GraspDataError
@@ -32,9 +34,10 @@ from graspdata.sim.planar import pose_to_planar
 from train.bundle import Bundle
 
 BASELINES = ("random", "heuristic", "oracle")
-MODEL_METHODS = ("cascade", "centre")
+MODEL_METHODS = ("cascade", "centre", "unchecked")
 METHODS = (*MODEL_METHODS, *BASELINES)
 TARGET_PEAKS = 20  # grasps a peer ranks in an occluded scene, to find its best one on the target
+PEER_PEAKS = 6  # a peer's best peaks, of which its first with clear fingers is tried (as the cascade's check)
 LABELS = LabelConfig()
 
 Propose = Callable[[Observation, np.random.Generator], Iterable[PlanarGrasp]]  # best first
@@ -97,10 +100,13 @@ def best_overlap(objects: list[DetectedObject], target: np.ndarray) -> int | Non
 def cascade_method(name: str, cascade: Cascade) -> Method:
     def propose(obs: Observation, rng: np.random.Generator) -> list[PlanarGrasp]:
         filled = hole_filled(obs.depth)
-        grasps = cascade(obs.rgb, obs.depth, K=obs.camera.K, pose=obs.camera.pose, filled=filled)
-        if obs.target is None:
+        target = None if obs.target is None else obs.mask == obs.target
+        grasps = cascade(
+            obs.rgb, obs.depth, K=obs.camera.K, pose=obs.camera.pose, filled=filled, region=target
+        )
+        if target is None:
             return grasps
-        k = best_overlap(cascade.detected, obs.mask == obs.target)
+        k = best_overlap(cascade.detected, target)
         return [g for g in grasps if k is not None and g.extra["object"] == k]
 
     return Method(name, propose)
@@ -108,13 +114,13 @@ def cascade_method(name: str, cascade: Cascade) -> Method:
 
 def peer_method(name: str, peer: Peer) -> Method:
     def propose(obs: Observation, rng: np.random.Generator) -> list[PlanarGrasp]:
-        top = 1 if obs.target is None else TARGET_PEAKS
+        top = PEER_PEAKS if obs.target is None else TARGET_PEAKS
         grasps = peer(obs.rgb, obs.depth, K=obs.camera.K, top=top)
-        if obs.target is None:
-            return grasps
-        h, w = obs.mask.shape
-        on = [obs.mask[min(h - 1, round(g.v)), min(w - 1, round(g.u))] == obs.target for g in grasps]
-        return [g for g, hit in zip(grasps, on, strict=True) if hit]
+        if obs.target is not None:
+            h, w = obs.mask.shape
+            on = [obs.mask[min(h - 1, round(g.v)), min(w - 1, round(g.u))] == obs.target for g in grasps]
+            grasps = [g for g, hit in zip(grasps, on, strict=True) if hit]
+        return clear_first(grasps, obs.depth, obs.focal)
 
     return Method(name, propose)
 
@@ -153,12 +159,16 @@ def load_methods(
     device: str = "cpu",
     score_threshold: float = 0.5,
 ) -> list[Method]:
-    """The methods of a run, in report order: cascade, centre, the peers, random, heuristic, oracle."""
+    """The methods of a run, in report order: cascade, centre, unchecked, the peers, random, heuristic, oracle."""
     out = []
     if model is not None and any(m in methods for m in MODEL_METHODS):
         bundle = check_bundle(model, "cascade", "--model")
         full = CascadeOptions(score_threshold=score_threshold)
-        for name, options in (("cascade", full), ("centre", replace(full, point="centre"))):
+        for name, options in (
+            ("cascade", full),
+            ("centre", replace(full, point="centre")),
+            ("unchecked", replace(full, points_per_object=1, angles_per_point=1, collision_check=False)),
+        ):
             if name in methods:
                 out.append(cascade_method(name, Cascade(bundle, device, options)))
     for name, path in zip(peer_names(peers), peers, strict=True):

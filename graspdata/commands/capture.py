@@ -15,7 +15,7 @@ from graspdata.atomic import claim_record
 from graspdata.errors import GraspDataError
 from graspdata.rawcapture import CAPTURE, write
 from graspdata.sim.camera import CameraConfig
-from graspdata.sim.capture import CAPTURE_KINDS, CaptureConfig, capture_scene
+from graspdata.sim.capture import CAPTURE_KINDS, CaptureConfig, capture_scene, parse_kinds
 from graspdata.sim.labels import LabelConfig
 from graspdata.sim.objects import SPLITS
 from graspdata.sim.world import RENDERERS, World, resolve_renderer
@@ -32,12 +32,23 @@ def _shard(text: str) -> tuple[int, int]:
     return i, n
 
 
+def _kinds(text: str) -> str:
+    try:
+        return parse_kinds(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser(
         "capture", help="capture labelled RGB-D scenes in PyBullet as raw capture folders"
     )
     parser.add_argument(
-        "--kind", choices=CAPTURE_KINDS, default="mixed", help="scene kind (mixed cycles all four)"
+        "--kind",
+        type=_kinds,
+        default="mixed",
+        help=f"scene kind: {', '.join(CAPTURE_KINDS)} (mixed cycles all four) or a comma list such as"
+        " occluded,cluttered (scenes cycle through it)",
     )
     parser.add_argument("--scenes", type=int, required=True, help="number of scenes of the whole capture")
     parser.add_argument("--seed", type=int, default=0, help="capture seed (scene i uses (seed, i))")

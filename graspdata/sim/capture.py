@@ -20,6 +20,16 @@ from graspdata.sim.world import World
 CAPTURE_KINDS = (*scenes.KINDS, "mixed")
 
 
+def parse_kinds(text: str) -> str:
+    """`--kind`: one of CAPTURE_KINDS or a comma-separated list of scene kinds (scenes cycle through them)."""
+    parts = text.split(",")
+    if text in CAPTURE_KINDS or (len(parts) > 1 and all(p in scenes.KINDS for p in parts)):
+        return text
+    raise ValueError(
+        f"must be one of {', '.join(CAPTURE_KINDS)} or a comma list of scene kinds, not {text!r}"
+    )
+
+
 @dataclass(frozen=True)
 class CaptureConfig:
     kind: str = "mixed"
@@ -31,9 +41,14 @@ class CaptureConfig:
     trial: TrialConfig = field(default_factory=TrialConfig)
     depth_format: str = "png"
 
+    def kinds(self) -> tuple[str, ...]:
+        """The kinds scenes cycle through: `mixed` is all four, "a,b" those two."""
+        return scenes.KINDS if self.kind == "mixed" else tuple(self.kind.split(","))
+
     def scene_kind(self, index: int) -> str:
-        """The kind of scene `index`: `mixed` cycles through the four kinds."""
-        return scenes.KINDS[index % len(scenes.KINDS)] if self.kind == "mixed" else self.kind
+        """The kind of scene `index`: the capture cycles through its kinds."""
+        kinds = self.kinds()
+        return kinds[index % len(kinds)]
 
     def folder_name(self, index: int) -> str:
         return f"s{self.seed}-{index:06d}-{self.scene_kind(index)}"

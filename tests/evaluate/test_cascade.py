@@ -99,7 +99,7 @@ def _crop_masks(cascade: Cascade, k: int, margin: int) -> tuple[np.ndarray, np.n
 
 
 def test_without_smoothing_or_margin_q_is_qnets_best_pixel_on_the_mask(tiny, scene):
-    cascade = _cascade(tiny, detector="oracle", q_sigma=0.0, point_margin=0)
+    cascade = _cascade(tiny, detector="oracle", q_sigma=0.0, point_margin=0, points_per_object=1)
     grasps = cascade(scene.rgb, scene.depth, instance_mask=scene.mask)
     for g in grasps:
         q, _ = cascade.heatmaps[g.extra["object"]]
@@ -147,7 +147,7 @@ def test_ynet_angles_are_whole_degrees_and_the_sampling_baseline_steps_of_5(tiny
 
 
 def test_sampling_runs_one_ynet_pass_per_candidate_angle(tiny, scene):
-    cascade = _cascade(tiny, detector="oracle", angle="sampling")
+    cascade = _cascade(tiny, detector="oracle", angle="sampling", points_per_object=1)
     calls: list[int] = []
     handle = _count(cascade.ynet, calls)
     cascade(scene.rgb, scene.depth, instance_mask=scene.mask)
@@ -168,12 +168,14 @@ def test_ynet_crops_centre_on_the_point_or_on_the_object(tiny, scene, monkeypatc
     cascade = _cascade(tiny, detector="oracle", order=order)
     grasps = cascade(scene.rgb, scene.depth, instance_mask=scene.mask)
     assert len(grasps) == 2
-    q_crops, y_crops = centres[:2], centres[2:4]
+    q_crops, y_crops = centres[:2], centres[2:]
     rects = [(float(o.rect[0]), float(o.rect[1])) for o in cascade.detected]
     assert q_crops == rects  # Q-Net always sees the object's crop
     with torch.no_grad():
-        points = [(u, v) for u, v, _ in cascade.points(scene.depth, cascade.detected)]
-    assert y_crops == (rects if order == "object-crop" else points)
+        found = cascade.point_candidates(scene.depth, cascade.detected)
+    points = [(u, v) for pts in found for u, v, _ in pts]
+    per_point = [rect for rect, pts in zip(rects, found, strict=True) for _ in pts]
+    assert y_crops == (per_point if order == "object-crop" else points)
 
 
 def test_with_k_and_pose_the_world_grasp_is_the_back_projection_of_eq_9(tiny, scene):
@@ -219,7 +221,10 @@ def test_each_network_runs_once_per_image_on_the_batch_of_its_objects(tiny, scen
     cascade(scene.rgb, scene.depth, instance_mask=scene.mask)
     for h in handles:
         h.remove()
-    assert qnet == [2, 2] and ynet == [2, 2]  # two images, two objects each
+    with torch.no_grad():
+        points = sum(len(p) for p in cascade.point_candidates(scene.depth, cascade.detected))
+    assert qnet == [2, 2]  # two images, two objects each
+    assert ynet == [points, points] and points > 2  # one crop per candidate point, in one pass
 
 
 def test_the_detector_runs_once_on_the_image_resized_to_its_training_size(tiny, scene):

@@ -10,7 +10,15 @@ import pytest
 
 from evaluate.cascade import DetectedObject
 from evaluate.grasps import PlanarGrasp
-from evaluate.sim.methods import Method, best_overlap, cascade_method, objects_to_grasp, peer_method
+from evaluate.sim.methods import (
+    PEER_PEAKS,
+    TARGET_PEAKS,
+    Method,
+    best_overlap,
+    cascade_method,
+    objects_to_grasp,
+    peer_method,
+)
 from evaluate.sim.report import entry, summarise
 from evaluate.sim.scene import Observation, SceneKey
 from evaluate.sim.trials import NO_GRASP, WRONG_OBJECT, Placement, attempt, clutter_round, judge
@@ -57,19 +65,24 @@ def test_cascade_keeps_the_detection_that_best_overlaps_the_target():
     assert best_overlap(detections, own) == 1  # IoU 0.5 beats 1/3
     assert best_overlap(detections[:1], own) is None
 
+    regions = []
+
     class FakeCascade:
         detected = detections
 
-        def __call__(self, rgb, depth, K=None, pose=None, filled=None):
+        def __call__(self, rgb, depth, K=None, pose=None, filled=None, region=None):
+            regions.append(region)
             return [_grasp(10, 25, object=0), _grasp(58, 25, object=1), _grasp(40, 25, object=2)]
 
     method = cascade_method("cascade", FakeCascade())
     assert [g.extra["object"] for g in method.propose(obs, None)] == [1]
     assert len(method.propose(_obs(), None)) == 3  # no target: every grasp, as ranked
+    assert np.array_equal(regions[0], own) and regions[1] is None  # the target, as the user selects it
 
 
-def test_a_peer_keeps_its_grasps_centred_on_the_target():
-    grasps = [_grasp(10, 25), _grasp(58, 25), _grasp(40, 40), _grasp(62, 22)]
+def test_a_peer_keeps_its_grasps_centred_on_the_target_those_with_clear_fingers_first():
+    # The first grasp's finger would come down on object 2, which stands above its fingertips.
+    grasps = [_grasp(28, 25), _grasp(10, 25), _grasp(58, 25), _grasp(40, 40), _grasp(62, 22)]
     tops = []
 
     def peer(rgb, depth, K=None, top=1):
@@ -78,8 +91,8 @@ def test_a_peer_keeps_its_grasps_centred_on_the_target():
 
     method = peer_method("ggcnn2", peer)
     assert [g.u for g in method.propose(_obs(target=3), None)] == [58, 62]
-    assert [g.u for g in method.propose(_obs(), None)] == [10]
-    assert tops[0] > 1 and tops[1] == 1
+    assert [g.u for g in method.propose(_obs(), None)] == [10, 58, 40, 62, 28]
+    assert tops == [TARGET_PEAKS, PEER_PEAKS]
 
 
 @dataclass

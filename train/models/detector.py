@@ -14,6 +14,8 @@ import torch
 from torch import Tensor
 from torchvision.models.detection import MaskRCNN, MaskRCNN_ResNet50_FPN_Weights
 from torchvision.models.detection.anchor_utils import AnchorGenerator
+from torchvision.models.detection.faster_rcnn import FastRCNNPredictor
+from torchvision.models.detection.mask_rcnn import MaskRCNNHeads, MaskRCNNPredictor
 from torchvision.ops import MultiScaleRoIAlign
 
 from graspdata.errors import GraspDataError
@@ -23,6 +25,7 @@ from train.models.errors import ModelConfigError
 from train.models.weights import load_weights, read_state_dict
 
 NUM_CLASSES = 2  # background, graspable object
+BOX_REPRESENTATION = 1024  # torchvision's TwoMLPHead width
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
 _PREDICTORS = ("roi_heads.box_predictor.", "roi_heads.mask_predictor.mask_fcn_logits.")  # 91 COCO classes
@@ -46,6 +49,7 @@ def build_detector(
     rpn_post_nms_top_n_test: int = 1000,
     box_batch_size_per_image: int = 512,
     box_detections_per_img: int = 100,
+    mask_head_channels: int = 256,
     image_mean: tuple[float, ...] | None = None,
     image_std: tuple[float, ...] | None = None,
     weights: str | Path | None = None,
@@ -56,9 +60,13 @@ def build_detector(
     level (torchvision's), and torchvision's (32..512) on every level of MobileNet. in_channels > 3 (RGB-D)
     widens the stem conv; the extra channels' image_mean/std default to 0 / 1 (the data layer scales them).
     weights: None (from scratch), "torchvision" (COCO, resnet50_fpn only; downloads) or a state dict PATH.
+    mask_head_channels: width of the mask head's four convolutions and its deconvolution (torchvision's 256);
+    narrower trains faster on the CPU, but COCO weights fit only 256.
     """
     if norm == "frozen" and weights is None:
         raise ModelConfigError("norm 'frozen' on random weights is no normalisation: use 'batch' or 'group'")
+    if weights == "torchvision" and mask_head_channels != 256:
+        raise ModelConfigError("mask_head_channels: torchvision's COCO weights have a 256-channel mask head")
     coco = _coco_state(backbone, in_channels) if weights == "torchvision" else None
     body = build_backbone(
         backbone,
@@ -73,7 +81,7 @@ def build_detector(
     mean, std = _normalisation(in_channels, image_mean, image_std)
     model = MaskRCNN(
         body,
-        NUM_CLASSES,
+        None,  # the class count is in the predictors below
         min_size=min_size,
         max_size=max_size,
         image_mean=mean,
@@ -86,7 +94,10 @@ def build_detector(
         box_batch_size_per_image=box_batch_size_per_image,
         box_detections_per_img=box_detections_per_img,
         box_roi_pool=MultiScaleRoIAlign(names, output_size=7, sampling_ratio=2),
+        box_predictor=FastRCNNPredictor(BOX_REPRESENTATION, NUM_CLASSES),
         mask_roi_pool=MultiScaleRoIAlign(names, output_size=14, sampling_ratio=2),
+        mask_head=MaskRCNNHeads(body.out_channels, [mask_head_channels] * 4, 1),
+        mask_predictor=MaskRCNNPredictor(mask_head_channels, mask_head_channels, NUM_CLASSES),
     )
     if coco is not None:
         load_weights(model, coco, "torchvision COCO_V1", missing_ok=_PREDICTORS)

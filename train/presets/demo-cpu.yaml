@@ -14,18 +14,20 @@ detector:
   rpn_pre_nms_top_n_test: 300
   rpn_post_nms_top_n_test: 100
   box_batch_size_per_image: 64
+  # A 64-channel mask head trains a step 1.35x faster than torchvision's 256 (docs/train.md).
+  mask_head_channels: 64
   optimizer: adamw
   lr: 0.002
   weight_decay: 0.0001
   scheduler: cosine
   warmup_steps: 40
-  # Batch 2 learned more per minute than batch 4 (docs/train.md); 360 steps (about 6 minutes) leave the demo
+  # Batch 2 learned more per minute than batch 4 (docs/train.md); 640 steps (about 6.5 minutes) leave the demo
   # its evaluation inside 20 minutes.
   batch_size: 2
-  steps: 360
+  steps: 640
   log_every: 10
-  val_every: 180
-  checkpoint_every: 180
+  val_every: 320
+  checkpoint_every: 320
   val_limit: 40
   workers: 1
 ynet:

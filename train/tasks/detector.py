@@ -40,6 +40,7 @@ class DetectorConfig(RunConfig):
     rpn_post_nms_top_n_test: int = 1000
     box_batch_size_per_image: int = 512
     box_detections_per_img: int = 100
+    mask_head_channels: int = 256
     weights: str = ""
     flips: bool = True
     rotate90: bool = False
@@ -87,6 +88,7 @@ class DetectorTask(Task):
             rpn_post_nms_top_n_test=c.rpn_post_nms_top_n_test,
             box_batch_size_per_image=c.box_batch_size_per_image,
             box_detections_per_img=c.box_detections_per_img,
+            mask_head_channels=c.mask_head_channels,
             weights=c.weights or None,
         )
 
