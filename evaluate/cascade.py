@@ -47,6 +47,8 @@ def hole_filled(depth: np.ndarray) -> np.ndarray:
 
 
 STAGES = ("preprocess", "detector", "qnet", "ynet", "postprocess")
+Point = tuple[float, float, float]  # (u, v, Q): a candidate grasp point and Q-Net's score there
+Mode = tuple[float, float]  # (theta, p): a candidate angle and Y-Net's probability around it
 
 
 @dataclass(frozen=True)
@@ -191,13 +193,11 @@ class Cascade:
         side = object_crop_side(obj.rect, c["crop_margin"], c["crop_min"])
         return crop_matrix(obj.rect[0], obj.rect[1], side, c["crop_size"]), c["crop_size"]
 
-    def points(self, filled: np.ndarray, objects: list[DetectedObject]) -> list[tuple[float, float, float]]:
+    def points(self, filled: np.ndarray, objects: list[DetectedObject]) -> list[Point]:
         """(u, v, Q) per object: Q-Net's best pixel on the object's mask (or the rectangle centre)."""
         return [c[0] for c in self.point_candidates(filled, objects)]
 
-    def point_candidates(
-        self, filled: np.ndarray, objects: list[DetectedObject]
-    ) -> list[list[tuple[float, float, float]]]:
+    def point_candidates(self, filled: np.ndarray, objects: list[DetectedObject]) -> list[list[Point]]:
         """Per object, up to points_per_object (u, v, Q), the best first (the centre alone for "centre")."""
         inputs, frames = [], []
         for obj in objects:
@@ -260,8 +260,8 @@ class Cascade:
         return [options[0][0][0] for options in found]
 
     def angle_candidates(
-        self, rgb: np.ndarray, objects: list[DetectedObject], points: list[list[tuple[float, float, float]]]
-    ) -> list[list[list[tuple[float, float]]]]:
+        self, rgb: np.ndarray, objects: list[DetectedObject], points: list[list[Point]]
+    ) -> list[list[list[Mode]]]:
         """Per object and point, up to angles_per_point (theta, p): Y-Net's modes, the likeliest first, p the
         probability within 7 degrees of the mode (the sampling baseline: its one best angle, p 1)."""
         pairs = [(o, u, v) for o, pts in zip(objects, points, strict=True) for u, v, _ in pts]
@@ -300,7 +300,14 @@ class Cascade:
             grasps.append(g)
         return sorted(grasps, key=lambda g: (not g.extra["clear"], -g.quality))
 
-    def choose(self, obj: DetectedObject, pts, options, depth, focal) -> PlanarGrasp:
+    def choose(
+        self,
+        obj: DetectedObject,
+        pts: list[Point],
+        options: list[list[Mode]],
+        depth: np.ndarray,
+        focal: float | None,
+    ) -> PlanarGrasp:
         """The object's best candidate by Q times the angle's p whose fingers are clear (with collision_check;
         the best one if none is); Q stays the point's own score."""
         ranked = sorted(
@@ -311,19 +318,18 @@ class Cascade:
             ),
             key=lambda c: -c[0],
         )
-        first = None
+        best: PlanarGrasp | None = None
         for tried, (_, u, v, q, theta) in enumerate(ranked, 1):
             g = complete(u, v, theta, obj.mask, depth, focal, quality=q)
             g.extra.update(clear=fingers_clear(g, depth, focal), tried=tried)
-            first = first or g
             if g.extra["clear"] or not self.options.collision_check:
                 return g
-        return first
+            if best is None:
+                best = g
+        return best
 
 
-def angle_modes(
-    probs: np.ndarray, count: int, spacing: int = 15, window: int = 7
-) -> list[tuple[float, float]]:
+def angle_modes(probs: np.ndarray, count: int, spacing: int = 15, window: int = 7) -> list[Mode]:
     """Up to `count` (theta, mass) of a 180-bin distribution: the most likely bins at least `spacing` bins apart
     (circularly), each with the probability within `window` bins of it."""
     n = len(probs)
