@@ -30,9 +30,7 @@ class Plan:
     """How much the demo captures, trains and evaluates (`--quick` shrinks it for the end-to-end test)."""
 
     labelled: int = 120  # labelled scenes of train objects (every network)
-    masks_only: int = (
-        200  # occluded and cluttered scenes of train objects without grasp trials (detector data)
-    )
+    masks_only: int = 200  # occluded and cluttered scenes of train objects, no grasp trials (detector data)
     held_out: int = 40  # labelled scenes of test objects: validation and test
     sim_scenes: int = 20  # simulated trials per scene kind
     steps: tuple[tuple[str, int], ...] = ()  # per-network step overrides (none: the preset's)

@@ -166,7 +166,4 @@ def fingers_clear(grasp: PlanarGrasp, depth: np.ndarray, focal: float | None) ->
 
 def clear_first(grasps: list[PlanarGrasp], depth: np.ndarray, focal: float | None) -> list[PlanarGrasp]:
     """The grasps whose fingers are clear (fingers_clear), then the others, each group in its given order."""
-    clear = [fingers_clear(g, depth, focal) for g in grasps]
-    return [g for g, c in zip(grasps, clear, strict=True) if c] + [
-        g for g, c in zip(grasps, clear, strict=True) if not c
-    ]
+    return sorted(grasps, key=lambda g: not fingers_clear(g, depth, focal))

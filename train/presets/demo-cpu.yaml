@@ -21,7 +21,7 @@ detector:
   weight_decay: 0.0001
   scheduler: cosine
   warmup_steps: 40
-  # Batch 2 learned more per minute than batch 4 (docs/train.md); 640 steps (about 6.5 minutes) leave the demo
+  # Batch 2 learned more per minute than batch 4 (docs/train.md); 640 steps (6 minutes) leave the demo
   # its evaluation inside 20 minutes.
   batch_size: 2
   steps: 640
