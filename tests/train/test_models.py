@@ -149,6 +149,24 @@ def test_torchvision_weights_widen_the_stem_for_rgbd(coco_like_state, monkeypatc
     assert model.backbone.body.layer2[0].conv1.weight.requires_grad
 
 
+def test_narrow_heads_and_one_sample_per_bin():
+    model = build_detector(**RECIPE, mask_head_channels=32, box_head_width=64, roi_sampling_ratio=1)
+    heads = model.roi_heads
+    assert heads.box_head.fc6.weight.shape == (64, 128 * 7 * 7)
+    assert heads.box_predictor.cls_score.in_features == 64
+    assert heads.mask_head[0][0].out_channels == 32 and heads.mask_predictor.conv5_mask.in_channels == 32
+    assert heads.box_roi_pool.sampling_ratio == heads.mask_roi_pool.sampling_ratio == 1
+    assert all(torch.isfinite(v) for v in train_step(model).values())
+    default = build_detector(**RECIPE).roi_heads
+    assert default.box_head.fc6.out_features == 1024 and default.box_roi_pool.sampling_ratio == 2
+
+
+@pytest.mark.parametrize("head", [dict(mask_head_channels=64), dict(box_head_width=512)])
+def test_coco_weights_need_torchvisions_head_widths(head):
+    with pytest.raises(ModelConfigError, match="COCO weights have a 256-channel mask head"):
+        build_detector("resnet50_fpn", weights="torchvision", **head)
+
+
 def test_torchvision_weights_offline_or_elsewhere_is_one_line(monkeypatch):
     def offline(self, **kwargs):
         raise OSError("<urlopen error [Errno -3] Temporary failure in name resolution>")

@@ -14,7 +14,7 @@ import torch
 from torch import Tensor
 from torchvision.models.detection import MaskRCNN, MaskRCNN_ResNet50_FPN_Weights
 from torchvision.models.detection.anchor_utils import AnchorGenerator
-from torchvision.models.detection.faster_rcnn import FastRCNNPredictor
+from torchvision.models.detection.faster_rcnn import FastRCNNPredictor, TwoMLPHead
 from torchvision.models.detection.mask_rcnn import MaskRCNNHeads, MaskRCNNPredictor
 from torchvision.ops import MultiScaleRoIAlign
 
@@ -25,7 +25,8 @@ from train.models.errors import ModelConfigError
 from train.models.weights import load_weights, read_state_dict
 
 NUM_CLASSES = 2  # background, graspable object
-BOX_REPRESENTATION = 1024  # torchvision's TwoMLPHead width
+BOX_HEAD_WIDTH = 1024  # torchvision's TwoMLPHead width (COCO weights need it)
+ROI_SIZES = (7, 14)  # box and mask RoIAlign output sizes, torchvision's
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
 _PREDICTORS = ("roi_heads.box_predictor.", "roi_heads.mask_predictor.mask_fcn_logits.")  # 91 COCO classes
@@ -50,6 +51,8 @@ def build_detector(
     box_batch_size_per_image: int = 512,
     box_detections_per_img: int = 100,
     mask_head_channels: int = 256,
+    box_head_width: int = BOX_HEAD_WIDTH,
+    roi_sampling_ratio: int = 2,
     image_mean: tuple[float, ...] | None = None,
     image_std: tuple[float, ...] | None = None,
     weights: str | Path | None = None,
@@ -61,12 +64,17 @@ def build_detector(
     widens the stem conv; the extra channels' image_mean/std default to 0 / 1 (the data layer scales them).
     weights: None (from scratch), "torchvision" (COCO, resnet50_fpn only; downloads) or a state dict PATH.
     mask_head_channels: width of the mask head's four convolutions and its deconvolution (torchvision's 256);
-    narrower trains faster on the CPU, but COCO weights fit only 256.
+    narrower trains faster on the CPU, but COCO weights fit only 256. box_head_width: the two fully connected
+    layers of the box head (torchvision's 1024; COCO weights fit only 1024). roi_sampling_ratio: RoIAlign's
+    sampling points per bin and axis (torchvision's 2); 1 makes RoIAlign's backward four times cheaper.
     """
     if norm == "frozen" and weights is None:
         raise ModelConfigError("norm 'frozen' on random weights is no normalisation: use 'batch' or 'group'")
-    if weights == "torchvision" and mask_head_channels != 256:
-        raise ModelConfigError("mask_head_channels: torchvision's COCO weights have a 256-channel mask head")
+    if weights == "torchvision" and (mask_head_channels, box_head_width) != (256, BOX_HEAD_WIDTH):
+        raise ModelConfigError(
+            "mask_head_channels, box_head_width: torchvision's COCO weights have a 256-channel mask head "
+            f"and a {BOX_HEAD_WIDTH}-wide box head"
+        )
     coco = _coco_state(backbone, in_channels) if weights == "torchvision" else None
     body = build_backbone(
         backbone,
@@ -93,9 +101,10 @@ def build_detector(
         rpn_post_nms_top_n_test=rpn_post_nms_top_n_test,
         box_batch_size_per_image=box_batch_size_per_image,
         box_detections_per_img=box_detections_per_img,
-        box_roi_pool=MultiScaleRoIAlign(names, output_size=7, sampling_ratio=2),
-        box_predictor=FastRCNNPredictor(BOX_REPRESENTATION, NUM_CLASSES),
-        mask_roi_pool=MultiScaleRoIAlign(names, output_size=14, sampling_ratio=2),
+        box_roi_pool=MultiScaleRoIAlign(names, output_size=ROI_SIZES[0], sampling_ratio=roi_sampling_ratio),
+        box_head=TwoMLPHead(body.out_channels * ROI_SIZES[0] ** 2, box_head_width),
+        box_predictor=FastRCNNPredictor(box_head_width, NUM_CLASSES),
+        mask_roi_pool=MultiScaleRoIAlign(names, output_size=ROI_SIZES[1], sampling_ratio=roi_sampling_ratio),
         mask_head=MaskRCNNHeads(body.out_channels, [mask_head_channels] * 4, 1),
         mask_predictor=MaskRCNNPredictor(mask_head_channels, mask_head_channels, NUM_CLASSES),
     )

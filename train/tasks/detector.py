@@ -41,6 +41,8 @@ class DetectorConfig(RunConfig):
     box_batch_size_per_image: int = 512
     box_detections_per_img: int = 100
     mask_head_channels: int = 256
+    box_head_width: int = 1024
+    roi_sampling_ratio: int = 2
     weights: str = ""
     flips: bool = True
     rotate90: bool = False
@@ -89,6 +91,8 @@ class DetectorTask(Task):
             box_batch_size_per_image=c.box_batch_size_per_image,
             box_detections_per_img=c.box_detections_per_img,
             mask_head_channels=c.mask_head_channels,
+            box_head_width=c.box_head_width,
+            roi_sampling_ratio=c.roi_sampling_ratio,
             weights=c.weights or None,
         )
 
