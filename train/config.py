@@ -52,6 +52,8 @@ class RunConfig:
     val_split: str = ""
     device: str = "auto"
     amp: bool = True
+    cpu_amp: bool = False
+    channels_last: bool = False
     threads: int = 0
     deterministic: bool = True
 

@@ -84,8 +84,11 @@ class Trainer:
         self.run: RunDir | None = None
         self.config = task.config
         self.amp = device.type == "cuda" and self.config.amp
+        self.cpu_amp = device.type == "cpu" and self.config.cpu_amp
         torch.manual_seed(self.config.seed)
         self.model = task.model().to(device)
+        if self.config.channels_last:
+            self.model.to(memory_format=torch.channels_last)
         self.optimizer = optimizer_for(self.config, [p for p in self.model.parameters() if p.requires_grad])
         self.scheduler = scheduler_for(self.config, self.optimizer)
         self.scaler = torch.amp.GradScaler("cuda", enabled=self.amp)
@@ -197,7 +200,7 @@ class Trainer:
 
     def _step(self, batch: Any) -> dict[str, float]:
         c = self.config
-        with torch.autocast(self.device.type, dtype=torch.float16, enabled=self.amp):
+        with self._autocast():
             loss, values = self.task.loss(self.model, batch, self.device)
         finite = distributed.all_true(self.dist, bool(torch.isfinite(loss.detach()).item()), self.device)
         if not finite:
@@ -211,6 +214,12 @@ class Trainer:
         self.optimizer.zero_grad(set_to_none=True)
         self.scheduler.step()
         return {"loss": float(loss.detach()), **values}
+
+    def _autocast(self) -> torch.autocast:
+        """float16 on CUDA (`amp`, with the GradScaler); bfloat16 on the CPU (`cpu_amp`, no scaler needed)."""
+        if self.cpu_amp:
+            return torch.autocast("cpu", dtype=torch.bfloat16)
+        return torch.autocast(self.device.type, dtype=torch.float16, enabled=self.amp)
 
     def _non_finite(self, values: dict[str, float]) -> None:
         last = self.run.checkpoints / checkpoint.LAST

@@ -37,6 +37,14 @@ def test_the_same_config_and_seed_give_the_same_metrics_byte_for_byte(tmp_path, 
     assert (c / "metrics.csv").read_bytes() != (a / "metrics.csv").read_bytes()
 
 
+def test_bfloat16_on_the_cpu_is_reproducible_and_changes_the_numbers(tmp_path, tiny_file):
+    fast = ("workers=0", "cpu_amp=true", "channels_last=true")
+    (_, a), (_, b) = ynet(tmp_path, tiny_file, "a", *fast), ynet(tmp_path, tiny_file, "b", *fast)
+    _, plain = ynet(tmp_path, tiny_file, "plain", "workers=0")
+    assert (a / "metrics.csv").read_bytes() == (b / "metrics.csv").read_bytes()
+    assert rows(a)[1][4] != rows(plain)[1][4]  # the first loss, computed in bfloat16
+
+
 def test_the_run_directory_holds_config_env_metrics_timings_and_checkpoints(tmp_path, tiny_file):
     _, run = ynet(tmp_path, tiny_file, "run", "workers=0")
     for name in ("config.yaml", "env.json", "metrics.csv", "timings.csv", "summary.json"):

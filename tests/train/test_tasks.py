@@ -47,6 +47,17 @@ def test_each_network_trains_validates_and_logs_its_metrics(tmp_path, tiny_file,
     assert summary["best_metric"] in val[0] and val[0][summary["best_metric"]] != ""
 
 
+def test_the_detector_trains_in_bfloat16_and_channels_last_keeping_float32_weights(tmp_path, tiny_file):
+    run = train(tmp_path, tiny_file, "detector", "cpu_amp=true", "channels_last=true")
+    with (run / "metrics.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert all(math.isfinite(float(r["loss"])) for r in rows if r["phase"] == "train")
+    weights = torch.load(run / "checkpoints" / "last.pt", weights_only=True)["model"]
+    assert {v.dtype for v in weights.values() if v.is_floating_point()} == {torch.float32}
+    stem = weights["backbone.body.conv1.weight"]
+    assert stem.is_contiguous(memory_format=torch.channels_last) and not stem.is_contiguous()
+
+
 def test_a_cascade_bundle_loads_each_network_with_its_conventions(tmp_path, tiny_file):
     runs = {net: train(tmp_path, tiny_file, net) for net in ("detector", "ynet", "qnet")}
     out = tmp_path / "bundle"
