@@ -32,13 +32,14 @@ class Plan:
     labelled: int = 120  # labelled scenes of train objects (every network)
     masks_only: int = 200  # occluded and cluttered scenes of train objects, no grasp trials (detector data)
     held_out: int = 40  # labelled scenes of test objects: validation and test
+    detector_val: int = 120  # mask-only scenes of test objects: the detector's validation (20 are too few)
     sim_scenes: int = 20  # simulated trials per scene kind
     steps: tuple[tuple[str, int], ...] = ()  # per-network step overrides (none: the preset's)
     peer: str = "grconvnet"
     seed: int = 0
 
 
-QUICK = Plan(labelled=8, masks_only=4, held_out=6, sim_scenes=2,
+QUICK = Plan(labelled=8, masks_only=4, held_out=6, detector_val=2, sim_scenes=2,
              steps=(("detector", 4), ("ynet", 4), ("qnet", 4), ("grconvnet", 4)))  # fmt: skip
 
 
@@ -74,7 +75,8 @@ def capture(d: Demo) -> None:
     d.heading("capture simulated scenes (PyBullet; grasp labels from simulated trials)")
     jobs = (("train", p.labelled, "train", "mixed", []),
             ("masks", p.masks_only, "train", "occluded,cluttered", ["--candidates", "0"]),
-            ("held-out", p.held_out, "test", "mixed", []))  # fmt: skip
+            ("held-out", p.held_out, "test", "mixed", []),
+            ("detector-val", p.detector_val, "test", "mixed", ["--candidates", "0"]))  # fmt: skip
     for k, (name, scenes, objects, kinds, extra) in enumerate(jobs):
         d.run("graspdata", "capture", "--kind", kinds, "--scenes", str(scenes), "--seed", str(p.seed + k),
               "--objects", objects, "--jitter", "-o", d.path("capture", name), "--quiet", *extra)  # fmt: skip
@@ -82,7 +84,7 @@ def capture(d: Demo) -> None:
 
 def convert(d: Demo) -> None:
     d.heading("convert to the unified format, split the held-out scenes, expand, validate")
-    for name in ("train", "masks", "held-out"):  # quality labels on the central third of each rectangle
+    for name in ("train", "masks", "held-out", "detector-val"):  # quality labels on rectangles' central third
         d.run("graspdata", "convert", "sim", d.path("capture", name), "-o", d.path("data", f"{name}.h5"),
               "--quality-mode", "center-third", "--quiet")  # fmt: skip
     d.run(
@@ -100,11 +102,12 @@ def convert(d: Demo) -> None:
 
 
 def train(d: Demo) -> None:
-    d.heading("train the detector, Y-Net, Q-Net and the peer (demo-cpu preset, validated on held-out fold0)")
+    d.heading("train the detector, Y-Net, Q-Net and the peer (demo-cpu preset, validated on held-out scenes)")
     steps = dict(d.plan.steps)
-    val = [f"val_data=[{d.path('data', 'held-out.h5')}]", f"val_split={HELD}/fold0"]
+    held = [f"val_data=[{d.path('data', 'held-out.h5')}]", f"val_split={HELD}/fold0"]
     for net in ("detector", "ynet", "qnet", d.plan.peer):
         data = [d.path("data", "train.h5")] + ([d.path("data", "masks.h5")] if net == "detector" else [])
+        val = [f"val_data=[{d.path('data', 'detector-val.h5')}]"] if net == "detector" else held
         extra = [f"steps={steps[net]}", "val_every=2"] if net in steps else []
         d.run("train", net, "--preset", "demo-cpu", "--data", *data, "--out", d.path("runs", net), "--set", *val,
               *extra)  # fmt: skip

@@ -21,14 +21,16 @@ detector:
   weight_decay: 0.0001
   scheduler: cosine
   warmup_steps: 40
-  # Batch 2 learned more per minute than batch 4 (docs/train.md); 640 steps (6 minutes) leave the demo
-  # its evaluation inside 20 minutes.
+  # bfloat16 autocast and channels_last: a step 1.5x faster here (AMX), so 900 steps fit in 6 minutes, which
+  # leave the demo its evaluation inside 20 minutes. Batch 2 learned more per minute than batch 4 (docs/train.md).
+  cpu_amp: true
+  channels_last: true
   batch_size: 2
-  steps: 640
+  steps: 900
   log_every: 10
-  val_every: 320
-  checkpoint_every: 320
-  val_limit: 40
+  val_every: 450
+  checkpoint_every: 450
+  val_limit: 120
   workers: 1
 ynet:
   fc_width: 512
