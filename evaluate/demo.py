@@ -34,13 +34,15 @@ class Plan:
     held_out: int = 40  # labelled scenes of test objects: validation and test
     detector_val: int = 120  # mask-only scenes of test objects: the detector's validation (20 are too few)
     sim_scenes: int = 20  # simulated trials per scene kind
-    steps: tuple[tuple[str, int], ...] = ()  # per-network step overrides (none: the preset's)
+    overrides: tuple[tuple[str, str], ...] = ()  # (network, "key=value ...") set over the preset's
     peer: str = "grconvnet"
     seed: int = 0
 
 
+TINY = "steps=4 val_every=2"
 QUICK = Plan(labelled=8, masks_only=4, held_out=6, detector_val=2, sim_scenes=2,
-             steps=(("detector", 4), ("ynet", 4), ("qnet", 4), ("grconvnet", 4)))  # fmt: skip
+             overrides=(("detector", f"{TINY} box_detections_per_img=4"),  # an untrained detector finds dozens
+                        ("ynet", TINY), ("qnet", TINY), ("grconvnet", TINY)))  # fmt: skip
 
 
 class Demo:
@@ -103,12 +105,12 @@ def convert(d: Demo) -> None:
 
 def train(d: Demo) -> None:
     d.heading("train the detector, Y-Net, Q-Net and the peer (demo-cpu preset, validated on held-out scenes)")
-    steps = dict(d.plan.steps)
+    overrides = dict(d.plan.overrides)
     held = [f"val_data=[{d.path('data', 'held-out.h5')}]", f"val_split={HELD}/fold0"]
     for net in ("detector", "ynet", "qnet", d.plan.peer):
         data = [d.path("data", "train.h5")] + ([d.path("data", "masks.h5")] if net == "detector" else [])
         val = [f"val_data=[{d.path('data', 'detector-val.h5')}]"] if net == "detector" else held
-        extra = [f"steps={steps[net]}", "val_every=2"] if net in steps else []
+        extra = overrides.get(net, "").split()
         d.run("train", net, "--preset", "demo-cpu", "--data", *data, "--out", d.path("runs", net), "--set", *val,
               *extra)  # fmt: skip
     d.heading("bundle the trained networks (safetensors weights + configs)")
