@@ -215,9 +215,10 @@ class Trainer:
         self.scheduler.step()
         return {"loss": float(loss.detach()), **values}
 
-    def _autocast(self) -> torch.autocast:
-        """float16 on CUDA (`amp`, with the GradScaler); bfloat16 on the CPU (`cpu_amp`, no scaler needed)."""
-        if self.cpu_amp:
+    def _autocast(self, training: bool = True) -> torch.autocast:
+        """float16 on CUDA (`amp`, with the GradScaler); bfloat16 for training steps on the CPU (`cpu_amp`, no
+        scaler needed), whose validation stays float32 like the bundle's inference."""
+        if training and self.cpu_amp:
             return torch.autocast("cpu", dtype=torch.bfloat16)
         return torch.autocast(self.device.type, dtype=torch.float16, enabled=self.amp)
 
@@ -273,7 +274,7 @@ class Trainer:
             worker_init_fn=_ignore_sigint if self.config.workers else None,
         )
         self.net.eval()
-        with torch.no_grad(), torch.autocast(self.device.type, dtype=torch.float16, enabled=self.amp):
+        with torch.no_grad(), self._autocast(training=False):
             values = self.task.validate(self.net, loader, self.device)
         self.model.train()
         return values
