@@ -54,16 +54,22 @@ def test_converts_numbered_folders_losslessly(tmp_path):
             {
                 "kind": "cornell",
                 "root": str(src),
-                "options": {"depth": "range", "z_txt": None, "max_reprojection_error": 2.0},
+                "options": {
+                    "depth": "range",
+                    "z_txt": None,
+                    "max_reprojection_error": 2.0,
+                    "masks": "auto",
+                    "background": None,
+                },
             }
         ]
-        assert f.h5["samples/instance_mask"].attrs["method"] == "none"
+        assert f.h5["samples/instance_mask"].attrs["method"] == "support-segmentation"
         for i, number in enumerate((100, 101, 200)):
             g = f.grasps(i)
             assert np.array_equal(g.corners, np.concatenate([POS, NEG]).astype(np.float32))
             assert g.positive.tolist() == [True, True, False]
             assert g.score.tolist() == [1.0, 1.0, 0.0]
-            assert (g.instance == -1).all()
+            assert (g.instance == 1).all()  # masked by the support-surface segmentation
             s = f.sample(i)
             assert s.source == str(src / ("02" if number == 200 else "01") / f"pcd{number:04d}r.png")
             assert s.object_id == ""
@@ -227,7 +233,9 @@ def test_poor_camera_fit_falls_back_to_range_for_the_whole_file(tmp_path):
         assert f.attrs["sources"][0]["options"]["depth_requested"] == "camera_z"
         assert f.log() == report.warnings
         assert np.isnan(f.sample(0).camera_K).all()
-    accepted = convert(src, tmp_path / "loose.h5", depth="camera_z", max_reprojection_error=10.0)
+    accepted = convert(
+        src, tmp_path / "loose.h5", depth="camera_z", max_reprojection_error=10.0, masks="none"
+    )
     assert accepted.warnings == [] and len(accepted.notes) == 2
     assert cli(src, tmp_path / "strict.h5", "--depth", "camera_z", "--strict") == 2
 
@@ -256,18 +264,42 @@ def test_instance_masks_by_background_subtraction(tmp_path):
     write_png(src / "backgrounds/pcdb0002r.png", board(seed=8))
     (src / "backgroundMapping.txt").write_text("pcd0100r.png pcdb_0001r.png\r\npcd0101 pcdb0002\n")
     report = convert(src, tmp_path / "c.h5")
-    assert report.warnings == [f"{src / '01/pcd0102r.png'}: not in backgroundMapping.txt; no instance mask"]
+    assert report.warnings == [
+        f"{src / '01/pcd0102r.png'}: not in backgroundMapping.txt; its mask comes from the support-surface "
+        "segmentation"
+    ]
     assert validate_file(report.path) == []
     with GraspFile(report.path) as f:
-        assert f.h5["samples/instance_mask"].attrs["method"] == "background-subtraction"
-        for i, number in enumerate((100, 101)):
+        method = f.h5["samples/instance_mask"].attrs["method"]
+        assert method == "background-subtraction+support-segmentation"
+        for i, number in enumerate((100, 101, 102)):
             s = f.sample(i)
             x0, y0, x1, y1 = object_box(number)
             assert s.instance_mask.max() == 1
-            assert s.instance_mask[y0:y1, x0:x1].all()
+            assert s.instance_mask[y0:y1, x0:x1].mean() > 0.99  # the segmentation rounds the box's corners
             assert np.count_nonzero(s.instance_mask) < 1.1 * (x1 - x0) * (y1 - y0)
             assert (s.grasps.instance == 1).all()
-        assert not f.sample(2).instance_mask.any() and (f.grasps(2).instance == -1).all()
+
+
+def test_mask_modes(tmp_path):
+    """--masks none keeps no masks; support segments every image from its depth; a single --background
+    plate masks every image by background subtraction."""
+    src = write_dataset(tmp_path / "cornell")
+    write_png(tmp_path / "plate.png", board(seed=8))
+    for mode, extra, method in (
+        ("none", {}, "none"),
+        ("support", {}, "support-segmentation"),
+        ("auto", {"background": tmp_path / "plate.png"}, "background-subtraction"),
+    ):
+        report = convert(src, tmp_path / f"{mode}.h5", masks=mode, **extra)
+        with GraspFile(report.path) as f:
+            assert f.h5["samples/instance_mask"].attrs["method"] == method
+            for i, number in enumerate((100, 101, 102)):
+                x0, y0, x1, y1 = object_box(number)
+                m = f.sample(i).instance_mask
+                assert m[y0:y1, x0:x1].mean() > 0.99 if mode != "none" else not m.any()
+                assert np.count_nonzero(m) < 1.1 * (x1 - x0) * (y1 - y0)
+    assert cli(src, tmp_path / "x.h5", "--background", str(tmp_path / "missing.png")) == 2
 
 
 def test_interrupt_leaves_no_file(tmp_path, monkeypatch):
