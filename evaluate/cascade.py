@@ -1,15 +1,19 @@
 """The cascade at inference: RGB-D in, one grasp G = (u, v, h, theta, Q) per detected object out, best first.
 
-1. Mask R-CNN finds the objects (or `detector="oracle"`: the ground-truth instance masks); each object's
-   rectangle is its mask's minimum-area rectangle (closing across the short side).
-2. Q-Net scores the hole-filled depth crop around each object's rectangle (the crop its training used); the
+0. The support is fitted to the depth image itself (train.data.height, graspdata.support): every network reads
+   its height channel from it.
+1. Mask R-CNN finds the objects (or `detector="oracle"`: the ground-truth instance masks) on the image fitted
+   inside its training box, aspect ratio kept; each object's rectangle is its mask's minimum-area rectangle
+   (closing across the short side).
+2. Q-Net scores the height crop around each object's rectangle (the crop its training used); the
    heat map is smoothed (Gaussian, `q_sigma`) and the grasp point is its best pixel on the object's mask
    eroded by `point_margin` crop pixels, Q the unsmoothed score there (`point="centre"`: the rectangle's
-   centre instead, Q read there).
+   centre instead, Q read there). Its opening channel, where the bundle has one, gives the opening there.
 3. Y-Net classifies the RGB crop centred on that point, at the scale of its training crops, into 180 angle bins
    (`order="object-crop"`: the paper's order, the crop of the whole object's rectangle; `angle="sampling"`:
    every candidate angle scored by its own forward pass, the paper's sampling-evaluation baseline).
-4. The grasp is finished by evaluate.grasps.complete (centre on the chord, opening, jaw, fingertip depth h)
+4. The grasp is finished by evaluate.grasps.complete (centre on the chord, opening, jaw, fingertip depth h:
+   metric with K; without K the opening is Q-Net's and the jaw the training grasps' median ratio of it)
    and, given the camera K and pose, placed in the world (the paper's eq. 9).
 Steps 2-4 run on candidates: a few Q-Net peaks per object times a few Y-Net modes, ranked by Q times the mode's
 probability; an object's grasp is the first whose fingers can come down (evaluate.grasps.fingers_clear).
@@ -29,16 +33,20 @@ import torch
 import torch.nn.functional as F
 
 from evaluate.grasps import PlanarGrasp, complete, fingers_clear
+from graspdata.errors import GraspDataError
 from graspdata.labels import fill_depth
 from graspdata.masks import min_area_rect
 from graspdata.render import warp
 from graspdata.sim.camera import Camera
 from graspdata.sim.planar import planar_to_pose
+from graspdata.support import Support
 from train.bundle import Bundle
-from train.data.detector import detector_image
+from train.data.detector import detector_image, fit_size
+from train.data.height import HEIGHT_RULE, crop_height, height_image, image_support
 from train.data.qnet import object_crop_side, qnet_input
 from train.data.reader import crop_matrix, rgb_tensor
 from train.data.ynet import crop_side
+from train.tasks.qnet import JAW_RATIO
 
 
 def hole_filled(depth: np.ndarray) -> np.ndarray:
@@ -47,7 +55,7 @@ def hole_filled(depth: np.ndarray) -> np.ndarray:
 
 
 STAGES = ("preprocess", "detector", "qnet", "ynet", "postprocess")
-Point = tuple[float, float, float]  # (u, v, Q): a candidate grasp point and Q-Net's score there
+Point = tuple[float, float, float, float]  # (u, v, Q, opening px; NaN without an opening channel)
 Mode = tuple[float, float]  # (theta, p): a candidate angle and Y-Net's probability around it
 
 
@@ -103,7 +111,10 @@ class Cascade:
         self.ynet, self.qnet = bundle.model("ynet", self.device), bundle.model("qnet", self.device)
         self.det_conv, self.y_conv = bundle.conventions("detector"), bundle.conventions("ynet")
         self.q_conv = bundle.conventions("qnet")
+        check_height_rule(bundle, ("detector", "qnet") if self.detector is not None else ("qnet",))
         self.watch = Stopwatch()
+        self.support: Support | None = None  # the last call's support (train.data.height)
+        self.candidates: list[list[tuple]] = []  # the last call's ranked candidates per object (`ranked`)
         self.heatmaps: list[
             tuple[np.ndarray, np.ndarray]
         ] = []  # the last call's Q-Net maps and crop matrices
@@ -124,6 +135,7 @@ class Cascade:
         instance_mask: np.ndarray | None = None,
         filled: np.ndarray | None = None,
         region: np.ndarray | None = None,
+        depth_kind: str = "camera_z",
     ) -> list[PlanarGrasp]:
         """Grasps, best Q first, for an (H, W, 3) uint8 image and its (H, W) depth in metres (NaN = missing).
 
@@ -131,10 +143,12 @@ class Cascade:
         openings; with K and the camera-to-world pose (4x4) also the gripper pose in the world. `filled` is the
         hole-filled depth when the caller has it (a unified file's depth_filled); else it is made here.
         `region` (H, W) bool, a user's selection of the object wanted: every detection is cut to it.
+        `depth_kind`: camera_z or range (a unified file's attribute).
         """
         self.watch = Stopwatch()
+        self.candidates = []
         with self.watch.stage("preprocess"):
-            filled = hole_filled(depth) if filled is None else filled
+            filled = self.fit(depth, K, depth_kind, filled)
         with self.watch.stage("detector"):
             objects = self.detected = self.objects(rgb, filled, instance_mask, region)
         if not objects:
@@ -146,6 +160,18 @@ class Cascade:
         with self.watch.stage("postprocess"):
             grasps = self._finish(objects, points, angles, depth, K, pose)
         return grasps
+
+    def fit(
+        self,
+        depth: np.ndarray,
+        K: np.ndarray | None = None,
+        depth_kind: str = "camera_z",
+        filled: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Fit the image's support (which objects, point_candidates and angles then read) and return the
+        hole-filled depth (`filled` when the caller has it)."""
+        self.support = image_support(depth, K, depth_kind)
+        return hole_filled(depth) if filled is None else filled
 
     def objects(
         self,
@@ -173,14 +199,19 @@ class Cascade:
 
     def _detect(self, rgb: np.ndarray, filled: np.ndarray) -> list[tuple[np.ndarray, float]]:
         h, w = rgb.shape[:2]
-        size = tuple(self.det_conv.get("image_size") or (h, w))
+        size = fit_size((h, w), self.det_conv.get("image_size") or None)
         small_rgb = (
             cv2.resize(rgb, (size[1], size[0]), interpolation=cv2.INTER_AREA) if size != (h, w) else rgb
         )
-        small_d = (
-            cv2.resize(filled, (size[1], size[0]), interpolation=cv2.INTER_AREA) if size != (h, w) else filled
-        )
-        x = detector_image(small_rgb, small_d if self.det_conv.get("input") == "rgbd" else None)
+        height = None
+        if self.det_conv.get("input") == "rgbd":
+            small = (
+                cv2.resize(filled, (size[1], size[0]), interpolation=cv2.INTER_AREA)
+                if size != (h, w)
+                else filled
+            )
+            height = height_image(self.support, small)
+        x = detector_image(small_rgb, height)
         out = self.detector([x.to(self.device)])[0]
         if not len(out["scores"]):
             return []
@@ -198,28 +229,36 @@ class Cascade:
         return [c[0] for c in self.point_candidates(filled, objects)]
 
     def point_candidates(self, filled: np.ndarray, objects: list[DetectedObject]) -> list[list[Point]]:
-        """Per object, up to points_per_object (u, v, Q), the best first (the centre alone for "centre")."""
+        """Per object, up to points_per_object (u, v, Q, opening px), the best first (the centre alone for
+        "centre")."""
         inputs, frames = [], []
         for obj in objects:
             matrix, size = self._q_crop(obj)
             d = warp("depth_filled", filled, matrix, (size, size))
             m = warp("instance_mask", obj.mask.astype(np.uint16), matrix, (size, size)) > 0
-            inputs.append(qnet_input(d, m if self.q_conv.get("input") == "depth+mask" else None))
+            height = crop_height(self.support, d, matrix)
+            inputs.append(qnet_input(height, m if self.q_conv.get("input") == "depth+mask" else None))
             frames.append((matrix, m))
-        pred = self.qnet(torch.stack(inputs).to(self.device)).float().cpu().numpy()[:, 0]
+        out_maps = self.qnet(torch.stack(inputs).to(self.device)).float().cpu().numpy()
+        pred = out_maps[:, 0]
+        openings = out_maps[:, 1] if out_maps.shape[1] > 1 else np.full_like(pred, np.nan)
         self.heatmaps = [(q, matrix) for q, (matrix, _) in zip(pred, frames, strict=True)]
         out = []
-        for obj, q, (matrix, m) in zip(objects, pred, frames, strict=True):
+        for obj, q, o, (matrix, m) in zip(objects, pred, openings, frames, strict=True):
+            side = object_crop_side(obj.rect, self.q_conv["crop_margin"], self.q_conv["crop_min"])
+            smooth = cv2.GaussianBlur(o, (0, 0), self.options.q_sigma) if self.options.q_sigma > 0 else o
             if self.options.point == "centre":
                 cu, cv = matrix @ np.array([obj.rect[0], obj.rect[1], 1.0])
                 k = int(np.clip(round(cv), 0, len(q) - 1)) * len(q) + int(np.clip(round(cu), 0, len(q) - 1))
-                out.append([(float(obj.rect[0]), float(obj.rect[1]), float(q.flat[k]))])
+                out.append(
+                    [(float(obj.rect[0]), float(obj.rect[1]), float(q.flat[k]), float(smooth.flat[k] * side))]
+                )
                 continue
             inverse = cv2.invertAffineTransform(matrix)
             found = []
             for k in self._peaks(q, m):
                 u, v = inverse @ np.array([k % q.shape[1], k // q.shape[1], 1.0])
-                found.append((float(u), float(v), float(q.flat[k])))
+                found.append((float(u), float(v), float(q.flat[k]), float(smooth.flat[k] * side)))
             out.append(found)
         return out
 
@@ -242,9 +281,15 @@ class Cascade:
             score[near] = -np.inf
         return peaks
 
-    def _y_matrix(self, obj: DetectedObject, u: float, v: float, angle: float = 0.0) -> np.ndarray:
+    def _y_matrix(self, obj: DetectedObject, point: Point, angle: float = 0.0) -> np.ndarray:
+        """The Y-Net crop at a point: its scale from the grasp as far as it is known ("grasp": Q-Net's
+        opening there, else the object's short side, and the jaw ratio), or from the object ("object")."""
         c = self.y_conv
-        estimate = np.array([u, v, obj.rect[2], obj.rect[3], obj.rect[3] / 2])
+        u, v, _, opening = point
+        width = opening if np.isfinite(opening) and opening > 0 else float(obj.rect[3])
+        estimate = np.array(
+            [u, v, obj.rect[2], width, width * float(self.q_conv.get("jaw_ratio", JAW_RATIO))]
+        )
         side = crop_side(c["crop_scale"], c["crop_margin"], c["crop_min"], estimate, obj.rect)
         cu, cv = (obj.rect[0], obj.rect[1]) if self.options.order == "object-crop" else (u, v)
         return crop_matrix(cu, cv, side, c["crop_size"], angle)
@@ -264,11 +309,11 @@ class Cascade:
     ) -> list[list[list[Mode]]]:
         """Per object and point, up to angles_per_point (theta, p): Y-Net's modes, the likeliest first, p the
         probability within 7 degrees of the mode (the sampling baseline: its one best angle, p 1)."""
-        pairs = [(o, u, v) for o, pts in zip(objects, points, strict=True) for u, v, _ in pts]
+        pairs = [(o, p) for o, pts in zip(objects, points, strict=True) for p in pts]
         if self.options.angle == "sampling":
-            flat = [[(self._sampled(rgb, o, u, v), 1.0)] for o, u, v in pairs]
+            flat = [[(self._sampled(rgb, o, p), 1.0)] for o, p in pairs]
         else:
-            probs = self._y_logits(rgb, [self._y_matrix(o, u, v) for o, u, v in pairs]).softmax(1)
+            probs = self._y_logits(rgb, [self._y_matrix(o, p) for o, p in pairs]).softmax(1)
             flat = [angle_modes(p.cpu().numpy(), self.options.angles_per_point) for p in probs]
         out, k = [], 0
         for pts in points:
@@ -276,12 +321,12 @@ class Cascade:
             k += len(pts)
         return out
 
-    def _sampled(self, rgb: np.ndarray, obj: DetectedObject, u: float, v: float) -> float:
-        """The candidate angle a whose crop, turned by -a, Y-Net finds most likely to be at bin 0."""
+    def _sampled(self, rgb: np.ndarray, obj: DetectedObject, point: Point) -> float:
+        """The candidate angle a whose crop, turned by -a, Y-Net finds most likely to be at bin 0 (every
+        candidate's crop in one batch, as Y-Net's own crops are)."""
         candidates = np.arange(0.0, 180.0, self.options.sampling_step)
-        scores = [
-            float(self._y_logits(rgb, [self._y_matrix(obj, u, v, -a)]).softmax(1)[0, 0]) for a in candidates
-        ]
+        crops = [self._y_matrix(obj, point, -a) for a in candidates]
+        scores = self._y_logits(rgb, crops).softmax(1)[:, 0].cpu().numpy()
         return float(np.deg2rad(candidates[int(np.argmax(scores))]))
 
     def _finish(self, objects, points, angles, depth, K, pose) -> list[PlanarGrasp]:
@@ -292,6 +337,7 @@ class Cascade:
                 np.asarray(K, np.float64), np.asarray(pose, np.float64), depth.shape[1], depth.shape[0]
             )
         grasps = []
+        self.candidates = [ranked(pts, options) for pts, options in zip(points, angles, strict=True)]
         for k, (obj, pts, options) in enumerate(zip(objects, points, angles, strict=True)):
             g = self.choose(obj, pts, options, depth, focal)
             g.extra.update(object=k, detector_score=obj.score)
@@ -310,23 +356,40 @@ class Cascade:
     ) -> PlanarGrasp:
         """The object's best candidate by Q times the angle's p whose fingers are clear (with collision_check;
         the best one if none is); Q stays the point's own score."""
-        ranked = sorted(
-            (
-                (q * p, u, v, q, theta)
-                for (u, v, q), angles in zip(pts, options, strict=True)
-                for theta, p in angles
-            ),
-            key=lambda c: -c[0],
-        )
+        jaw_ratio = float(self.q_conv.get("jaw_ratio", JAW_RATIO))
         best: PlanarGrasp | None = None
-        for tried, (_, u, v, q, theta) in enumerate(ranked, 1):
-            g = complete(u, v, theta, obj.mask, depth, focal, quality=q)
+        for tried, (_, u, v, q, theta, opening) in enumerate(ranked(pts, options), 1):
+            g = complete(u, v, theta, obj.mask, depth, focal, quality=q, opening=opening, jaw_ratio=jaw_ratio)
             g.extra.update(clear=fingers_clear(g, depth, focal), tried=tried)
             if g.extra["clear"] or not self.options.collision_check:
                 return g
             if best is None:
                 best = g
         return best
+
+
+def ranked(
+    pts: list[Point], options: list[list[Mode]]
+) -> list[tuple[float, float, float, float, float, float]]:
+    """An object's candidates (score = Q x p, u, v, Q, theta, opening px), the best first."""
+    found = (
+        (q * p, u, v, q, theta, opening)
+        for (u, v, q, opening), angles in zip(pts, options, strict=True)
+        for theta, p in angles
+    )
+    return sorted(found, key=lambda c: -c[0])
+
+
+def check_height_rule(bundle: Bundle, networks: tuple[str, ...]) -> None:
+    """Refuse a bundle whose networks read another height channel than this graspkit makes."""
+    for name in networks:
+        rule = bundle.conventions(name).get("height_rule")
+        if rule != HEIGHT_RULE:
+            raise GraspDataError(
+                f"the {name} network was trained on another height channel ({rule or 'the median rule'}) than "
+                f"this graspkit makes ({HEIGHT_RULE}); retrain it (docs/geometry.md)",
+                bundle.path,
+            )
 
 
 def angle_modes(probs: np.ndarray, count: int, spacing: int = 15, window: int = 7) -> list[Mode]:

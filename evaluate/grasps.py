@@ -4,8 +4,11 @@ The cascade, the baselines and the peers all finish their grasps here, with the 
 used for the training labels (graspdata.sim.labels): the centre moves to the middle of the object's chord along
 the closing axis under a finger band; the opening is that chord plus the gripper margin (capped at the
 stroke); the fingertips reach `grasp_depth` below the highest point between the fingers, and stay above the
-surface the object stands on. Without a metric camera (Cornell, Jacquard: K unknown) the margin is a fifth of
-the chord, the jaw half the opening, and the depth the one seen at the centre.
+surface the object stands on. Without a metric camera (Cornell, Jacquard: K unknown) every length is in
+pixels: the opening is the one the method measured or learned (the cascade: Q-Net's opening channel; else
+1.2 times the chord), the jaw `jaw_ratio` times it (the cascade: the median of its training grasps), and the
+depth rule is the same (depths stay metric). The finger check then takes the image's scale from the jaw,
+which stands for the finger's width (FINGER_WIDTH).
 """
 
 from __future__ import annotations
@@ -25,6 +28,8 @@ CLEARANCE = 0.003  # m: a footprint pixel this far above a part's lowest face bl
 BLOCKED = 0.02  # a part is blocked when this fraction of its footprint's seen pixels is above it
 MARGIN = 0.003  # m each footprint is grown by on every side
 PALM = (0.11, 0.04, 0.05)  # m: the palm's length along the closing axis, its width, its height over the tips
+CHORD_OPENING = 1.2  # without K and without a measured opening: the opening is this times the chord
+JAW_RATIO = 0.5  # without K: jaw / opening unless the method knows better (GG-CNN's and GR-ConvNet's rule)
 
 
 @dataclass
@@ -98,23 +103,37 @@ def complete(
     depth: np.ndarray,
     focal: float | None,
     quality: float = 1.0,
+    opening: float | None = None,
+    jaw_ratio: float = JAW_RATIO,
 ) -> PlanarGrasp:
-    """The whole grasp at (u, v, theta) on the object `mask`, from the (noisy, NaN-holed) depth image."""
+    """The whole grasp at (u, v, theta) on the object `mask`, from the (noisy, NaN-holed) depth image.
+
+    With a focal length the opening follows the labeller's metric rule; without one it is `opening` (px, when
+    the method gives one) or CHORD_OPENING times the chord, and the jaw is `jaw_ratio` times it."""
     at = depth[round(v), round(u)]
-    centre = float(at) if np.isfinite(at) else None
     seen = depth[mask & np.isfinite(depth)]
-    near = float(np.percentile(seen, 5)) if seen.size else float(centre or 0.5)
-    jaw = FINGER_WIDTH * focal / near if focal else None
-    cu, cv, chord = span(mask, u, v, theta, jaw if jaw else max(2.0, 0.1 * mask.sum() ** 0.5))
-    if not focal:
-        opening = chord * 1.2
-        return PlanarGrasp(cu, cv, theta, opening, opening / 2, float(centre or near), quality)
-    band = _band_depths(mask, depth, (cu, cv, theta, chord, jaw))
-    top = float(np.percentile(band, 5)) if band.size else near
+    near = float(np.percentile(seen, 5)) if seen.size else float(at) if np.isfinite(at) else 0.5
+    band = FINGER_WIDTH * focal / near if focal else max(2.0, 0.1 * mask.sum() ** 0.5)
+    cu, cv, chord = span(mask, u, v, theta, band)
+    if focal:
+        jaw = band
+    else:
+        pixels = opening if opening is not None and np.isfinite(opening) and opening > 0 else None
+        opening = pixels or chord * CHORD_OPENING
+        jaw = opening * jaw_ratio
+    depths = _band_depths(mask, depth, (cu, cv, theta, chord, jaw))
+    top = float(np.percentile(depths, 5)) if depths.size else near
     surface = surface_depth(mask, depth)
     tcp = min(top + LABELS.grasp_depth, surface - LABELS.table_clearance) if np.isfinite(surface) else top
+    if not focal:
+        return PlanarGrasp(cu, cv, theta, opening, jaw, tcp, quality)
     opening_m = min(chord * top / focal + LABELS.margin, STROKE)
     return PlanarGrasp(cu, cv, theta, opening_m * focal / top, jaw, tcp, quality, opening_m=opening_m)
+
+
+def pixels_per_metre(grasp: PlanarGrasp, focal: float | None) -> float:
+    """The image's scale at the grasp: focal / depth with a metric camera, else the jaw as a finger's width."""
+    return focal / grasp.depth if focal else grasp.jaw / FINGER_WIDTH
 
 
 def _box(grasp: PlanarGrasp, per_m: float, along: tuple[float, float], across: float) -> np.ndarray:
@@ -132,11 +151,11 @@ def _samples(length_px: float) -> int:
     return int(np.ceil(2 * length_px)) + 1
 
 
-def footprints(grasp: PlanarGrasp, focal: float) -> list[tuple[np.ndarray, float]]:
+def footprints(grasp: PlanarGrasp, focal: float | None) -> list[tuple[np.ndarray, float]]:
     """(pixel grid, height of its lowest face above the fingertips in m) of each open finger (FINGER_THICKNESS
     outside either end of the opening, the jaw across) and of the palm, each grown by MARGIN, scaled at the
-    fingertip depth."""
-    per_m = focal / grasp.depth
+    fingertip depth (or by the jaw without a metric camera: pixels_per_metre)."""
+    per_m = pixels_per_metre(grasp, focal)
     half = (grasp.opening_m if grasp.opening_m is not None else grasp.opening / per_m) / 2
     finger = (half - MARGIN, half + FINGER_THICKNESS + MARGIN)
     jaw, palm = FINGER_WIDTH / 2 + MARGIN, (PALM[0] / 2 + MARGIN, PALM[1] / 2 + MARGIN)
@@ -150,8 +169,8 @@ def footprints(grasp: PlanarGrasp, focal: float) -> list[tuple[np.ndarray, float
 def fingers_clear(grasp: PlanarGrasp, depth: np.ndarray, focal: float | None) -> bool:
     """Whether the open gripper can come down to the grasp: for each finger and the palm, at most BLOCKED of
     the seen pixels of its footprint are more than CLEARANCE above its lowest face (a depth-image collision
-    check; always True without a metric camera)."""
-    if not focal:
+    check, in the image's scale: pixels_per_metre)."""
+    if not (np.isfinite(grasp.depth) and grasp.jaw > 0):
         return True
     h, w = depth.shape
     for points, lift in footprints(grasp, focal):

@@ -16,6 +16,8 @@ from train.bundle import Bundle
 
 
 class Predictor(Protocol):
+    """A method over one sample's arrays (evaluate.predict.sample_arrays: the file's fields and depth_kind)."""
+
     name: str
     options: dict
 
@@ -38,6 +40,7 @@ class CascadePredictor:
             pose=arrays.get("camera_pose"),
             instance_mask=arrays.get("instance_mask"),
             filled=arrays.get("depth_filled"),
+            depth_kind=str(arrays.get("depth_kind", "camera_z")),
         )
         return grasps[:top]
 
@@ -55,6 +58,7 @@ class PeerPredictor:
             K=arrays.get("camera_K"),
             top=top,
             filled=arrays.get("depth_filled"),
+            depth_kind=str(arrays.get("depth_kind", "camera_z")),
         )
 
 

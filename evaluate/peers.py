@@ -14,11 +14,12 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from evaluate.cascade import Stopwatch, hole_filled
+from evaluate.cascade import Stopwatch, check_height_rule, hole_filled
 from evaluate.grasps import LABELS, PlanarGrasp, surface_of_window
 from graspdata.sim.gripper import STROKE
 from train.bundle import Bundle
 from train.data.generative import generative_input
+from train.data.height import height_image, image_support
 from train.models.decode import decode_maps
 
 PAD = 8
@@ -34,6 +35,8 @@ class Peer:
         self.device = torch.device(device)
         self.net = bundle.model(self.name, self.device)
         self.conv = bundle.conventions(self.name)
+        if self.conv["input"] != "rgb":
+            check_height_rule(bundle, (self.name,))
         self.watch = Stopwatch()
 
     @classmethod
@@ -41,12 +44,12 @@ class Peer:
         return cls(Bundle(path), device)
 
     @torch.no_grad()
-    def maps(self, rgb: np.ndarray, filled: np.ndarray) -> list[np.ndarray]:
-        """The four (H, W) output maps for one image."""
+    def maps(self, rgb: np.ndarray, filled: np.ndarray, height: np.ndarray | None = None) -> list[np.ndarray]:
+        """The four (H, W) output maps for one image (`height`: its height map, m; from `filled` if None)."""
         kind = self.conv["input"]
-        x = generative_input(
-            rgb if kind in ("rgb", "rgbd") else None, filled if kind in ("depth", "rgbd") else None
-        )
+        if kind in ("depth", "rgbd") and height is None:
+            height = height_image(image_support(filled), filled)
+        x = generative_input(rgb if kind in ("rgb", "rgbd") else None, height if kind != "rgb" else None)
         h, w = x.shape[1:]
         x = F.pad(x[None], (0, -w % PAD, 0, -h % PAD), mode="replicate")
         return [m[0, 0, :h, :w].float().cpu().numpy() for m in self.net(x.to(self.device))]
@@ -58,13 +61,15 @@ class Peer:
         K: np.ndarray | None = None,
         top: int = 1,
         filled: np.ndarray | None = None,
+        depth_kind: str = "camera_z",
     ) -> list[PlanarGrasp]:
         """Up to `top` grasps, best first; with K their fingertip depth and metric opening."""
         self.watch = Stopwatch()
         with self.watch.stage("preprocess"):
             filled = hole_filled(depth) if filled is None else filled
+            height = height_image(image_support(depth, K, depth_kind), filled)
         with self.watch.stage("network"):
-            maps = self.maps(rgb, filled)
+            maps = self.maps(rgb, filled, height)
         c = self.conv
         with self.watch.stage("postprocess"):
             rects, scores = decode_maps(

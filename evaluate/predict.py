@@ -18,8 +18,15 @@ from train.bundle import Bundle
 FIELDS = ("rgb", "depth", "depth_filled", "camera_K", "camera_pose", "instance_mask")
 
 
-def check_size(model: str | Path, data: GraspFile) -> None:
-    """Warn when the file's images differ in size from those the bundle was trained on."""
+def sample_arrays(data: GraspFile, i: int) -> dict:
+    """What a predictor reads of sample i: the FIELDS, and the file's depth_kind (camera_z or range)."""
+    return {**data.read(i, FIELDS), "depth_kind": str(data.attrs.get("depth_kind", "camera_z"))}
+
+
+def check_size(model: str | Path | None, data: GraspFile) -> None:
+    """Warn when the file's images differ in size from those the bundle was trained on (no bundle: nothing)."""
+    if model is None:
+        return
     seen = set()
     bundle = Bundle(model)
     for name in bundle.networks:
@@ -38,7 +45,7 @@ def check_size(model: str | Path, data: GraspFile) -> None:
 
 def predict(
     predictor: Predictor,
-    model: str | Path,
+    model: str | Path | None,
     data: GraspFile,
     out: Path,
     split: str = "",
@@ -47,16 +54,17 @@ def predict(
     timings: list[float] | None = None,
 ) -> Path:
     """Predictions of `predictor` for the samples of `split` (all when empty), best `top` per sample; the
-    milliseconds of each call are appended to `timings` when given."""
+    milliseconds of each call are appended to `timings` when given. `model`: the bundle the predictor runs
+    (None for a baseline that needs none)."""
     indices = split_indices(data, split) if split else np.arange(len(data))
     check_size(model, data)
-    attrs = {"model": str(model), "model_name": predictor.name, "data": str(data.path), "split": split,
+    attrs = {"model": "" if model is None else str(model), "model_name": predictor.name, "data": str(data.path), "split": split,
              "options": {**predictor.options, "top": top}}  # fmt: skip
     with PredictionWriter(out, attrs) as writer:
         for i in tqdm(
             indices.tolist(), desc=f"predict {predictor.name}", unit="sample", disable=not progress
         ):
-            arrays = data.read(i, FIELDS)
+            arrays = sample_arrays(data, i)
             start = time.perf_counter()
             grasps = predictor(arrays, top)
             if timings is not None:

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from evaluate.predict import FIELDS
+from evaluate.predict import sample_arrays
 from evaluate.speed import measure
 from graspdata.atomic import write_text
 from graspdata.format import GraspFile
@@ -56,7 +56,7 @@ def simulated_images(n: int, seed: int = 0) -> list[dict[str, np.ndarray]]:
 
 def file_images(path: Path, n: int) -> list[dict[str, np.ndarray]]:
     with GraspFile(path) as f:
-        return [f.read(i, FIELDS) for i in range(min(n, len(f)))]
+        return [sample_arrays(f, i) for i in range(min(n, len(f)))]
 
 
 def run(args: argparse.Namespace) -> int:

@@ -9,7 +9,7 @@ import numpy as np
 from tqdm import tqdm
 
 from evaluate.baselines import MaskBaseline
-from evaluate.predict import FIELDS
+from evaluate.predict import sample_arrays
 from evaluate.predictions import Predictions
 from evaluate.rectmetric import read_truth, score, split_indices
 from graspdata.format import GraspFile, mask_method
@@ -30,7 +30,7 @@ def predictions(kind: str, data: GraspFile, indices: np.ndarray, top: int, progr
     baseline, ids = MaskBaseline(kind), data.ids
     params, scores, offsets = [], [], [0]
     for i in tqdm(indices.tolist(), desc=f"baseline {kind}", unit="sample", disable=not progress):
-        grasps = baseline(data.read(i, FIELDS), top)
+        grasps = baseline(sample_arrays(data, i), top)
         params += [g.params for g in grasps]
         scores += [g.quality for g in grasps]
         offsets.append(offsets[-1] + len(grasps))

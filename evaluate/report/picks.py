@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from evaluate.cascade import Cascade
-from evaluate.predict import FIELDS
+from evaluate.predict import sample_arrays
 from evaluate.predictions import Predictions
 from evaluate.rectiou import batch_polygon_iou
 from evaluate.rectmetric import Truth, correct, read_truth
@@ -69,7 +69,7 @@ def panels(pred: Predictions, data: GraspFile, chosen: list[Outcome], cascade: C
     where = {s: k for k, s in enumerate(pred.sample_id)}
     out = []
     for o in chosen:
-        arrays = data.read(o.index, FIELDS)
+        arrays = sample_arrays(data, o.index)
         k = where.get(o.sample_id)
         params = pred.grasps(k)[0] if k is not None else np.zeros((0, 5), np.float32)
         lo, count = truth.start[o.index], truth.count[o.index]

@@ -20,7 +20,7 @@ from evaluate.cascade import Cascade, CascadeOptions
 @dataclass
 class QMaps:
     maps: list[tuple[np.ndarray, np.ndarray]]  # (quality map in the crop frame, 2x3 image -> crop matrix)
-    points: list[tuple[float, float, float]]  # (u, v, Q) chosen per object, image pixels
+    points: list[tuple[float, float, float, float]]  # (u, v, Q, opening px) chosen per object, image pixels
 
 
 def cascade_options(options: Any) -> CascadeOptions:
@@ -33,7 +33,12 @@ def cascade_options(options: Any) -> CascadeOptions:
 @torch.no_grad()
 def qmaps(cascade: Cascade, arrays: dict[str, np.ndarray]) -> QMaps:
     """The objects, heat maps and chosen points of the cascade on one sample's arrays."""
-    filled = arrays["depth_filled"]
+    filled = cascade.fit(
+        arrays["depth"],
+        arrays.get("camera_K"),
+        str(arrays.get("depth_kind", "camera_z")),
+        arrays["depth_filled"],
+    )
     objects = cascade.objects(arrays["rgb"], filled, arrays.get("instance_mask"))
     if not objects:
         return QMaps([], [])

@@ -17,6 +17,7 @@ from evaluate.grasps import (
     complete,
     fingers_clear,
     footprints,
+    pixels_per_metre,
 )
 from graspdata.masks import min_area_rect
 from graspdata.sim.gripper import FINGER_WIDTH
@@ -57,7 +58,7 @@ def test_a_block_under_one_finger_stops_the_grasp_and_only_that_one():
     assert fingers_clear(across, low, FOCAL)
 
 
-def test_missing_depth_is_ignored_and_no_camera_means_no_check():
+def test_missing_depth_is_ignored_and_without_a_camera_the_jaw_gives_the_scale():
     mask, depth = _bar_scene()
     holes = depth.copy()
     holes[30:52, 70:90] = np.nan
@@ -65,7 +66,11 @@ def test_missing_depth_is_ignored_and_no_camera_means_no_check():
     assert fingers_clear(grasp, holes, FOCAL)
     blocked = depth.copy()
     blocked[30:52, 70:90] = TOP - 0.03
-    assert fingers_clear(grasp, blocked, None)
+    assert not fingers_clear(grasp, blocked, FOCAL)
+    # no K: the jaw (the finger's width in pixels) sets the scale, so the same obstacle blocks the same grasp
+    assert pixels_per_metre(grasp, None) == pytest.approx(pixels_per_metre(grasp, FOCAL), rel=0.05)
+    assert not fingers_clear(grasp, blocked, None)
+    assert fingers_clear(grasp, holes, None)
 
 
 def test_footprints_are_the_fingers_outside_the_opening_and_the_palm_above():
@@ -137,7 +142,7 @@ def _bar_object() -> tuple[DetectedObject, np.ndarray, np.ndarray]:
 
 def test_the_best_candidate_whose_fingers_are_clear_is_chosen(bar_cascade):
     obj, _, blocked = _bar_object()
-    points = [(79.5, 59.5, 0.8)]
+    points = [(79.5, 59.5, 0.8, np.nan)]
     options = [[(np.pi / 2, 0.6), (0.0, 0.3)]]  # across the bar is likelier, but a block is in the way
     g = bar_cascade.choose(obj, points, options, blocked, FOCAL)
     assert g.theta == 0.0 and g.extra["clear"] and g.extra["tried"] == 2 and g.quality == 0.8
@@ -145,7 +150,7 @@ def test_the_best_candidate_whose_fingers_are_clear_is_chosen(bar_cascade):
 
 def test_without_the_check_or_a_clear_candidate_the_likeliest_is_kept(tiny):
     obj, _, blocked = _bar_object()
-    points = [(79.5, 59.5, 0.8)]
+    points = [(79.5, 59.5, 0.8, np.nan)]
     unchecked = Cascade(Bundle(tiny.bundle), "cpu", CascadeOptions(detector="oracle", collision_check=False))
     g = unchecked.choose(obj, points, [[(np.pi / 2, 0.6), (0.0, 0.3)]], blocked, FOCAL)
     assert g.theta == pytest.approx(np.pi / 2) and not g.extra["clear"] and g.extra["tried"] == 1
@@ -156,7 +161,7 @@ def test_without_the_check_or_a_clear_candidate_the_likeliest_is_kept(tiny):
 
 def test_candidates_rank_by_q_times_the_angles_mass(bar_cascade):
     obj, depth, _ = _bar_object()
-    points = [(79.5, 59.5, 0.5), (70.5, 59.5, 0.9)]
+    points = [(79.5, 59.5, 0.5, np.nan), (70.5, 59.5, 0.9, np.nan)]
     options = [[(0.0, 0.9)], [(np.pi / 2, 0.4)]]  # 0.45 against 0.36
     g = bar_cascade.choose(obj, points, options, depth, FOCAL)
     assert g.theta == 0.0 and g.quality == 0.5 and g.extra["tried"] == 1
@@ -175,7 +180,7 @@ def test_q_net_peaks_are_spaced_and_the_first_is_the_best_point(tiny):
     for k, points in enumerate(found):
         assert 1 <= len(points) <= 4
         _, matrix = cascade.heatmaps[k]
-        crop = [matrix @ np.array([u, v, 1.0]) for u, v, _ in points]
+        crop = [matrix @ np.array([u, v, 1.0]) for u, v, *_ in points]
         for i in range(len(crop)):
             for j in range(i):
                 assert np.hypot(*(crop[i] - crop[j])) >= spacing - 1.5  # rounding of both to pixels

@@ -113,7 +113,7 @@ def test_the_point_keeps_its_margin_inside_the_mask_and_q_is_the_raw_score_there
     cascade(scene.rgb, scene.depth, instance_mask=scene.mask)
     with torch.no_grad():
         points = cascade.points(scene.depth, cascade.detected)
-    for k, (u, v, quality) in enumerate(points):
+    for k, (u, v, quality, _) in enumerate(points):
         q, matrix = cascade.heatmaps[k]
         on_mask, inner = _crop_masks(cascade, k, 4)
         assert inner.any()  # both objects are wide enough for the margin
@@ -127,7 +127,7 @@ def test_the_centre_point_is_the_rectangle_centre(tiny, scene):
     grasps = cascade(scene.rgb, scene.depth, instance_mask=scene.mask)
     with torch.no_grad():
         points = cascade.points(scene.depth, cascade.detected)
-    for obj, (u, v, _) in zip(cascade.detected, points, strict=True):
+    for obj, (u, v, *_) in zip(cascade.detected, points, strict=True):
         assert (u, v) == (float(obj.rect[0]), float(obj.rect[1]))
     assert cascade.detected[1].rect[:2] == pytest.approx([94.5, 44.5], abs=0.01)
     for g in grasps:  # both objects are symmetric: the chord's middle stays at the centre
@@ -173,7 +173,7 @@ def test_ynet_crops_centre_on_the_point_or_on_the_object(tiny, scene, monkeypatc
     assert q_crops == rects  # Q-Net always sees the object's crop
     with torch.no_grad():
         found = cascade.point_candidates(scene.depth, cascade.detected)
-    points = [(u, v) for pts in found for u, v, _ in pts]
+    points = [(u, v) for pts in found for u, v, *_ in pts]
     per_point = [rect for rect, pts in zip(rects, found, strict=True) for _ in pts]
     assert y_crops == (per_point if order == "object-crop" else points)
 
@@ -214,7 +214,7 @@ def test_without_pose_no_world_grasp_and_without_k_no_metric_opening(tiny, scene
 
 
 def test_each_network_runs_once_per_image_on_the_batch_of_its_objects(tiny, scene):
-    cascade = _cascade(tiny, detector="oracle")
+    cascade = _cascade(tiny, detector="oracle", peak_spacing=2)  # several peaks fit on every object
     qnet, ynet = [], []
     handles = [_count(cascade.qnet, qnet), _count(cascade.ynet, ynet)]
     cascade(scene.rgb, scene.depth, instance_mask=scene.mask)

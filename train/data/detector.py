@@ -1,7 +1,10 @@
-"""Detector samples: whole images (RGB, or RGB-D with depth as height) with one target per object instance.
+"""Detector samples: whole images (RGB, or RGB-D with the height channel) with one target per object instance.
 
-Images are resized to `image_size` with the field rules of graspdata.expand.transform (area for images,
-exact nearest for masks); instances with fewer than `min_object_pixels` pixels after resizing are dropped.
+Images are resized to fit inside the `image_size` box, their aspect ratio kept (`fit_size`; a square
+Jacquard image is never squashed to 4:3), with the field rules of graspdata.expand.transform (area for
+images, exact nearest for masks); instances with fewer than `min_object_pixels` pixels after resizing are
+dropped. The height channel is the height above the support fitted to the image's own depth
+(train.data.height), computed before any augmentation.
 Training flips left-right and up-down (each with probability 1/2, seeded by the stream position) and, with
 `rotate90`, turns the image by a quarter turn with probability 1/2 (a camera looking down sees a scene the
 same way at any turn).
@@ -17,24 +20,35 @@ from torch.utils.data import Dataset
 from torchvision.ops import masks_to_boxes
 
 from graspdata.expand.transform import shrink
-from train.data.reader import Reader, height_tensor
+from train.data.height import HEIGHT_SCALE, height_image, height_tensor
+from train.data.reader import Reader
 
-DETECTOR_HEIGHT_SCALE = 0.1  # m: the height channel is height above the image's median surface / this
+HEIGHT_CLAMP = (-1.0, 3.0)  # the detector's height channel (height / HEIGHT_SCALE) is clamped to this
 
 
-def detector_image(rgb: np.ndarray, depth: np.ndarray | None) -> torch.Tensor:
-    """(3 or 4, H, W) float input: RGB in [0, 1], then the height channel when depth is given."""
+def detector_image(rgb: np.ndarray, height: np.ndarray | None) -> torch.Tensor:
+    """(3 or 4, H, W) float input: RGB in [0, 1], then the height channel (from a height map in m) if given."""
     x = torch.from_numpy(np.ascontiguousarray(rgb)).permute(2, 0, 1).float().div_(255.0)
-    if depth is None:
+    if height is None:
         return x
-    return torch.cat([x, height_tensor(depth, DETECTOR_HEIGHT_SCALE).clamp_(-1.0, 3.0)])
+    return torch.cat([x, height_tensor(height, HEIGHT_SCALE).clamp_(*HEIGHT_CLAMP)])
 
 
-def resized(arrays: dict[str, np.ndarray], size: tuple[int, int] | None) -> dict[str, np.ndarray]:
-    """Every field resized to size (H, W) with its own filter; unchanged when size is None or equal."""
-    if not size or arrays["rgb"].shape[:2] == tuple(size):
+def fit_size(shape: tuple[int, int], box: tuple[int, int] | None) -> tuple[int, int]:
+    """(H, W) of an image of `shape` scaled to fit inside `box` (H, W), its aspect ratio kept."""
+    h, w = int(shape[0]), int(shape[1])
+    if not box:
+        return h, w
+    scale = min(box[0] / h, box[1] / w)
+    return max(1, round(h * scale)), max(1, round(w * scale))
+
+
+def resized(arrays: dict[str, np.ndarray], box: tuple[int, int] | None) -> dict[str, np.ndarray]:
+    """Every field resized to fit inside `box` (aspect kept) with its own filter; unchanged if it fits."""
+    size = fit_size(arrays["rgb"].shape[:2], box)
+    if arrays["rgb"].shape[:2] == size:
         return arrays
-    return {name: shrink(name, a, tuple(size)) for name, a in arrays.items()}
+    return {name: shrink(name, a, size) for name, a in arrays.items()}
 
 
 def instance_targets(mask: np.ndarray, min_pixels: int) -> dict[str, torch.Tensor]:
@@ -75,7 +89,9 @@ class DetectorScenes(Dataset):
         c = self.config
         f, i = (int(v) for v in self.rows[k])
         arrays = resized(self.reader.read(f, i, self.fields), c.image_size or None)
+        if "depth_filled" in arrays:
+            arrays["height"] = height_image(self.reader.support(f, i), arrays.pop("depth_filled"))
         if self.augment:
             arrays = augmented(arrays, np.random.default_rng([c.seed, position]), c.flips, c.rotate90)
-        image = detector_image(arrays["rgb"], arrays.get("depth_filled"))
+        image = detector_image(arrays["rgb"], arrays.get("height"))
         return image, instance_targets(np.ascontiguousarray(arrays["instance_mask"]), c.min_object_pixels)

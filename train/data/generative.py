@@ -16,19 +16,21 @@ import torch
 from torch.utils.data import Dataset
 
 from graspdata.expand.transform import rotation
-from train.data.reader import Reader, height_tensor, rgb_tensor
+from train.data.height import height_image, height_tensor
+from train.data.reader import Reader, rgb_tensor
 from train.models.decode import encode_maps
 
 LABELS = ("quality", "angle", "width")
 
 
-def generative_input(rgb: np.ndarray | None, depth: np.ndarray | None) -> torch.Tensor:
-    """(C, H, W): the height map (depth inputs), normalised RGB, or both (RGB-D: RGB first)."""
+def generative_input(rgb: np.ndarray | None, height: np.ndarray | None) -> torch.Tensor:
+    """(C, H, W): the height channel of a height map in m (depth inputs), normalised RGB, or both (RGB-D: RGB
+    first)."""
     parts = []
     if rgb is not None:
         parts.append(rgb_tensor(rgb))
-    if depth is not None:
-        parts.append(height_tensor(depth))
+    if height is not None:
+        parts.append(height_tensor(height))
     return torch.cat(parts)
 
 
@@ -65,10 +67,13 @@ class GenerativeCrops(Dataset):
             size = self.reader.files[f].image_size
             matrix = window_matrix(size, c.crop_size, np.random.default_rng([c.seed, position]), c)
             out = self.reader.warped(f, i, (*self.fields, *LABELS), matrix, (c.crop_size, c.crop_size))
+            height = self.reader.height_crop(f, i, out["depth_filled"], matrix) if "depth_filled" in out else None
         else:
             out = self.reader.read(f, i, (*self.fields, *LABELS))
+            filled = out.get("depth_filled")
+            height = None if filled is None else height_image(self.reader.support(f, i), filled)
         targets = encode_maps(out["quality"], out["angle"], out["width"], c.width_scale)
-        x = generative_input(out.get("rgb"), out.get("depth_filled"))
+        x = generative_input(out.get("rgb"), height)
         item = {"input": x, "targets": torch.from_numpy(np.stack(targets).astype(np.float32))}
         if not self.augment:
             item["index"] = torch.tensor(k)

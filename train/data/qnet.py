@@ -1,10 +1,13 @@
-"""Q-Net samples: hole-filled depth crops of objects with the quality label over the same crop.
+"""Q-Net samples: height crops of objects with the quality label (and the opening label) over the same crop.
 
 An item is one object (an instance with at least one positive grasp). Its crop is the square around the
 centre of the object's minimum-area rectangle, `crop_margin` times the rectangle's long side (at least
 `crop_min` px), resized to crop_size; training rotates it by a random angle and jitters the centre. The input is
-the height above the crop's median surface (metres / HEIGHT_SCALE), with the object's mask as a second channel
-when `inputs` is depth+mask. The cascade cuts the same crop around a detected object's rectangle at inference.
+the height above the support fitted to the whole image (train.data.height; metres / HEIGHT_SCALE), with the
+object's mask as a second channel when `inputs` is depth+mask. With `opening_head`, the target also holds the
+opening of the grasp covering each pixel as a fraction of the crop's side (0 where no grasp covers it), so
+the opening scales with the object like the crop. The cascade cuts the same crop around a detected object's
+rectangle at inference.
 """
 
 from __future__ import annotations
@@ -15,10 +18,11 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from train.data.reader import Reader, crop_matrix, height_tensor
+from train.data.height import height_tensor
+from train.data.reader import Reader, crop_matrix
 
 VAL_STREAM = 1 << 40
-FIELDS = ("depth_filled", "instance_mask", "quality")
+FIELDS = ("depth_filled", "instance_mask", "quality", "width")
 
 
 def object_crop_side(rect: np.ndarray, margin: float, minimum: float) -> float:
@@ -26,12 +30,12 @@ def object_crop_side(rect: np.ndarray, margin: float, minimum: float) -> float:
     return max(float(max(rect[3], rect[4])) * margin, float(minimum))
 
 
-def qnet_input(depth: np.ndarray, mask: np.ndarray | None) -> torch.Tensor:
-    """(C, S, S): the height map, and the object mask when given."""
-    height = height_tensor(depth)
+def qnet_input(height: np.ndarray, mask: np.ndarray | None) -> torch.Tensor:
+    """(C, S, S): the height channel of a crop's heights (m), and the object mask when given."""
+    channel = height_tensor(height)
     if mask is None:
-        return height
-    return torch.cat([height, torch.from_numpy(mask.astype(np.float32))[None]])
+        return channel
+    return torch.cat([channel, torch.from_numpy(mask.astype(np.float32))[None]])
 
 
 class QNetCrops(Dataset):
@@ -55,9 +59,11 @@ class QNetCrops(Dataset):
         matrix = crop_matrix(rect[0] + shift[0], rect[1] + shift[1], side, c.crop_size, angle)
         out = self.reader.warped(f, i, FIELDS, matrix, (c.crop_size, c.crop_size))
         mask = out["instance_mask"] == instance
-        x = qnet_input(out["depth_filled"], mask if c.inputs == "depth+mask" else None)
+        height = self.reader.height_crop(f, i, out["depth_filled"], matrix)
+        x = qnet_input(height, mask if c.inputs == "depth+mask" else None)
         return {
             "input": x,
             "quality": torch.from_numpy(out["quality"].astype(np.float32))[None],
+            "opening": torch.from_numpy(out["width"].astype(np.float32) / c.crop_size)[None],
             "mask": torch.from_numpy(mask),
         }

@@ -1,4 +1,4 @@
-"""Reading training inputs from unified files: crops through affine maps, object rectangles, normalisation.
+"""Reading training inputs from unified files: crops through affine maps, object rectangles, supports, RGB.
 
 Crops come from `GraspFile.read_warped`, which renders them with the rules of `graspdata expand` and caches the
 last decoded images per process, so an on-the-fly crop equals the expanded one and many crops of one image
@@ -18,21 +18,39 @@ from graspdata.expand.transform import centre_of, rotation
 from graspdata.format import GraspFile
 from graspdata.masks import min_area_rect
 from graspdata.sample import Grasps
+from graspdata.support import Support
+from train.data.height import crop_height, image_support
 
 RGB_MEAN, RGB_STD = 0.5, 0.25  # rgb / 255 is normalised as (x - mean) / std
-HEIGHT_SCALE = 0.1  # m: height above the crop's median surface is divided by this
 _RECTS = 4096  # object rectangles remembered per process
+_SUPPORTS = 4096  # fitted supports remembered per process
 
 
 class Reader:
-    """The files of a run, with the minimum-area rectangles of their objects remembered per process."""
+    """The files of a run, with the minimum-area rectangles of their objects and the supports of their images
+    remembered per process."""
 
     def __init__(self, files: Sequence[GraspFile]):
         self.files = list(files)
         self._rects: dict[tuple[int, int, int], np.ndarray | None] = {}
+        self._supports: dict[tuple[int, int], Support | None] = {}
 
     def __getstate__(self) -> dict[str, Any]:
-        return {"files": self.files, "_rects": {}}
+        return {"files": self.files, "_rects": {}, "_supports": {}}
+
+    def support(self, f: int, i: int) -> Support | None:
+        """The support fitted to sample i's captured depth (train.data.height), None if it has too little."""
+        key = (f, i)
+        if key not in self._supports:
+            if len(self._supports) >= _SUPPORTS:
+                self._supports.clear()
+            a = self.read(f, i, ("depth", "camera_K"))
+            self._supports[key] = image_support(a["depth"], a["camera_K"], self.files[f].attrs["depth_kind"])
+        return self._supports[key]
+
+    def height_crop(self, f: int, i: int, depth: np.ndarray, matrix: np.ndarray) -> np.ndarray:
+        """The heights (m) of a hole-filled depth crop that `matrix` cut from sample i."""
+        return crop_height(self.support(f, i), depth, matrix)
 
     def read(self, f: int, i: int, fields: Sequence[str]) -> dict[str, np.ndarray]:
         return self.files[f].read(i, tuple(fields))
@@ -70,11 +88,3 @@ def rgb_tensor(rgb: np.ndarray) -> torch.Tensor:
     x = torch.from_numpy(np.ascontiguousarray(rgb)).permute(2, 0, 1).float().div_(255.0)
     return x.sub_(RGB_MEAN).div_(RGB_STD)
 
-
-def height_tensor(depth: np.ndarray, scale: float = HEIGHT_SCALE) -> torch.Tensor:
-    """(H, W) depth (m) -> (1, H, W) height above the median surface, divided by `scale`."""
-    d = np.asarray(depth, np.float32)
-    finite = d[np.isfinite(d)]
-    ref = float(np.median(finite)) if finite.size else 0.0
-    h = np.nan_to_num((ref - d) / scale, nan=0.0, posinf=0.0, neginf=0.0)
-    return torch.from_numpy(np.ascontiguousarray(h, dtype=np.float32))[None]

@@ -42,7 +42,7 @@ def build_detector(
     fpn_channels: int = 256,
     anchor_sizes: tuple[tuple[int, ...], ...] | None = None,
     aspect_ratios: tuple[float, ...] = (0.5, 1.0, 2.0),
-    min_size: int = 800,
+    min_size: int | tuple[int, ...] = 800,
     max_size: int = 1333,
     rpn_pre_nms_top_n_train: int = 2000,
     rpn_post_nms_top_n_train: int = 2000,

@@ -14,7 +14,8 @@ from torchmetrics.detection import MeanAveragePrecision
 from graspdata.errors import GraspDataError
 from graspdata.format import mask_method
 from train.config import RunConfig
-from train.data.detector import DETECTOR_HEIGHT_SCALE, DetectorScenes
+from train.data.detector import HEIGHT_CLAMP, DetectorScenes
+from train.data.height import HEIGHT_RULE, HEIGHT_SCALE
 from train.data.items import samples_of
 from train.data.reader import Reader
 from train.models.detector import build_detector
@@ -46,6 +47,7 @@ class DetectorConfig(RunConfig):
     weights: str = ""
     flips: bool = True
     rotate90: bool = False
+    train_scales: list[float] = field(default_factory=list)
     min_object_pixels: int = 20
     mask_threshold: float = 0.5
     batch_size: int = 2
@@ -56,6 +58,16 @@ class DetectorConfig(RunConfig):
         "norm": ("batch", "group"),
         "backbone": ("resnet50_fpn", "resnet18_fpn", "resnet34_fpn", "mobilenet_v3_fpn"),
     }
+
+
+def input_sizes(box: list[int], scales: list[float]) -> tuple[tuple[int, ...], int]:
+    """torchvision's (min_size, max_size) for images fitted to `box`: at each training step the short side is
+    drawn from box x scales (multi-scale training); evaluation uses the box itself (the last min_size)."""
+    if not box:
+        return (800,), 1333
+    short, long = min(box), max(box)
+    sizes = tuple(round(short * s) for s in scales if s != 1.0)
+    return (*sizes, short), round(long * max([1.0, *scales]))
 
 
 def to_device(images, targets, device):
@@ -73,7 +85,7 @@ class DetectorTask(Task):
 
     def model(self) -> nn.Module:
         c = self.config
-        size = c.image_size or None
+        min_size, max_size = input_sizes(c.image_size, c.train_scales)
         return build_detector(
             c.backbone,
             in_channels=4 if c.input == "rgbd" else 3,
@@ -82,8 +94,8 @@ class DetectorTask(Task):
             returned_layers=tuple(c.returned_layers) or None,
             fpn_channels=c.fpn_channels,
             anchor_sizes=tuple(tuple(a) for a in c.anchor_sizes) or None,
-            min_size=min(size) if size else 800,
-            max_size=max(size) if size else 1333,
+            min_size=min_size,
+            max_size=max_size,
             rpn_pre_nms_top_n_train=c.rpn_pre_nms_top_n_train,
             rpn_post_nms_top_n_train=c.rpn_post_nms_top_n_train,
             rpn_pre_nms_top_n_test=c.rpn_pre_nms_top_n_test,
@@ -143,9 +155,11 @@ class DetectorTask(Task):
         return {
             "input": c.input,
             "image_size": list(c.image_size),
+            "resize": "fit inside image_size, aspect ratio kept",
             "rgb": "rgb / 255",
-            "height": f"median depth of the image minus depth_filled, divided by {DETECTOR_HEIGHT_SCALE} m, "
-            "clamped to [-1, 3]",
+            "height": f"height above the support fitted to the depth (graspdata.support), divided by "
+            f"{HEIGHT_SCALE} m, clamped to [{HEIGHT_CLAMP[0]:g}, {HEIGHT_CLAMP[1]:g}]",
+            "height_rule": HEIGHT_RULE,
             "mask_threshold": c.mask_threshold,
             "classes": ["background", "object"],
         }

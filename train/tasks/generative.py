@@ -18,8 +18,9 @@ from torch import nn
 from graspdata.geometry import rect_match
 from train.config import RunConfig
 from train.data.generative import GenerativeCrops
+from train.data.height import HEIGHT_RULE, HEIGHT_SCALE
 from train.data.items import samples_of
-from train.data.reader import HEIGHT_SCALE, RGB_MEAN, RGB_STD, Reader
+from train.data.reader import RGB_MEAN, RGB_STD, Reader
 from train.models.decode import decode_maps
 from train.models.ggcnn2 import GGCNN2
 from train.models.grconvnet import GRConvNet
@@ -119,7 +120,9 @@ class GenerativeTask(Task):
             "input": c.input,
             "rgb_mean": RGB_MEAN,
             "rgb_std": RGB_STD,
-            "height": f"median depth of the image minus depth_filled, divided by {HEIGHT_SCALE} m",
+            "height": f"height above the support fitted to the depth (graspdata.support), divided by "
+            f"{HEIGHT_SCALE} m",
+            "height_rule": HEIGHT_RULE,
             "width_scale": c.width_scale,
             "crop_size": c.crop_size,
             "min_distance": c.min_distance,
