@@ -145,7 +145,7 @@ def _add(name: str, run: RunDir, folder: Path, which: str) -> dict[str, Any]:
     state, info = _weights_of(run, which)
     weights = f"{net}.safetensors"
     save_file({k: v.contiguous() for k, v in state.items()}, str(folder / weights), metadata={"net": net})
-    conventions = task_class(net)(config).conventions()
+    conventions = {**task_class(net)(config).conventions(), **run.summary().get("conventions", {})}
     return {"net": net, "weights": weights, "config": config.to_dict(), "conventions": conventions,
             "run": str(run.path), "summary": run.summary(), **info}  # fmt: skip
 

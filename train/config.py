@@ -50,6 +50,9 @@ class RunConfig:
     split: str = ""
     val_data: list[str] = field(default_factory=list)
     val_split: str = ""
+    extra_data: list[str] = field(default_factory=list)
+    val_fold: bool = True
+    init: str = ""
     device: str = "auto"
     amp: bool = True
     cpu_amp: bool = False
@@ -76,6 +79,11 @@ class RunConfig:
         for key in ("workers", "warmup_steps", "early_stop", "val_limit", "threads", "checkpoint_every"):
             if getattr(self, key) < 0:
                 raise ConfigError(f"{key}: must be >= 0, not {getattr(self, key)}")
+        if not self.val_fold and (self.keep_best or self.early_stop):
+            raise ConfigError(
+                "val_fold: false validates on the training part, which must decide nothing: set keep_best=false "
+                "and early_stop=0"
+            )
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

@@ -323,6 +323,7 @@ class Trainer:
                 "best_step": s.best_step,
                 "last_val": s.last_val,
                 "data": self._data_record(),
+                "conventions": self.task.conventions(),
             }
         )
 

@@ -13,6 +13,7 @@ from train import checkpoint, distributed
 from train.config import ConfigError, RunConfig, build
 from train.data.sources import select
 from train.engine import Trainer
+from train.initial import initialise
 from train.runs import RunDir
 from train.tasks import task_class
 
@@ -34,9 +35,19 @@ def train(
     try:
         _check_batch(config, dist.world)
         _threads(config, device)
-        task = task_class(net)(config, select(config.data, config.split, config.val_data, config.val_split))
+        selection = select(
+            config.data,
+            config.split,
+            config.val_data,
+            config.val_split,
+            extra=config.extra_data,
+            val_fold=config.val_fold,
+        )
+        task = task_class(net)(config, selection)
         trainer = Trainer(task, device, dist)
         if saved is None:
+            if config.init:
+                initialise(trainer.net, net, config.init)
             run = _create(out, net, config, origin or "", dist)
         else:
             trainer.resume(saved)

@@ -4,8 +4,11 @@
 - parts train, val, test: used as they are;
 - parts train, test: val is carved from train (every tenth source group of a fixed permutation, seed 0);
 - folds fold0..foldK-1: `NAME/foldI` makes fold I the test part and the next fold (I+1 mod K) the val part; the
-  other folds train. `NAME` alone means `NAME/fold0`.
-The test part is never read by training (docs/train.md).
+  other folds train. `NAME` alone means `NAME/fold0`. With `val_fold=False` (cross-validation without model
+  selection) every fold but the test fold trains, and validation reads the training part (a training-fit
+  figure that decides nothing: keep_best must be off).
+The test part is never read by training (docs/train.md). `extra_data`: files of which every sample trains,
+next to the split's training part (for example simulated scenes beside a real dataset's folds).
 
 With `val_data` (files that validate, e.g. scenes of held-out objects), training uses every sample of `data`
 (or the train part of `split`, when given) and validation every sample of `val_data` (or the part
@@ -71,18 +74,36 @@ def select(
     val_entries: list[str] | None = None,
     val_split: str = "",
     registry: Path = DEFAULT_REGISTRY,
+    extra: list[str] | None = None,
+    val_fold: bool = True,
 ) -> Selection:
     """Open the files and resolve `split` (NAME or NAME/PART) in each, or train on `entries` and validate on
-    `val_entries`."""
+    `val_entries`; every sample of the `extra` files trains as well."""
     files = [GraspFile(p) for p in resolve_paths(entries, registry)]
     if val_entries:
-        return _train_val(
+        selection = _train_val(
             files, split, [GraspFile(p) for p in resolve_paths(val_entries, registry)], val_split
         )
-    name, _, fold = split.partition("/")
-    per_file = [_parts(f, name, fold) for f in files]
-    label = split or next(iter(files[0].splits()), "")
-    return Selection(files, {p: [parts[p] for parts in per_file] for p in PARTS}, label)
+    else:
+        name, _, fold = split.partition("/")
+        per_file = [_parts(f, name, fold, val_fold) for f in files]
+        label = split or next(iter(files[0].splits()), "")
+        selection = Selection(files, {p: [parts[p] for parts in per_file] for p in PARTS}, label)
+    return with_extra(selection, [GraspFile(p) for p in resolve_paths(extra, registry)] if extra else [])
+
+
+def with_extra(selection: Selection, extra: list[GraspFile]) -> Selection:
+    """The selection with every sample of the `extra` files added to its training part."""
+    if not extra:
+        return selection
+    empty = np.zeros(0, np.int64)
+    parts = {
+        "train": [*selection.parts["train"], *(np.arange(len(f), dtype=np.int64) for f in extra)],
+        "val": [*selection.parts["val"], *[empty] * len(extra)],
+        "test": [*selection.parts["test"], *[empty] * len(extra)],
+    }
+    label = f"{selection.split} + {', '.join(f.path.name for f in extra)}"
+    return Selection([*selection.files, *extra], parts, label)
 
 
 def _train_val(files: list[GraspFile], split: str, val_files: list[GraspFile], val_split: str) -> Selection:
@@ -108,7 +129,7 @@ def _part(f: GraspFile, spec: str, default: str) -> np.ndarray:
     return np.sort(stored[name][part])
 
 
-def _parts(f: GraspFile, name: str, fold: str) -> dict[str, np.ndarray]:
+def _parts(f: GraspFile, name: str, fold: str, val_fold: bool = True) -> dict[str, np.ndarray]:
     stored = f.splits()
     if not name:
         if len(stored) != 1:
@@ -136,6 +157,9 @@ def _parts(f: GraspFile, name: str, fold: str) -> dict[str, np.ndarray]:
     test = fold or folds[0]
     if test not in parts:
         raise GraspDataError(f"split {name!r} has no part {test!r} (it has {', '.join(folds)})", f.path)
+    if not val_fold:
+        train = np.sort(np.concatenate([parts[p] for p in folds if p != test]))
+        return {"train": train, "val": train, "test": np.sort(parts[test])}
     val = folds[(folds.index(test) + 1) % len(folds)]
     train = np.sort(np.concatenate([parts[p] for p in folds if p not in (test, val)]))
     return {"train": train, "val": np.sort(parts[val]), "test": np.sort(parts[test])}

@@ -1,0 +1,58 @@
+"""Starting a run from another run's weights (the `init` key): a bundle, a run directory or a weights file.
+
+Sim pretraining, then fine-tuning on real images, is `--set init=models/cascade` (a cascade bundle gives each of
+its networks to the run of that network), `init=runs/qnet` (a run's best checkpoint, else its last) or
+`init=weights.safetensors`. The weights must fit the network exactly; what does not fit is one line.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from safetensors.torch import load_file
+from torch import Tensor, nn
+
+from graspdata.errors import GraspDataError
+from train import checkpoint
+from train.models.weights import load_weights, read_state_dict
+from train.runs import RunDir
+
+
+def initial_state(net: str, source: str | Path) -> dict[str, Tensor]:
+    """The `net` weights that `source` holds."""
+    path = Path(source)
+    if (path / "bundle.json").is_file():
+        return _from_bundle(net, path)
+    if (path / "config.yaml").is_file():
+        return _from_run(net, RunDir.open(path))
+    if path.is_file():
+        return read_state_dict(path)
+    raise GraspDataError("init: neither a bundle, a run directory nor a weights file", path)
+
+
+def initialise(model: nn.Module, net: str, source: str | Path) -> None:
+    """Load the `net` weights of `source` into `model` (strictly)."""
+    load_weights(model, initial_state(net, source), source)
+
+
+def _from_bundle(net: str, path: Path) -> dict[str, Tensor]:
+    networks = json.loads((path / "bundle.json").read_text(encoding="utf-8")).get("networks", {})
+    entry = next((e for name, e in networks.items() if name == net or e.get("net") == net), None)
+    if entry is None:
+        raise GraspDataError(f"init: the bundle has no {net} network (it has {', '.join(networks)})", path)
+    try:
+        return load_file(path / entry["weights"])
+    except (OSError, ValueError, RuntimeError) as exc:
+        raise GraspDataError(f"init: unreadable weights ({exc})", path / entry["weights"]) from None
+
+
+def _from_run(net: str, run: RunDir) -> dict[str, Tensor]:
+    trained = run.record()["net"]
+    if trained != net:
+        raise GraspDataError(f"init: this run trained {trained}, not {net}", run.path)
+    best = run.checkpoints / checkpoint.BEST
+    chosen = best if best.is_file() else run.checkpoints / checkpoint.LAST
+    if not chosen.is_file():
+        raise GraspDataError("init: the run has no checkpoint yet", run.path)
+    return checkpoint.load(chosen)["model"]
