@@ -1,17 +1,25 @@
-"""Mask baselines, scored by the same code as the models: a random grasp on each object's mask, and the mask
-heuristic (the centroid snapped to the mask, closing across the short side of its minimum-area rectangle).
+"""Baselines, scored by the same code as the models.
 
-They read the TRUE instance mask (a strong version of each: no detector errors) and finish their grasps with
-evaluate.grasps.complete, like every method. Objects are ranked by visible area (largest first) for the
-heuristic, at random for the random baseline.
+- Mask baselines: a random grasp on each object's mask, and the mask heuristic (the centroid snapped to the
+  mask, closing across the short side of its minimum-area rectangle). They read the TRUE instance mask (a strong
+  version of each: no detector errors). Objects are ranked by visible area (largest first) for the heuristic,
+  at random for the random baseline.
+- The depth heuristic needs no mask: it fits the support to the depth (train.data.height, the networks' own
+  rule), takes the components standing more than `min_height` above it, nearest the image centre first, and
+  grasps each like the mask heuristic; without K its opening is 1.2 times the rectangle's short side plus 6 px
+  and its jaw half of that. It is the floor a learned method must clear on real images.
+
+All of them finish their grasps with evaluate.grasps.complete, like every method.
 """
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from evaluate.grasps import PlanarGrasp, complete
-from graspdata.masks import mask_heuristic_grasp
+from graspdata.masks import mask_heuristic_grasp, min_area_rect
+from train.data.height import height_image, image_support
 
 BASELINES = ("random", "heuristic")
 
@@ -53,3 +61,39 @@ class MaskBaseline:
             for rank, k in enumerate(order):
                 grasps[k].quality = float(len(grasps) - rank)
         return sorted(grasps, key=lambda g: -g.quality)[:top]
+
+
+def focal_of(K: np.ndarray | None) -> float | None:
+    """The mean focal length of a camera matrix, None when it is unknown (NaN)."""
+    return float((K[0, 0] + K[1, 1]) / 2) if K is not None and np.isfinite(K).all() else None
+
+
+class DepthHeuristic:
+    """The mask-free depth heuristic as a predictor over a unified file's arrays."""
+
+    name = "depth heuristic"
+
+    def __init__(self, min_height: float = 0.008, min_pixels: int = 50):
+        self.min_height, self.min_pixels = min_height, min_pixels
+        self.options = {"masks": "none", "min_height": min_height, "min_pixels": min_pixels}
+
+    def components(self, arrays: dict) -> list[np.ndarray]:
+        """The raised components of the image, nearest the image centre first."""
+        depth, filled = arrays["depth"], arrays["depth_filled"]
+        support = image_support(depth, arrays.get("camera_K"), str(arrays.get("depth_kind", "camera_z")))
+        raised = (height_image(support, filled) > self.min_height).astype(np.uint8)
+        raised = cv2.morphologyEx(raised, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+        count, labels, stats, centres = cv2.connectedComponentsWithStats(raised, connectivity=8)
+        h, w = filled.shape
+        keep = [k for k in range(1, count) if stats[k, cv2.CC_STAT_AREA] >= self.min_pixels]
+        keep.sort(key=lambda k: float(np.hypot(centres[k, 0] - (w - 1) / 2, centres[k, 1] - (h - 1) / 2)))
+        return [labels == k for k in keep]
+
+    def __call__(self, arrays: dict, top: int) -> list[PlanarGrasp]:
+        focal = focal_of(arrays.get("camera_K"))
+        grasps = []
+        for rank, mask in enumerate(self.components(arrays)[:top]):
+            u, v, theta = mask_heuristic_grasp(mask)
+            opening = None if focal else 1.2 * float(min_area_rect(mask)[3]) + 6.0
+            grasps.append(complete(u, v, theta, mask, arrays["depth"], focal, 1.0 / (1 + rank), opening, 0.5))
+        return grasps
