@@ -1,0 +1,246 @@
+"""k-fold cross-validation, the way Cornell and Jacquard results are reported: every fold trains every method
+on the other folds and scores it on its own, and each method gets a mean +- std over the folds.
+
+For fold i of the split `{kind}-{K}fold-seed{S}` (graspdata split), each trained network runs
+`grasp-train NET --split NAME/fold{i} --set val_fold=false keep_best=false`: every other fold trains (with
+`extra_data`, e.g. simulated scenes, beside them), nothing held out chooses a checkpoint, and the last
+weights are bundled. Then every method predicts the test fold of every data file and the rectangle metric
+scores it: the trained cascade and peers, bundles given for comparison (e.g. the simulation-only cascade that
+initialised the fine-tuning), and the baselines that need no training (the depth heuristic; the mask
+heuristic on the true masks where the file has them). Each step is skipped when its output is complete, so an
+interrupted run resumes where it stopped. docs/crossval.md describes the protocol.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import subprocess
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from evaluate.baselines import DepthHeuristic, MaskBaseline
+from evaluate.models import Predictor, load_predictor
+from evaluate.predict import predict
+from evaluate.rectmetric import score_files
+from evaluate.stats import wilson_interval
+from graspdata.atomic import write_text
+from graspdata.errors import GraspDataError
+from graspdata.format import GraspFile, mask_method
+from train.bundle import CASCADE, GENERATIVE
+
+NETS = ("cascade", *GENERATIVE)
+FOLD_SETS = ("val_fold=false", "keep_best=false", "early_stop=0")
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What one cross-validation trains and scores."""
+
+    data: list[Path]
+    kind: str
+    folds: int
+    seed: int
+    nets: tuple[str, ...]
+    preset: str
+    sets: dict[str, list[str]] = field(default_factory=dict)  # network (or "" for all) -> key=value
+    init: dict[str, str] = field(default_factory=dict)  # network or "cascade" -> bundle, run or weights
+    extra: list[Path] = field(default_factory=list)
+    compare: dict[str, Path] = field(default_factory=dict)  # row name -> bundle scored without training
+    device: str = "auto"
+    quiet: bool = False
+
+    @property
+    def split(self) -> str:
+        return f"{self.kind}-{self.folds}fold-seed{self.seed}"
+
+
+def check_split(plan: Plan) -> None:
+    """Refuse data files without the plan's split, naming the command that makes it."""
+    for path in plan.data:
+        with GraspFile(path) as f:
+            parts = f.splits().get(plan.split, {})
+        if sorted(parts) != sorted(f"fold{i}" for i in range(plan.folds)):
+            raise GraspDataError(
+                f"no split {plan.split} (make it: graspdata split {path} --kind {plan.kind} --folds "
+                f"{plan.folds} --seed {plan.seed})",
+                path,
+            )
+
+
+def _sets_for(plan: Plan, net: str) -> list[str]:
+    """The --set values of one network's fold run: the protocol's, init, extra data, then the user's."""
+    values = list(FOLD_SETS)
+    source = plan.init.get(net) or (plan.init.get("cascade") if net in CASCADE else None)
+    if source:
+        values.append(f"init={source}")
+    if plan.extra:
+        values.append(f"extra_data=[{','.join(str(p) for p in plan.extra)}]")
+    return values + plan.sets.get("", []) + plan.sets.get(net, [])
+
+
+def _run(module: str, args: list[str], quiet: bool) -> None:
+    """One graspkit command in a fresh process; a failure is one line naming it."""
+    shown = {"train": "grasp-train", "evaluate": "grasp-eval"}[module]
+    if not quiet:
+        print(f"$ {shown} {' '.join(args)}", flush=True)
+    result = subprocess.run(
+        [sys.executable, "-m", module, *args], stdout=subprocess.DEVNULL if quiet else None
+    )
+    if result.returncode != 0:
+        raise GraspDataError(f"crossval: step failed (exit {result.returncode}): {shown} {' '.join(args)}")
+
+
+def _finished(run: Path) -> bool:
+    summary = run / "summary.json"
+    if not summary.is_file():
+        return False
+    record = json.loads(summary.read_text(encoding="utf-8"))
+    return record.get("step") == record.get("steps")
+
+
+def train_fold(plan: Plan, fold: int, root: Path) -> dict[str, Path]:
+    """Train and bundle every planned method on the training folds of `fold`; method -> bundle."""
+    split = f"{plan.split}/fold{fold}"
+    bundles = {}
+    for method in plan.nets:
+        networks = CASCADE if method == "cascade" else (method,)
+        for net in networks:
+            run = root / "runs" / net
+            if _finished(run):
+                continue
+            if run.exists():
+                raise GraspDataError("holds an unfinished run; remove it to train this fold again", run)
+            data = [str(p) for p in plan.data]
+            args = [net, "--preset", plan.preset, "--data", *data, "--split", split, "--out", str(run)]
+            _run("train", [*args, "--device", plan.device, "--set", *_sets_for(plan, net)], plan.quiet)
+        bundle = root / "bundles" / method
+        if not (bundle / "bundle.json").is_file():
+            runs = [f"--{n}" if method == "cascade" else "--generative" for n in networks]
+            pairs = [
+                x for flag, n in zip(runs, networks, strict=True) for x in (flag, str(root / "runs" / n))
+            ]
+            _run("train", ["bundle", *pairs, "--checkpoint", "last", "-o", str(bundle)], plan.quiet)
+        bundles[method] = bundle
+    return bundles
+
+
+def _methods(plan: Plan, bundles: dict[str, Path]) -> list[tuple[str, Path | None, Any]]:
+    """(row name, bundle or None, predictor factory) of every method scored on a fold."""
+    rows: list[tuple[str, Path | None, Any]] = [
+        (m, b, lambda b=b: load_predictor(b, device=_device(plan))) for m, b in bundles.items()
+    ]
+    rows += [(n, b, lambda b=b: load_predictor(b, device=_device(plan))) for n, b in plan.compare.items()]
+    rows.append(("depth heuristic", None, DepthHeuristic))
+    rows.append(("mask heuristic (true masks)", None, lambda: MaskBaseline("heuristic")))
+    return rows
+
+
+def _device(plan: Plan) -> str:
+    if plan.device != "auto":
+        return plan.device
+    import torch
+
+    return "cuda" if torch.cuda.is_available() else "cpu"
+
+
+def score_fold(plan: Plan, fold: int, root: Path, bundles: dict[str, Path]) -> list[dict[str, Any]]:
+    """Every method's rectangle metric on the test fold of every data file."""
+    split = f"{plan.split}/fold{fold}"
+    rows = []
+    for path in plan.data:
+        with GraspFile(path) as f:
+            masked = mask_method(f) != "none"
+        for name, bundle, make in _methods(plan, bundles):
+            if name.startswith("mask heuristic") and not masked:
+                continue
+            folder = root / "eval" / path.stem / _slug(name)
+            score = folder / "score.json"
+            if not score.is_file():
+                predictor: Predictor = make()
+                with GraspFile(path) as f:
+                    predict(predictor, bundle, f, folder / "predictions.h5", split, 5, not plan.quiet)
+                result = score_files(folder / "predictions.h5", path, split=split)
+                write_text(score, json.dumps(result, indent=2) + "\n")
+            result = json.loads(score.read_text(encoding="utf-8"))
+            rows.append({"data": path.stem, "method": name, "fold": fold, "correct": result["correct"],
+                         "scored": result["scored"], "accuracy": result["accuracy"]})  # fmt: skip
+    return rows
+
+
+def _slug(name: str) -> str:
+    return "".join(c if c.isalnum() else "-" for c in name).strip("-").lower()
+
+
+def crossval(plan: Plan, out: Path) -> dict[str, Any]:
+    """Train and score every fold into `out`; write crossval.json, .csv and .md; return the summary."""
+    check_split(plan)
+    rows: list[dict[str, Any]] = []
+    for fold in range(plan.folds):
+        root = out / f"fold{fold}"
+        if not plan.quiet:
+            print(f"\n[crossval] fold {fold + 1}/{plan.folds} of {plan.split}", flush=True)
+        bundles = train_fold(plan, fold, root)
+        rows += score_fold(plan, fold, root, bundles)
+    summary = {"split": plan.split, "preset": plan.preset, "nets": list(plan.nets),
+               "data": [str(p) for p in plan.data], "extra_data": [str(p) for p in plan.extra],
+               "init": plan.init, "compare": {k: str(v) for k, v in plan.compare.items()},
+               "folds": rows, "methods": aggregate(rows)}  # fmt: skip
+    write_text(out / "crossval.json", json.dumps(summary, indent=2) + "\n")
+    write_text(out / "crossval.csv", _csv(rows))
+    write_text(out / "crossval.md", markdown(summary) + "\n")
+    return summary
+
+
+def aggregate(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per (data, method): the fold accuracies, their mean and sample std, and the pooled hits with a 95% CI."""
+    keys = list(dict.fromkeys((r["data"], r["method"]) for r in rows))
+    out = []
+    for data, method in keys:
+        mine = [r for r in rows if (r["data"], r["method"]) == (data, method)]
+        accs = [r["accuracy"] for r in mine if r["scored"]]
+        correct, scored = sum(r["correct"] for r in mine), sum(r["scored"] for r in mine)
+        low, high = wilson_interval(correct, scored)
+        out.append({"data": data, "method": method, "folds": accs, "mean": float(np.mean(accs)) if accs else math.nan,
+                    "std": float(np.std(accs, ddof=1)) if len(accs) > 1 else math.nan,
+                    "correct": correct, "scored": scored, "ci": [low, high]})  # fmt: skip
+    return out
+
+
+def _csv(rows: list[dict[str, Any]]) -> str:
+    buffer = io.StringIO()
+    writer = csv.DictWriter(
+        buffer, ["data", "method", "fold", "correct", "scored", "accuracy"], lineterminator="\n"
+    )
+    writer.writeheader()
+    writer.writerows(rows)
+    return buffer.getvalue()
+
+
+def _pct(value: float) -> str:
+    return "-" if value != value else f"{100 * value:.1f}"
+
+
+def markdown(summary: dict[str, Any]) -> str:
+    """One table: per data file and method, mean +- std over the folds, the pooled hits and their 95% CI."""
+    lines = [
+        f"Cross-validation on {summary['split']} (preset {summary['preset']}); every method scored on each test "
+        "fold by the same code (rectangle metric, exact IoU > 0.25, 30 degrees, top-1).",
+        "",
+        "| data | method | mean % | std | folds % | hits | pooled 95% CI |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for m in summary["methods"]:
+        folds = " / ".join(_pct(a) for a in m["folds"])
+        ci = f"{_pct(m['ci'][0])}-{_pct(m['ci'][1])}"
+        lines.append(
+            f"| {m['data']} | {m['method']} | {_pct(m['mean'])} | {_pct(m['std'])} | {folds} "
+            f"| {m['correct']}/{m['scored']} | {ci} |"
+        )
+    return "\n".join(lines)

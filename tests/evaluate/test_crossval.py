@@ -1,0 +1,92 @@
+"""grasp-eval crossval: every fold trains every method on the other folds and scores it on its own; a shrunken
+run over the genuine Cornell and Jacquard samples, and the refusals."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from evaluate.cli import main as eval_main
+from evaluate.crossval import aggregate
+from graspdata.cli import main as data_main
+from graspdata.format import GraspFile
+from train.data.sources import select
+
+TINY = ["steps=2", "val_every=2", "checkpoint_every=2", "log_every=1", "workers=0", "val_limit=2",
+        "detector.image_size=[120,160]", "detector.cpu_amp=false", "detector.channels_last=false",
+        "ynet.fc_width=32", "ynet.crop_size=32", "qnet.crop_size=32", "grconvnet.crop_size=64",
+        "grconvnet.channel_size=8", "batch_size=2"]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def dev(realdata, tmp_path_factory):
+    """The genuine samples, converted small, with a 2-fold image-wise split each."""
+    out = tmp_path_factory.mktemp("crossval")
+    files = []
+    plate = ["--background", str(realdata / "cornell/backgrounds/pcdb0002r.png")]
+    for kind, extra in (
+        ("cornell", ["--size", "120", "160", *plate]),
+        ("jacquard", ["--size", "128", "128"]),
+    ):
+        path = out / f"{kind}.h5"
+        args = ["convert", kind, str(realdata / kind), "-o", str(path), "--quiet", *extra]
+        assert data_main(args) == 0
+        assert data_main(["split", str(path), "--kind", "image", "--folds", "2", "--seed", "0"]) == 0
+        files.append(path)
+    return out, files
+
+
+@pytest.mark.slow
+@pytest.mark.realdata
+def test_a_shrunken_crossval_over_the_real_samples(dev, capsys):
+    out, files = dev
+    argv = ["crossval", "--data", *map(str, files), "--kind", "image", "--folds", "2", "--nets",
+            "cascade,grconvnet", "--preset", "demo-cpu", "--device", "cpu", "--quiet", "-o", str(out / "cv"),
+            "--set", *TINY]  # fmt: skip
+    assert eval_main(argv) == 0
+    table = capsys.readouterr().out
+    summary = json.loads((out / "cv/crossval.json").read_text())
+    methods = {(m["data"], m["method"]) for m in summary["methods"]}
+    for f in files:
+        for method in ("cascade", "grconvnet", "depth heuristic", "mask heuristic (true masks)"):
+            assert (f.stem, method) in methods
+            assert f"| {f.stem} | {method} |" in table
+    for m in summary["methods"]:
+        with GraspFile(out / f"{m['data']}.h5") as f:
+            assert m["scored"] == len(f)  # every sample is tested exactly once, by the fold that holds it
+        assert len(m["folds"]) == 2 and np.isclose(m["mean"], np.mean(m["folds"]))
+    for fold in range(2):  # each run trained on the other fold only, and nothing chose its checkpoint
+        record = yaml.safe_load((out / f"cv/fold{fold}/runs/qnet/config.yaml").read_text())["config"]
+        assert record["split"] == f"image-2fold-seed0/fold{fold}"
+        assert (record["val_fold"], record["keep_best"]) == (False, False)
+        selection = select([str(f) for f in files], record["split"], val_fold=False)
+        for f, train, test in zip(
+            selection.files, selection.parts["train"], selection.parts["test"], strict=True
+        ):
+            assert not set(train) & set(test)
+            assert set(train) | set(test) == set(range(len(f)))
+    before = (out / "cv/crossval.json").read_text()
+    assert eval_main(argv) == 0  # a finished run resumes to the same figures without training again
+    assert json.loads((out / "cv/crossval.json").read_text())["methods"] == json.loads(before)["methods"]
+
+
+def test_a_missing_split_and_unknown_nets_are_refused(tmp_path, capsys):
+    from tests.factories import make_file
+
+    data = make_file(tmp_path / "d.h5")
+    base = ["crossval", "--data", str(data), "--kind", "object", "--folds", "3", "--preset", "demo-cpu"]
+    assert eval_main([*base, "-o", str(tmp_path / "cv")]) == 2
+    assert "graspdata split" in capsys.readouterr().err
+    assert eval_main([*base, "--nets", "cascade,resnet", "-o", str(tmp_path / "cv")]) == 2
+    assert "resnet" in capsys.readouterr().err
+
+
+def test_aggregate_gives_the_mean_the_sample_std_and_the_pooled_hits():
+    rows = [{"data": "d", "method": "m", "fold": k, "correct": c, "scored": 4, "accuracy": c / 4}
+            for k, c in enumerate((1, 3))]  # fmt: skip
+    (m,) = aggregate(rows)
+    assert m["mean"] == 0.5 and m["std"] == pytest.approx(np.std([0.25, 0.75], ddof=1))
+    assert (m["correct"], m["scored"]) == (4, 8) and 0 < m["ci"][0] < 0.5 < m["ci"][1] < 1
