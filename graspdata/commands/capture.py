@@ -1,4 +1,5 @@
-"""`graspdata capture --kind K --scenes N --seed S --objects {train,test} -o DIR [--workers N] [--shard I/N]`."""
+"""`graspdata capture --kind K --scenes N --seed S --objects {train,test} -o DIR [--workers N] [--shard I/N]
+[--randomize appearance,lighting,camera,depth|all|none]`."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import os
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 from tqdm import tqdm
 
 from graspdata.atomic import claim_record
@@ -18,6 +20,8 @@ from graspdata.sim.camera import CameraConfig
 from graspdata.sim.capture import CAPTURE_KINDS, CaptureConfig, capture_scene, parse_kinds
 from graspdata.sim.labels import LabelConfig
 from graspdata.sim.objects import SPLITS
+from graspdata.sim.randomize import COMPONENTS, Randomization, parse_components
+from graspdata.sim.viewpoint import ViewConfig, draw_view
 from graspdata.sim.world import RENDERERS, World, resolve_renderer
 
 
@@ -35,6 +39,13 @@ def _shard(text: str) -> tuple[int, int]:
 def _kinds(text: str) -> str:
     try:
         return parse_kinds(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _components(text: str) -> tuple[str, ...]:
+    try:
+        return parse_components(text)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
@@ -71,7 +82,33 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--renderer", choices=RENDERERS, default="auto", help="EGL plugin or tiny renderer")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    _randomize_arguments(parser)
     parser.set_defaults(func=run)
+
+
+def _randomize_arguments(parser: argparse.ArgumentParser) -> None:
+    view = ViewConfig()
+    group = parser.add_argument_group("domain randomisation (docs/capture.md)")
+    group.add_argument(
+        "--randomize",
+        type=_components,
+        default=(),
+        metavar="LIST",
+        help=f"components drawn per scene: a comma list of {', '.join(COMPONENTS)}, or all, or none (default)",
+    )
+    pair = {"type": float, "nargs": 2, "metavar": ("LO", "HI")}
+    group.add_argument(
+        "--height-range", **pair, default=view.height, help="camera: heights above the table, m"
+    )
+    group.add_argument(
+        "--max-tilt",
+        type=float,
+        default=view.max_tilt_deg,
+        help="camera: largest tilt from straight down, degrees",
+    )
+    group.add_argument(
+        "--hfov-range", **pair, default=view.hfov_deg, help="camera: horizontal fields of view, deg"
+    )
 
 
 def config_from(args: argparse.Namespace) -> CaptureConfig:
@@ -85,22 +122,46 @@ def config_from(args: argparse.Namespace) -> CaptureConfig:
         camera=camera.jittered() if args.jitter else camera,
         labels=LabelConfig(candidates=args.candidates),
         depth_format=args.depth_format,
+        randomize=Randomization(args.randomize, camera=_view(args)),
     )
     return replace(config, noise=None) if args.no_noise else config
 
 
+def _view(args: argparse.Namespace) -> ViewConfig:
+    return ViewConfig(
+        height=tuple(args.height_range), max_tilt_deg=args.max_tilt, hfov_deg=tuple(args.hfov_range)
+    )
+
+
 def _check(args: argparse.Namespace) -> None:
     """One-line errors for settings that would otherwise capture nonsense or crash in a worker."""
+    (h0, h1), (f0, f1), dr = args.height_range, args.hfov_range, args.randomize
     problems = {
         "--scenes must be at least 1": args.scenes < 1,
         "--size H W must both be at least 1": min(args.size) < 1,
         "--hfov must be between 0 and 180 degrees": not 0 < args.hfov < 180,
         "--camera-height must be positive": args.camera_height <= 0,
         "--candidates must not be negative": args.candidates < 0,
+        "--height-range LO HI must be positive with LO <= HI": not 0 < h0 <= h1,
+        "--max-tilt must be between 0 and 60 degrees": not 0 <= args.max_tilt < 60,
+        "--hfov-range LO HI must lie between 0 and 180 degrees with LO <= HI": not 0 < f0 <= f1 < 180,
+        "--jitter and --randomize camera both move the camera: choose one": args.jitter and "camera" in dr,
+        "--no-noise and --randomize depth contradict each other: choose one": args.no_noise and "depth" in dr,
     }
     for message, bad in problems.items():
         if bad:
             raise GraspDataError(message)
+    if "camera" in dr:
+        _check_view(args)
+
+
+def _check_view(args: argparse.Namespace) -> None:
+    """Refuse camera ranges that cannot see the objects (the draw would fail in every worker)."""
+    base = CameraConfig(width=args.size[1], height=args.size[0])
+    try:
+        draw_view(np.random.default_rng(0), base, _view(args))
+    except ValueError as exc:
+        raise GraspDataError(f"--height-range/--hfov-range: {exc}") from None
 
 
 def run(args: argparse.Namespace) -> int:

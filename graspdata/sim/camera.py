@@ -157,8 +157,19 @@ class Camera:
         world_dir = ray @ self.pose[:3, :3].T
         return (height - self.pose[2, 3]) / world_dir[..., 2]
 
-    def render(self, world: World) -> Frame:
-        """Render RGB, metric depth and body ids of the world."""
+    def plane_xy(self, height: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """World x and y (float32, image-shaped) where every pixel's ray meets the plane z = height."""
+        a = ((np.arange(self.width) - self.K[0, 2]) / self.K[0, 0])[None, :]
+        b = ((np.arange(self.height) - self.K[1, 2]) / self.K[1, 1])[:, None]
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self.pose[:3, :3]
+        eye = self.pose[:3, 3]
+        s = (height - eye[2]) / (r20 * a + r21 * b + r22)
+        x = eye[0] + s * (r00 * a + r01 * b + r02)
+        y = eye[1] + s * (r10 * a + r11 * b + r12)
+        return x.astype(np.float32), y.astype(np.float32)
+
+    def render(self, world: World, light: dict | None = None) -> Frame:
+        """Render RGB, metric depth and body ids of the world; `light`: getCameraImage's light arguments."""
         with quiet():
             _, _, rgba, zbuf, seg = world.bc.getCameraImage(
                 self.width,
@@ -166,7 +177,7 @@ class Camera:
                 self.view_matrix(),
                 self.projection_matrix(world.pixel_shift),
                 renderer=world.renderer_flag,
-                **LIGHT,
+                **(LIGHT if light is None else light),
             )
         shape = self.size
         rgb = np.reshape(np.asarray(rgba, dtype=np.uint8), (*shape, 4))[..., :3].copy()

@@ -1,7 +1,8 @@
 """Capture one labelled scene: build it, render it and label it by trials, as a raw capture scene to write.
 
 Each scene's randomness comes from (seed, scene index) alone, split into independent streams for the scene,
-the camera, the depth noise and the grasp candidates, so any worker or shard reproduces any scene.
+the camera, the depth noise, the grasp candidates, the appearance and the lighting, so any worker or shard
+reproduces any scene. Domain randomisation (graspdata.sim.randomize) is off by default.
 """
 
 from __future__ import annotations
@@ -12,9 +13,10 @@ import numpy as np
 
 from graspdata.rawcapture import RawScene
 from graspdata.sim import scenes
-from graspdata.sim.camera import Camera, CameraConfig, DepthNoise
+from graspdata.sim.camera import CameraConfig, DepthNoise
 from graspdata.sim.gripper import Gripper, TrialConfig
 from graspdata.sim.labels import LabelConfig, LabelledGrasp, label_scene
+from graspdata.sim.randomize import Randomization, SceneRandomizer
 from graspdata.sim.world import World
 
 CAPTURE_KINDS = (*scenes.KINDS, "mixed")
@@ -40,6 +42,7 @@ class CaptureConfig:
     labels: LabelConfig = field(default_factory=LabelConfig)
     trial: TrialConfig = field(default_factory=TrialConfig)
     depth_format: str = "png"
+    randomize: Randomization = field(default_factory=Randomization)
 
     def kinds(self) -> tuple[str, ...]:
         """The kinds scenes cycle through: `mixed` is all four, "a,b" those two."""
@@ -54,12 +57,19 @@ class CaptureConfig:
         return f"s{self.seed}-{index:06d}-{self.scene_kind(index)}"
 
     def to_json(self) -> dict:
-        return asdict(self)
+        """The settings as capture.json records them (no `randomize` entry while no component is on)."""
+        record = asdict(self)
+        if not self.randomize.components:
+            del record["randomize"]
+        return record
 
 
-def streams(seed: int, index: int) -> list[np.random.Generator]:
-    """Independent generators for scene, camera, noise and candidates of scene `index`."""
-    children = np.random.SeedSequence([seed, index]).spawn(4)
+def streams(seed: int, index: int, count: int = 4) -> list[np.random.Generator]:
+    """Independent generators of scene `index`: scene, camera, noise, candidates, then appearance, lighting.
+
+    A capture takes all six; spawning more leaves the first ones as they were.
+    """
+    children = np.random.SeedSequence([seed, index]).spawn(count)
     return [np.random.default_rng(s) for s in children]
 
 
@@ -73,19 +83,21 @@ class Captured:
 
 def capture_scene(world: World, index: int, config: CaptureConfig) -> Captured:
     """Build, render and label scene `index` of a capture."""
-    scene_rng, camera_rng, noise_rng, label_rng = streams(config.seed, index)
-    kind = config.scene_kind(index)
-    camera = Camera.from_config(config.camera, camera_rng)
-    scene = scenes.build(world, kind, scene_rng, config.split, camera)
-    frame = camera.render(world)
+    scene_rng, camera_rng, noise_rng, label_rng, look_rng, light_rng = streams(config.seed, index, 6)
+    rngs = {"camera": camera_rng, "noise": noise_rng, "appearance": look_rng, "lighting": light_rng}
+    randomizer = SceneRandomizer(world, config.randomize, rngs)
+    camera = randomizer.camera(config.camera)
+    scene = scenes.build(world, config.scene_kind(index), scene_rng, config.split, camera)
+    frame = randomizer.render(camera, [obj.body for obj in scene.objects])
     mask = np.zeros(frame.seg.shape, np.uint16)
     for k, obj in enumerate(scene.objects, 1):
         mask[frame.seg == obj.body] = k
     bodies = {k: obj.body for k, obj in enumerate(scene.objects, 1)}
     gripper = Gripper(world, config.trial)
     gripper.snapshot()
-    grasps = label_scene(gripper, camera, mask, frame.depth, bodies, label_rng, config.labels)
-    depth = frame.depth if config.noise is None else config.noise.apply(frame.depth, noise_rng)
+    labels = randomizer.labels(config.labels)
+    grasps = label_scene(gripper, camera, mask, frame.depth, bodies, label_rng, labels)
+    depth = randomizer.depth(frame.depth, config.noise, camera)
     raw = RawScene(
         rgb=frame.rgb,
         depth=depth,
@@ -101,12 +113,13 @@ def capture_scene(world: World, index: int, config: CaptureConfig) -> Captured:
             {"depth": round(g.depth, 5), "opening_m": round(g.opening_m, 5), "outcome": g.reason}
             for g in grasps
         ],
-        scene=_scene_record(world, scene, index, config),
+        scene=_scene_record(world, scene, index, config, randomizer.record),
     )
     return Captured(raw, grasps)
 
 
-def _scene_record(world: World, scene: scenes.Scene, index: int, config: CaptureConfig) -> dict:
+def _scene_record(world: World, scene: scenes.Scene, index: int, config: CaptureConfig, draws: dict) -> dict:
+    """scene.json: how the scene was made (and, where randomised, what its components drew)."""
     rows = []
     for k, obj in enumerate(scene.objects, 1):
         pos, orn = world.pose(obj.body)
@@ -118,7 +131,7 @@ def _scene_record(world: World, scene: scenes.Scene, index: int, config: Capture
                 "orientation": np.round(orn, 6).tolist(),
             }
         )
-    return {
+    record = {
         "kind": scene.kind,
         "seed": config.seed,
         "index": index,
@@ -128,3 +141,4 @@ def _scene_record(world: World, scene: scenes.Scene, index: int, config: Capture
         "target": scene.target,
         "visible": None if scene.visible is None else round(scene.visible, 4),
     }
+    return {**record, "randomization": draws} if config.randomize.components else record

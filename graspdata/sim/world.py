@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import atexit
 import contextlib
+import functools
 import os
 import pkgutil
 import sys
+import tempfile
 from collections.abc import Iterator
+from pathlib import Path
 
 import numpy as np
 
@@ -18,6 +21,9 @@ TIME_STEP = 1.0 / 240.0
 SOLVER_ITERATIONS = 20  # PyBullet's 50 doubles the cost; trial outcomes agree 93-100% (bench/sim.py)
 TABLE_SIZE = 1.5
 TABLE_COLOUR = (0.62, 0.52, 0.42, 1.0)
+FLOOR_DEPTH = 0.75  # m the floor lies below the table top (seen past the table's edge by high, wide cameras)
+FLOOR_SIZE = 10.0
+FLOOR_COLOUR = (0.38, 0.36, 0.33, 1.0)
 APART = 10.0  # m between bodies (and from the table) while restore() empties the collision pipeline
 
 
@@ -76,6 +82,7 @@ class World:
                 self.bc = BulletClient(connection_mode=pybullet.DIRECT)
                 self.renderer = self._load_renderer(renderer)
         self.table = -1
+        self.flat_table = False  # reset() gives the table a flat-shaded visual (see _table_visual)
         self.reset()
 
     def _load_renderer(self, renderer: str) -> str:
@@ -109,9 +116,35 @@ class World:
         )
         half = [TABLE_SIZE / 2, TABLE_SIZE / 2, 0.01]
         shape = bc.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half)
-        visual = bc.createVisualShape(pybullet.GEOM_BOX, halfExtents=half, rgbaColor=TABLE_COLOUR)
+        visual = self._table_visual(half)
         self.table = bc.createMultiBody(0, shape, visual, basePosition=[0, 0, -0.01])
         bc.changeDynamics(self.table, -1, lateralFriction=0.8)
+
+    def _table_visual(self, half: list[float]) -> int:
+        """The table's look: PyBullet's box, or (flat_table) a box mesh with one normal per face.
+
+        PyBullet's box has vertex normals pointing out of its corners, so its top is lit like a sphere: light
+        from anywhere but straight above splits it into two differently shaded triangles. The flat box is lit
+        as a plane and renders the same segmentation and the same depth (a few pixels may differ by one step
+        of the depth buffer).
+        """
+        if not self.flat_table:
+            return self.bc.createVisualShape(pybullet.GEOM_BOX, halfExtents=half, rgbaColor=TABLE_COLOUR)
+        return self.bc.createVisualShape(
+            pybullet.GEOM_MESH,
+            fileName=str(flat_box_obj(tuple(2 * h for h in half))),
+            rgbaColor=TABLE_COLOUR,
+        )
+
+    def add_floor(self) -> int:
+        """A visual-only floor FLOOR_DEPTH below the table top (no collision shape); returns its body id."""
+        bc = self.bc
+        visual = bc.createVisualShape(
+            pybullet.GEOM_MESH,
+            fileName=str(flat_box_obj((FLOOR_SIZE, FLOOR_SIZE, 0.01))),
+            rgbaColor=FLOOR_COLOUR,
+        )
+        return bc.createMultiBody(0, -1, visual, basePosition=[0, 0, -FLOOR_DEPTH - 0.005])
 
     def step(self, n: int = 1) -> None:
         for _ in range(n):
@@ -158,6 +191,37 @@ class World:
     def __del__(self) -> None:
         if not sys.is_finalizing():
             self.close()
+
+
+_FACES = (  # (normal, corner indices counter-clockwise seen from outside) of a box's faces
+    ((0, 0, 1), (4, 5, 6, 7)),
+    ((0, 0, -1), (0, 3, 2, 1)),
+    ((1, 0, 0), (1, 2, 6, 5)),
+    ((-1, 0, 0), (0, 4, 7, 3)),
+    ((0, 1, 0), (3, 7, 6, 2)),
+    ((0, -1, 0), (0, 1, 5, 4)),
+)
+
+
+@functools.cache
+def flat_box_obj(size: tuple[float, float, float]) -> Path:
+    """A box of `size` (m) centred on its origin as a Wavefront OBJ with one normal per face, written once to
+    the temporary folder (one file per size: PyBullet reuses a mesh file's first scale for every later one)."""
+    sx, sy, sz = (s / 2 for s in size)
+    corners = [(x, y, z) for z in (-sz, sz) for y in (-sy, sy) for x in (-sx, sx)]
+    corners = [corners[i] for i in (0, 1, 3, 2, 4, 5, 7, 6)]  # counter-clockwise rings at z = -0.5, +0.5
+    lines = [f"v {x} {y} {z}" for x, y, z in corners]
+    lines += [f"vn {x} {y} {z}" for (x, y, z), _ in _FACES]
+    for n, (_, (a, b, c, d)) in enumerate(_FACES, 1):
+        lines += [f"f {a + 1}//{n} {b + 1}//{n} {c + 1}//{n}", f"f {a + 1}//{n} {c + 1}//{n} {d + 1}//{n}"]
+    text = "\n".join(lines) + "\n"
+    name = "x".join(f"{s:g}" for s in size)
+    path = Path(tempfile.gettempdir()) / f"graspkit-flat-box-{name}-{os.getuid()}.obj"
+    if not path.is_file() or path.read_text() != text:
+        tmp = path.with_name(f".{path.name}.{os.getpid()}")
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    return path
 
 
 def resolve_renderer(requested: str) -> str:
