@@ -17,6 +17,7 @@ from graspdata.sim.world import World, quiet
 GL_FROM_CV = np.diag([1.0, -1.0, -1.0, 1.0])  # OpenGL camera axes (y up, z backward) from OpenCV's
 # Light from straight above: the EGL renderer's shadow map darkens half the table for oblique light.
 LIGHT = {"lightDirection": [0.0, 0.0, 1.0], "lightSpecularCoeff": 0.05, "shadow": 0}
+PRIME_SIZE = 8  # px, the render that sets the EGL renderer's shadow map up for a new light
 
 
 @dataclass(frozen=True)
@@ -169,22 +170,31 @@ class Camera:
         return x.astype(np.float32), y.astype(np.float32)
 
     def render(self, world: World, light: dict | None = None) -> Frame:
-        """Render RGB, metric depth and body ids of the world; `light`: getCameraImage's light arguments."""
-        with quiet():
-            _, _, rgba, zbuf, seg = world.bc.getCameraImage(
-                self.width,
-                self.height,
-                self.view_matrix(),
-                self.projection_matrix(world.pixel_shift),
-                renderer=world.renderer_flag,
-                **(LIGHT if light is None else light),
-            )
+        """Render RGB, metric depth and body ids of the world; `light`: getCameraImage's light arguments.
+
+        With shadows on, a tiny render first: the EGL renderer draws shadows from the light of its previous
+        shadowed render (measured), so without it an image would depend on the scene rendered before.
+        """
+        light = LIGHT if light is None else light
+        if light.get("shadow"):
+            self._draw(world, light, (PRIME_SIZE, PRIME_SIZE))
+        _, _, rgba, zbuf, seg = self._draw(world, light, (self.width, self.height))
         shape = self.size
         rgb = np.reshape(np.asarray(rgba, dtype=np.uint8), (*shape, 4))[..., :3].copy()
         zbuf = np.reshape(np.asarray(zbuf, dtype=np.float64), shape)
         depth = self.far * self.near / (self.far - (self.far - self.near) * zbuf)
         seg = np.reshape(np.asarray(seg, dtype=np.int32), shape)
         return Frame(rgb, depth.astype(np.float32), seg)
+
+    def _draw(self, world: World, light: dict, size: tuple[int, int]) -> tuple:
+        with quiet():
+            return world.bc.getCameraImage(
+                *size,
+                self.view_matrix(),
+                self.projection_matrix(world.pixel_shift),
+                renderer=world.renderer_flag,
+                **light,
+            )
 
 
 @dataclass(frozen=True)

@@ -68,7 +68,8 @@ class World:
 
     The EGL plugin is loaded at connection time, before any body exists (it renders blank depth otherwise).
     Disconnecting one EGL client crashes the next render of any other in the process, so `close()` keeps an
-    EGL client for the next World instead of disconnecting it.
+    EGL client for the next World instead of disconnecting it. A new EGL client draws one shadowed image at
+    once: its first shadowed render comes out unlike every later one of the same scene (measured).
     """
 
     def __init__(self, renderer: str = "auto"):
@@ -92,6 +93,7 @@ class World:
         plugin = -1 if loader is None else self.bc.loadPlugin(loader.get_filename(), "_eglRendererPlugin")
         if plugin >= 0:
             _EGL_CLIENTS.append(self.bc)
+            self.bc.getCameraImage(8, 8, shadow=1, renderer=pybullet.ER_BULLET_HARDWARE_OPENGL)  # see below
             return "egl"
         if renderer == "egl":
             raise RuntimeError("the EGL renderer plugin could not be loaded")

@@ -33,7 +33,7 @@ def test_drawn_cameras_stay_within_their_ranges_and_see_the_objects():
 
 
 def test_a_drawn_camera_projects_the_table_centre_near_its_principal_point():
-    view, camera = draw_view(np.random.default_rng(1), BASE, ViewConfig(aim_m=0.0))
+    _, camera = draw_view(np.random.default_rng(1), BASE, ViewConfig(aim_m=0.0))
     u, v, z = camera.project(np.zeros(3))
     assert np.allclose([u, v], camera.K[:2, 2], atol=1e-6) and z > 0
 
