@@ -15,7 +15,7 @@ import numpy as np
 from graspdata.sim.world import World, quiet
 
 GL_FROM_CV = np.diag([1.0, -1.0, -1.0, 1.0])  # OpenGL camera axes (y up, z backward) from OpenCV's
-# Light from straight above: the EGL renderer's shadow map darkens half the table for oblique light.
+# Light from straight above: oblique light darkens half of PyBullet's box table (see World._table_visual).
 LIGHT = {"lightDirection": [0.0, 0.0, 1.0], "lightSpecularCoeff": 0.05, "shadow": 0}
 PRIME_SIZE = 8  # px, the render that sets the EGL renderer's shadow map up for a new light
 

@@ -19,7 +19,7 @@ from graspdata.sim.gripper import FINGER_WIDTH, STROKE
 from graspdata.sim.labels import LabelConfig
 from graspdata.sim.lighting import LightingConfig, draw_light
 from graspdata.sim.sensor import StructuredLight
-from graspdata.sim.viewpoint import ViewConfig, draw_view
+from graspdata.sim.viewpoint import View, ViewConfig, draw_view
 from graspdata.sim.world import World
 
 COMPONENTS = ("appearance", "lighting", "camera", "depth")
@@ -60,16 +60,15 @@ class SceneRandomizer:
     def __init__(self, world: World, dr: Randomization, rngs: dict[str, np.random.Generator]):
         self.world, self.dr, self.rngs = world, dr, rngs
         self.record: dict[str, dict] = {}
-        self.tilt = 0.0  # deg, of the drawn view
+        self.view: View | None = None
         world.flat_table = "appearance" in dr or "lighting" in dr  # lit as a plane (see World._table_visual)
 
     def camera(self, base: CameraConfig) -> Camera:
         """The scene's camera: a random view, or `base` with its own jitter."""
         if "camera" not in self.dr:
             return Camera.from_config(base, self.rngs["camera"])
-        view, camera = draw_view(self.rngs["camera"], base, self.dr.camera)
-        self.record["camera"] = view.record()
-        self.tilt = view.tilt
+        self.view, camera = draw_view(self.rngs["camera"], base, self.dr.camera)
+        self.record["camera"] = self.view.record()
         return camera
 
     def labels(self, base: LabelConfig) -> LabelConfig:
@@ -80,11 +79,13 @@ class SceneRandomizer:
         many low grasps of a 10-15 degree view hit the table (measured on 6 scenes: 46 of 120 trials
         collided, 15 with the margin, 19 from the plain top-down camera).
         """
-        if "camera" not in self.record:
+        if self.view is None:
             return base
-        drop = (STROKE / 2 + FINGER_WIDTH / 2) * np.sin(np.deg2rad(self.tilt))
-        self.record["camera"]["table_clearance"] = round(base.table_clearance + drop, 5)
-        return replace(base, table_clearance=base.table_clearance + float(drop))
+        clearance = base.table_clearance + (STROKE / 2 + FINGER_WIDTH / 2) * float(
+            np.sin(np.deg2rad(self.view.tilt))
+        )
+        self.record["camera"]["table_clearance"] = round(clearance, 5)
+        return replace(base, table_clearance=clearance)
 
     def render(self, camera: Camera, bodies: list[int]) -> Frame:
         """Render the built scene (objects `bodies`, mask-id order): clean depth, randomised RGB."""

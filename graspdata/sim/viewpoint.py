@@ -29,7 +29,7 @@ class ViewConfig:
     view_radius: float = 0.2  # m of table around the centre every view sees (at the table and OBJECT_TOP)
     far: float = 5.0  # m, far clipping plane (the floor below the table stays in range)
     near_share: float = 0.4  # near clipping plane at this share of the lowest height (EGL's depth buffer
-    # has 16 bits: its steps grow as z^2 / near, 0.2 mm at 1 m for a 0.2 m near plane)
+    # has 16 bits: its steps grow as z^2 / near, 0.07 mm at 1 m for a 0.2 m near plane)
 
 
 @dataclass(frozen=True)
