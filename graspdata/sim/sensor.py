@@ -32,14 +32,6 @@ def dot_cells(height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
     return np.where(outside, -1, r), np.where(outside, -1, c)
 
 
-def dot_pattern(height: int, width: int) -> np.ndarray:
-    """The projector's dots as a boolean image."""
-    r, c = dot_cells(height, width)
-    dots = np.zeros((height, width), bool)
-    dots[r[r >= 0], c[r >= 0]] = True
-    return dots
-
-
 @functools.cache
 def _pixels(height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
     """Row and column of every pixel (float32)."""
@@ -48,8 +40,11 @@ def _pixels(height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def projector_shadow(disparity: np.ndarray) -> np.ndarray:
-    """Pixels hidden from a projector at +baseline along x: on each row, a pixel whose projector column
-    u - d lies beyond that of some pixel to its right is behind that pixel (which is nearer), as seen from it."""
+    """Pixels hidden from a projector at +baseline along x (a scanline test).
+
+    Pixel u of a row is lit from projector column u - d(u); a pixel to its right lit from a smaller column
+    is nearer (larger d) and stands between it and the projector.
+    """
     h, w = disparity.shape
     column = np.arange(w)[None, :] - disparity
     right_min = np.minimum.accumulate(column[:, ::-1], axis=1)[:, ::-1]
@@ -60,7 +55,7 @@ def projector_shadow(disparity: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class StructuredLight:
-    """Kinect-v1-like depth; per scene it draws the disparity noise, the dot drop-out and the pattern offset."""
+    """Kinect-v1-like depth; per scene it draws the disparity noise and the share of unseen dots."""
 
     baseline: float = 0.075  # m, projector to camera along the camera's +x
     subpixel: int = 8  # disparity steps per pixel
@@ -77,23 +72,16 @@ class StructuredLight:
 
     def apply(self, depth: np.ndarray, rng: np.random.Generator, K: np.ndarray) -> tuple[np.ndarray, dict]:
         """Sensor depth (float32 m, NaN holes) of clean camera_z depth, and the scene's drawn parameters."""
-        drawn = {
-            "disparity_noise": float(rng.uniform(*self.disparity_noise)),
-            "dot_dropout": float(rng.uniform(*self.dot_dropout)),
-        }
+        noise, dropout = rng.uniform(*self.disparity_noise), rng.uniform(*self.dot_dropout)
         fb = float(K[0, 0]) * self.baseline
-        clean = np.where(np.isfinite(depth) & (depth > 0), depth, np.inf).astype(np.float64)
-        disparity = self._shifted(fb / clean, rng)
-        disparity = (
-            disparity + rng.standard_normal(disparity.shape, dtype=np.float32) * drawn["disparity_noise"]
-        )
+        clean = fb / np.where(np.isfinite(depth) & (depth > 0), depth, np.inf).astype(np.float64)
+        disparity = self._shifted(clean, rng) + rng.standard_normal(depth.shape, dtype=np.float32) * noise
         disparity = np.round(disparity * self.subpixel) / self.subpixel
-        invalid = projector_shadow(fb / clean) | ~self._in_range(disparity, fb)
-        seen = rng.random(depth.shape) >= drawn["dot_dropout"]
+        invalid = projector_shadow(clean) | ~self._in_range(disparity, fb)
+        seen = rng.random(depth.shape) >= dropout
         measured = self._fill(disparity, self._consistent(disparity, ~invalid, seen))
-        measured[invalid | self._edges(fb / clean, rng)] = np.nan
-        drawn["disparity_noise"] = round(drawn["disparity_noise"], 4)
-        drawn["dot_dropout"] = round(drawn["dot_dropout"], 4)
+        measured[invalid | self._edges(clean, rng)] = np.nan
+        drawn = {"disparity_noise": round(float(noise), 4), "dot_dropout": round(float(dropout), 4)}
         return (fb / measured).astype(np.float32), drawn
 
     def _in_range(self, disparity: np.ndarray, fb: float) -> np.ndarray:
@@ -112,7 +100,7 @@ class StructuredLight:
         whole = cv2.remap(
             (disparity > 0).astype(np.float32), *maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
         )
-        return np.where(whole >= 1.0, out, 0.0).astype(np.float64)
+        return np.where(whole > 0.999, out, 0.0).astype(np.float64)
 
     def _consistent(self, disparity: np.ndarray, valid: np.ndarray, seen: np.ndarray) -> np.ndarray:
         """Seen dots whose window holds enough seen, valid dots that agree with the window's mean disparity.

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from graspdata.sim.camera import intrinsics
-from graspdata.sim.sensor import StructuredLight, dot_pattern, projector_shadow
+from graspdata.sim.sensor import StructuredLight, dot_cells, projector_shadow
 
 K = intrinsics(320, 240, 60.0)
 FB = K[0, 0] * StructuredLight().baseline  # focal x baseline, px m
@@ -84,8 +84,12 @@ def test_the_same_generator_gives_the_same_depth_and_another_one_differs():
 
 
 @pytest.mark.parametrize("shape", [(240, 320), (100, 101)])
-def test_the_dot_pattern_has_one_dot_in_every_full_3x3_cell(shape):
-    dots = dot_pattern(*shape)
-    h, w = (s // 3 * 3 for s in shape)
-    cells = dots[:h, :w].reshape(h // 3, 3, w // 3, 3).sum(axis=(1, 3))
-    assert (cells == 1).all() and dots.shape == shape
+def test_the_dot_pattern_has_one_dot_in_every_3x3_cell_inside_the_image(shape):
+    rows, cols = dot_cells(*shape)
+    inside = rows >= 0
+    cell_rows, cell_cols = np.nonzero(inside)
+    assert (rows[inside] // 3 == cell_rows).all() and (cols[inside] // 3 == cell_cols).all()
+    assert (rows[inside] < shape[0]).all() and (cols[inside] < shape[1]).all()
+    h, w = (s // 3 for s in shape)
+    assert inside[:h, :w].all()  # every full cell has its dot
+    assert dot_cells(*shape)[0] is rows  # one fixed pattern
