@@ -187,6 +187,7 @@ class Camera:
         return Frame(rgb, depth.astype(np.float32), seg)
 
     def _draw(self, world: World, light: dict, size: tuple[int, int]) -> tuple:
+        """getCameraImage of this view at `size` (width, height) pixels."""
         with quiet():
             return world.bc.getCameraImage(
                 *size,

@@ -93,7 +93,7 @@ class World:
         plugin = -1 if loader is None else self.bc.loadPlugin(loader.get_filename(), "_eglRendererPlugin")
         if plugin >= 0:
             _EGL_CLIENTS.append(self.bc)
-            self.bc.getCameraImage(8, 8, shadow=1, renderer=pybullet.ER_BULLET_HARDWARE_OPENGL)  # see below
+            self.bc.getCameraImage(8, 8, shadow=1, renderer=pybullet.ER_BULLET_HARDWARE_OPENGL)  # see above
             return "egl"
         if renderer == "egl":
             raise RuntimeError("the EGL renderer plugin could not be loaded")
