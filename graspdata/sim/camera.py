@@ -15,8 +15,9 @@ import numpy as np
 from graspdata.sim.world import World, quiet
 
 GL_FROM_CV = np.diag([1.0, -1.0, -1.0, 1.0])  # OpenGL camera axes (y up, z backward) from OpenCV's
-# Light from straight above: the EGL renderer's shadow map darkens half the table for oblique light.
+# Light from straight above: oblique light darkens half of PyBullet's box table (see World._table_visual).
 LIGHT = {"lightDirection": [0.0, 0.0, 1.0], "lightSpecularCoeff": 0.05, "shadow": 0}
+PRIME_SIZE = 8  # px, the render that sets the EGL renderer's shadow map up for a new light
 
 
 @dataclass(frozen=True)
@@ -157,23 +158,44 @@ class Camera:
         world_dir = ray @ self.pose[:3, :3].T
         return (height - self.pose[2, 3]) / world_dir[..., 2]
 
-    def render(self, world: World) -> Frame:
-        """Render RGB, metric depth and body ids of the world."""
-        with quiet():
-            _, _, rgba, zbuf, seg = world.bc.getCameraImage(
-                self.width,
-                self.height,
-                self.view_matrix(),
-                self.projection_matrix(world.pixel_shift),
-                renderer=world.renderer_flag,
-                **LIGHT,
-            )
+    def plane_xy(self, height: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """World x and y (float32, image-shaped) where every pixel's ray meets the plane z = height."""
+        a = ((np.arange(self.width) - self.K[0, 2]) / self.K[0, 0])[None, :]
+        b = ((np.arange(self.height) - self.K[1, 2]) / self.K[1, 1])[:, None]
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self.pose[:3, :3]
+        eye = self.pose[:3, 3]
+        s = (height - eye[2]) / (r20 * a + r21 * b + r22)
+        x = eye[0] + s * (r00 * a + r01 * b + r02)
+        y = eye[1] + s * (r10 * a + r11 * b + r12)
+        return x.astype(np.float32), y.astype(np.float32)
+
+    def render(self, world: World, light: dict | None = None) -> Frame:
+        """Render RGB, metric depth and body ids of the world; `light`: getCameraImage's light arguments.
+
+        With shadows on, a tiny render first: the EGL renderer draws shadows from the light of its previous
+        shadowed render (measured), so without it an image would depend on the scene rendered before.
+        """
+        light = LIGHT if light is None else light
+        if light.get("shadow"):
+            self._draw(world, light, (PRIME_SIZE, PRIME_SIZE))
+        _, _, rgba, zbuf, seg = self._draw(world, light, (self.width, self.height))
         shape = self.size
         rgb = np.reshape(np.asarray(rgba, dtype=np.uint8), (*shape, 4))[..., :3].copy()
         zbuf = np.reshape(np.asarray(zbuf, dtype=np.float64), shape)
         depth = self.far * self.near / (self.far - (self.far - self.near) * zbuf)
         seg = np.reshape(np.asarray(seg, dtype=np.int32), shape)
         return Frame(rgb, depth.astype(np.float32), seg)
+
+    def _draw(self, world: World, light: dict, size: tuple[int, int]) -> tuple:
+        """getCameraImage of this view at `size` (width, height) pixels."""
+        with quiet():
+            return world.bc.getCameraImage(
+                *size,
+                self.view_matrix(),
+                self.projection_matrix(world.pixel_shift),
+                renderer=world.renderer_flag,
+                **light,
+            )
 
 
 @dataclass(frozen=True)
