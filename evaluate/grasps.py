@@ -114,7 +114,7 @@ def complete(
     seen = depth[mask & np.isfinite(depth)]
     near = float(np.percentile(seen, 5)) if seen.size else float(at) if np.isfinite(at) else 0.5
     band = FINGER_WIDTH * focal / near if focal else max(2.0, 0.1 * mask.sum() ** 0.5)
-    cu, cv, chord = span(mask, u, v, theta, band)
+    cu, cv, chord = span(mask, u, v, theta, band) if focal else local_span(mask, u, v, theta, band)
     if focal:
         jaw = band
     else:
@@ -129,6 +129,26 @@ def complete(
         return PlanarGrasp(cu, cv, theta, opening, jaw, tcp, quality)
     opening_m = min(chord * top / focal + LABELS.margin, STROKE)
     return PlanarGrasp(cu, cv, theta, opening_m * focal / top, jaw, tcp, quality, opening_m=opening_m)
+
+
+def local_span(mask: np.ndarray, u: float, v: float, theta: float, band: float) -> tuple[float, float, float]:
+    """Centre and length (px) of the run of object pixels through (u, v) along the closing axis, under a band
+    of width `band`: the part the point lies on (a rung of a ladder), not the object's whole extent along the
+    line (graspdata.sim.labels.span, the labeller's rule with a metric camera). A point off the mask keeps
+    its place."""
+    rows, cols = np.nonzero(mask)
+    d = np.array([np.cos(theta), -np.sin(theta)])
+    rel = np.stack([cols - u, rows - v], axis=-1)
+    along, across = rel @ d, rel @ np.array([-d[1], d[0]])
+    offsets = np.unique(np.round(along[np.abs(across) <= band / 2 + 0.5]))
+    if not len(offsets) or offsets.min() > 1 or offsets.max() < -1:
+        return u, v, 1.0
+    breaks = np.flatnonzero(np.diff(offsets) > 2)  # a gap of more than one pixel ends a run
+    starts, ends = np.r_[offsets[0], offsets[breaks + 1]], np.r_[offsets[breaks], offsets[-1]]
+    k = int(np.argmin(np.maximum(starts - 0, 0) + np.maximum(0 - ends, 0)))  # the run holding (or nearest) 0
+    lo, hi = float(starts[k]), float(ends[k])
+    mid = (lo + hi) / 2
+    return u + mid * d[0], v + mid * d[1], hi - lo + 1
 
 
 def pixels_per_metre(grasp: PlanarGrasp, focal: float | None) -> float:

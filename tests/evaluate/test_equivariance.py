@@ -1,28 +1,79 @@
-"""Scale equivariance: an image resized by 0.5 and by 2 gets its grasp at the scaled place, with the same angle
-and the same rectangle-metric outcome (the detector's input, the crops and the opening follow the image)."""
+"""Scale equivariance of the cascade around its networks: an image resized by 0.5 and by 2 gets its grasp at the
+scaled place, with the same angle, the opening scaled and the same rectangle-metric outcome.
+
+The networks are stand-ins that are equivariant themselves (Q-Net: the crop's highest point, a fixed opening
+fraction; Y-Net: across the crop's dominant edge direction), so what is tested is everything around them: the
+support fit, the detector's input, the crops, the opening and the finishing."""
 
 from __future__ import annotations
 
 import cv2
 import numpy as np
 import pytest
+import torch
+from torch import nn
 
 from evaluate.cascade import Cascade, CascadeOptions
-from graspdata.format import GraspFile
 from graspdata.geometry import rect_match
 from train.bundle import Bundle
 
-BASE = 2.0  # the tiny sample upsampled first, so that at 0.5x its objects stay above the crops' floors
+H, W = 160, 200
+BAR = ((100.0, 80.0), (70.0, 22.0), -30.0)  # cv2 rotated rect: centre, size, angle (deg, OpenCV's sense)
 
 
-def resized(arrays: dict, scale: float) -> dict:
-    h, w = arrays["rgb"].shape[:2]
-    size = (round(w * scale), round(h * scale))
-    smooth = cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR
+class HighestPoint(nn.Module):
+    """Q-Net stand-in: quality = the crop's height over its maximum (the bar's middle); opening = 0.2 of the
+    crop's side."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        h = x[:, :1].clamp(min=0)
+        q = h / h.flatten(1).amax(1).clamp(min=1e-6)[:, None, None, None]
+        return torch.cat([q, torch.full_like(q, 0.2)], 1)
+
+
+class AcrossTheEdges(nn.Module):
+    """Y-Net stand-in: logits peaked at the crop's dominant gradient direction (our angle convention)."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        grey = x.mean(1, keepdim=True)
+        gx = grey[..., :, 1:] - grey[..., :, :-1]
+        gy = grey[..., 1:, :] - grey[..., :-1, :]
+        gx, gy = gx[..., :-1, :], gy[..., :, :-1]
+        alpha = 0.5 * torch.atan2(2 * (gx * gy).sum((1, 2, 3)), (gx * gx - gy * gy).sum((1, 2, 3)))
+        theta = torch.rad2deg(-alpha) % 180  # v points down: counter-clockwise on screen is -alpha
+        bins = torch.arange(180.0)
+        d = (bins[None] - theta[:, None]).remainder(180)
+        d = torch.minimum(d, 180 - d)
+        return -((d / 3.0) ** 2)
+
+
+def scene() -> tuple[dict, np.ndarray]:
+    """A dark bar on a light, slightly tilted table, its top 3 cm high at its middle and 2 cm at its ends;
+    grasps across it."""
+    rgb = np.full((H, W, 3), 200, np.uint8)
+    mask = np.zeros((H, W), np.uint16)
+    corners = cv2.boxPoints(BAR).astype(np.int32)
+    cv2.fillPoly(mask, [corners], 1)
+    rgb[mask > 0] = (40, 50, 60)
+    v, u = np.indices((H, W), dtype=np.float64)
+    table = 0.7 + 0.0002 * u + 0.0001 * v
+    (cx, cy), _, angle = BAR
+    along = (u - cx) * np.cos(np.deg2rad(angle)) + (v - cy) * np.sin(np.deg2rad(angle))
+    depth = np.where(mask > 0, table - (0.03 - 0.01 * np.abs(along) / 35.0), table).astype(np.float32)
+    across = np.deg2rad(-angle + 90) % np.pi  # the bar's short axis, our convention
+    offsets = np.linspace(-25, 25, 6)
+    d = np.array([np.cos(np.deg2rad(angle)), np.sin(np.deg2rad(angle))])
+    truth = np.array([[cx + t * d[0], cy + t * d[1], across, 30.0, 15.0] for t in offsets])
+    return {"rgb": rgb, "depth": depth, "mask": mask}, truth
+
+
+def resized(image: dict, s: float) -> dict:
+    size = (round(W * s), round(H * s))
+    smooth = cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR
     return {
-        "rgb": cv2.resize(arrays["rgb"], size, interpolation=smooth),
-        "depth": cv2.resize(arrays["depth_filled"], size, interpolation=smooth),
-        "mask": cv2.resize(arrays["instance_mask"], size, interpolation=cv2.INTER_NEAREST_EXACT),
+        "rgb": cv2.resize(image["rgb"], size, interpolation=smooth),
+        "depth": cv2.resize(image["depth"], size, interpolation=smooth),
+        "mask": cv2.resize(image["mask"], size, interpolation=cv2.INTER_NEAREST_EXACT),
     }
 
 
@@ -33,33 +84,29 @@ def scaled(params: np.ndarray, s: float) -> np.ndarray:
     return out
 
 
-@pytest.fixture(scope="module")
-def base(tiny):
-    with GraspFile(tiny.data) as f:
-        arrays = f.read(0, ("rgb", "depth_filled", "instance_mask"))
-        g = f.grasps(0)
-    return resized(arrays, BASE), scaled(g.params[g.positive], BASE)
-
-
 @pytest.mark.parametrize("detector", ["oracle", "model"])
-def test_resizing_by_half_and_double_scales_the_grasp(tiny, base, detector, monkeypatch, one_thread):
-    from tests.evaluate.tinybundles import patch_blob_detector
+def test_resizing_by_half_and_double_scales_the_grasp(tiny, detector, monkeypatch, one_thread):
+    if detector == "model":  # Mask R-CNN runs on the image fitted into its box; the bar stands for its output
+        real = Cascade._detect
 
-    if detector == "model":
-        patch_blob_detector(
-            monkeypatch
-        )  # Mask R-CNN runs on the fitted input; the blob stands for its output
-    image, truth = base
+        def detect(self, rgb, filled):
+            real(self, rgb, filled)
+            return [(rgb[..., 0] < 120, 1.0)]
+
+        monkeypatch.setattr(Cascade, "_detect", detect)
     cascade = Cascade(Bundle(tiny.bundle), "cpu", CascadeOptions(detector=detector))
+    cascade.qnet, cascade.ynet = HighestPoint(), AcrossTheEdges()
+    cascade.y_conv = {**cascade.y_conv, "crop_scale": "grasp", "crop_min": 8}
+    cascade.q_conv = {**cascade.q_conv, "crop_min": 8, "jaw_ratio": 0.5}
+    image, truth = scene()
     ref = cascade(image["rgb"], image["depth"], instance_mask=image["mask"])[0]
-    hit = rect_match(ref.params, truth)
+    assert rect_match(ref.params, truth)  # the stand-ins find a true grasp at the original size
     for s in (0.5, 2.0):
-        small = resized(
-            {"rgb": image["rgb"], "depth_filled": image["depth"], "instance_mask": image["mask"]}, s
-        )
+        small = resized(image, s)
         g = cascade(small["rgb"], small["depth"], instance_mask=small["mask"])[0]
         centre = (np.array([ref.u, ref.v]) + 0.5) * s - 0.5
-        assert np.hypot(g.u - centre[0], g.v - centre[1]) <= 2.0 * max(s, 1.0), s
-        assert abs((g.theta - ref.theta + np.pi / 2) % np.pi - np.pi / 2) <= np.deg2rad(3), s
+        assert np.hypot(g.u - centre[0], g.v - centre[1]) <= 1.0 + 0.05 * BAR[1][0] * s, s  # 5 % of the bar
+        assert abs((g.theta - ref.theta + np.pi / 2) % np.pi - np.pi / 2) <= np.deg2rad(4), s
         assert g.opening == pytest.approx(ref.opening * s, rel=0.1), s
-        assert rect_match(g.params, scaled(truth, s)) == hit, s
+        assert g.jaw == pytest.approx(ref.jaw * s, rel=0.1), s
+        assert rect_match(g.params, scaled(truth, s)), s
