@@ -21,6 +21,7 @@ from tqdm import tqdm
 
 from graspdata.errors import GraspDataError
 from train import checkpoint, distributed
+from train.config import RunConfig
 from train.data.sampler import StepBatches, fixed_batches
 from train.runs import METRICS, TIMING_COLUMNS, TIMINGS, Board, CsvLog, RunDir
 from train.tasks.base import Task
@@ -57,18 +58,20 @@ def optimizer_for(config, params) -> torch.optim.Optimizer:
     return cls(params, lr=config.lr, weight_decay=config.weight_decay)
 
 
-def scheduler_for(config, optimizer: torch.optim.Optimizer) -> torch.optim.lr_scheduler.LambdaLR:
-    """Linear warm-up over warmup_steps, then constant or cosine decay to zero at `steps`."""
-    warm, total, cosine = config.warmup_steps, config.steps, config.scheduler == "cosine"
+def lr_factor(config: RunConfig, step: int) -> float:
+    """The learning rate of optimiser step `step` (0-based) as a fraction of `lr`: linear warm-up over warmup_steps,
+    then constant or cosine decay to zero at `steps`."""
+    warm, total = config.warmup_steps, config.steps
+    if step < warm:
+        return (step + 1) / warm
+    if config.scheduler != "cosine":
+        return 1.0
+    return 0.5 * (1 + math.cos(math.pi * min(step - warm, total - warm) / max(total - warm, 1)))
 
-    def factor(step: int) -> float:
-        if step < warm:
-            return (step + 1) / warm
-        if not cosine:
-            return 1.0
-        return 0.5 * (1 + math.cos(math.pi * min(step - warm, total - warm) / max(total - warm, 1)))
 
-    return torch.optim.lr_scheduler.LambdaLR(optimizer, factor)
+def scheduler_for(config: RunConfig, optimizer: torch.optim.Optimizer) -> torch.optim.lr_scheduler.LambdaLR:
+    """The schedule of `lr_factor`, stepped once per optimiser step."""
+    return torch.optim.lr_scheduler.LambdaLR(optimizer, lambda step: lr_factor(config, step))
 
 
 def _ignore_sigint(_: int) -> None:

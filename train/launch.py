@@ -12,7 +12,7 @@ from graspdata.errors import GraspDataError
 from train import checkpoint, distributed
 from train.config import ConfigError, RunConfig, build
 from train.data.sources import select
-from train.engine import Trainer
+from train.engine import Trainer, lr_factor
 from train.runs import RunDir
 from train.tasks import task_class
 
@@ -63,7 +63,22 @@ def _reopen(net: str, path: Path, changes: dict[str, Any], changeable: tuple[str
     saved = checkpoint.load(ckpt)
     if saved.get("net") != net:
         raise GraspDataError(f"checkpoint of {saved.get('net')}, not {net}", ckpt)
+    _check_steps(build(task_class(net).Config, record["config"]), config, int(saved["step"]))
     return run, saved, config
+
+
+def _check_steps(started: RunConfig, config: RunConfig, step: int) -> None:
+    """A resume may change `steps` only beyond the checkpoint and where the learning rates of the steps done stay
+    those of a run started with the new `steps` (constant schedules, or a cosine one still in its warm-up)."""
+    if config.steps == started.steps:
+        return
+    if config.steps <= step:
+        raise ConfigError(f"--set steps={config.steps}: the checkpoint is already at step {step}")
+    if any(lr_factor(started, k) != lr_factor(config, k) for k in range(step + 1)):
+        raise ConfigError(
+            f"--set steps={config.steps} would change the learning rates of the {step} steps done (the "
+            f"{config.scheduler} schedule ends at steps={started.steps}); start a new run with steps={config.steps}"
+        )
 
 
 def _create(out: Path, net: str, config: RunConfig, origin: str, dist: distributed.Dist) -> RunDir:

@@ -148,3 +148,23 @@ def test_the_loss_falls_on_a_learnable_toy(tmp_path, bars_file):
     assert main(argv) == 0
     losses = [float(r[4]) for r in rows(out)[1:] if r[2] == "train"]
     assert losses[-1] < losses[0] - 0.3, losses
+
+
+def test_resume_refuses_new_steps_that_would_change_a_cosine_schedule(tmp_path, tiny_file, capsys):
+    _, run = ynet(tmp_path, tiny_file, "run", "workers=0", "scheduler=cosine")
+    capsys.readouterr()
+    assert main(["ynet", "--resume", str(run), "--set", "steps=16"]) == 2
+    err = capsys.readouterr().err
+    assert "steps=16 would change the learning rates of the 12 steps done" in err and err.count("\n") == 1
+    assert checkpoint.load(run / "checkpoints" / "last.pt")["step"] == 12
+    assert main(["ynet", "--resume", str(run), "--set", "steps=10"]) == 2
+    assert "already at step 12" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("schedule", [["scheduler=constant"], ["scheduler=cosine", "warmup_steps=12"]])
+def test_resuming_with_more_steps_equals_a_run_started_with_them(tmp_path, tiny_file, schedule):
+    """Allowed where the steps done keep their learning rates: then the resumed run is the longer run."""
+    _, short = ynet(tmp_path, tiny_file, "short", "workers=0", *schedule)
+    assert main(["ynet", "--resume", str(short), "--set", "steps=16"]) == 0
+    _, long = ynet(tmp_path, tiny_file, "long", "workers=0", *schedule, "steps=16")
+    assert (short / "metrics.csv").read_bytes() == (long / "metrics.csv").read_bytes()
