@@ -268,6 +268,8 @@ class Trainer:
         return bool(c.early_stop) and s.stale >= c.early_stop
 
     def validate(self) -> dict[str, float]:
+        """The task's validation metrics. The loader draws its seeds from its own generator, never from the global
+        RNG that training reads (the detector's box sampling), so validating leaves the training unchanged."""
         batches = fixed_batches(len(self.val_set), self.config.batch_size, self.config.val_limit)
         loader = DataLoader(
             self.val_set,
@@ -275,6 +277,7 @@ class Trainer:
             num_workers=self.config.workers,
             collate_fn=self.task.collate,
             worker_init_fn=_ignore_sigint if self.config.workers else None,
+            generator=torch.Generator().manual_seed(self.config.seed),
         )
         self.net.eval()
         with torch.no_grad(), self._autocast(training=False):

@@ -7,6 +7,7 @@ import os
 import signal
 
 import pytest
+import torch
 
 from train import checkpoint
 from train.cli import main
@@ -168,3 +169,35 @@ def test_resuming_with_more_steps_equals_a_run_started_with_them(tmp_path, tiny_
     assert main(["ynet", "--resume", str(short), "--set", "steps=16"]) == 0
     _, long = ynet(tmp_path, tiny_file, "long", "workers=0", *schedule, "steps=16")
     assert (short / "metrics.csv").read_bytes() == (long / "metrics.csv").read_bytes()
+
+
+def _detector(tmp_path, data, name, *extra):
+    out = tmp_path / name
+    argv = ["detector", "--preset", "demo-cpu", "--data", str(data), "--out", str(out), "--set", "steps=2",
+            "workers=0", "log_every=1", "checkpoint_every=0", "image_size=[48,64]", "batch_size=2", "val_limit=2", *extra]  # fmt: skip
+    assert main(argv) == 0
+    return {(r[0], r[2]): r for r in rows(out)[1:]}
+
+
+def test_the_detectors_rows_at_a_step_do_not_depend_on_val_every(tmp_path, tiny_file):
+    """Mask R-CNN's box sampling reads the global torch RNG; a validation in between must not move it."""
+    often = _detector(tmp_path, tiny_file, "often", "val_every=1")
+    once = _detector(tmp_path, tiny_file, "once", "val_every=2")
+    assert ("1", "val") in often and ("1", "val") not in once
+    assert often[("2", "train")] == once[("2", "train")]
+    assert often[("2", "val")] == once[("2", "val")]
+
+
+def test_validation_leaves_the_global_rng_alone(tmp_path, tiny_file, monkeypatch):
+    states = []
+    real = Trainer.validate
+
+    def validate(self):
+        before = torch.get_rng_state()
+        values = real(self)
+        states.append(torch.equal(before, torch.get_rng_state()))
+        return values
+
+    monkeypatch.setattr(Trainer, "validate", validate)
+    ynet(tmp_path, tiny_file, "run", "workers=2")
+    assert states == [True, True, True]
