@@ -13,6 +13,7 @@ from train import checkpoint, distributed
 from train.config import ConfigError, RunConfig, build
 from train.data.sources import select
 from train.engine import Trainer, lr_factor
+from train.fingerprint import fingerprint
 from train.runs import RunDir
 from train.tasks import task_class
 
@@ -34,10 +35,14 @@ def train(
     try:
         _check_batch(config, dist.world)
         _threads(config, device)
-        task = task_class(net)(config, select(config.data, config.split, config.val_data, config.val_split))
+        selection = select(config.data, config.split, config.val_data, config.val_split)
+        files = [fingerprint(f) for f in selection.files]
+        if saved is not None:
+            _check_files(run.record().get("data_files"), files)
+        task = task_class(net)(config, selection)
         trainer = Trainer(task, device, dist)
         if saved is None:
-            run = _create(out, net, config, origin or "", dist)
+            run = _create(out, net, config, origin or "", files, dist)
         else:
             trainer.resume(saved)
         if dist.main:
@@ -81,10 +86,28 @@ def _check_steps(started: RunConfig, config: RunConfig, step: int) -> None:
         )
 
 
-def _create(out: Path, net: str, config: RunConfig, origin: str, dist: distributed.Dist) -> RunDir:
+def _check_files(started: list[dict[str, Any]] | None, files: list[dict[str, Any]]) -> None:
+    """Refuse to resume on data other than the run's own: each file's size and content id as fingerprinted when
+    the run started (a run recorded before fingerprints is not checked)."""
+    if started is None:
+        return
+    for before, now in zip(started, files, strict=True):
+        if (before["size"], before["content_id"]) != (now["size"], now["content_id"]):
+            where = "" if before["path"] == now["path"] else f" as {before['path']}"
+            raise GraspDataError(
+                f"not the data this run started with (now {now['size']} bytes, content id "
+                f"{now['content_id'][:12]}; at the start{where} {before['size']} bytes, "
+                f"{before['content_id'][:12]}); resume on the same files or start a new run",
+                now["path"],
+            )
+
+
+def _create(
+    out: Path, net: str, config: RunConfig, origin: str, files: list[dict[str, Any]], dist: distributed.Dist
+) -> RunDir:
     """Rank 0 makes the run directory; the other ranks wait for it."""
     if dist.main:
-        run = RunDir.create(out, net, config.to_dict(), origin)
+        run = RunDir.create(out, net, config.to_dict(), origin, files)
     distributed.barrier(dist)
     return run if dist.main else RunDir.open(out)
 

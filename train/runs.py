@@ -52,13 +52,16 @@ class RunDir:
         self.checkpoints = self.path / "checkpoints"
 
     @classmethod
-    def create(cls, path: Path, net: str, config: dict[str, Any], origin: str) -> RunDir:
+    def create(
+        cls, path: Path, net: str, config: dict[str, Any], origin: str, data_files: list[dict[str, Any]]
+    ) -> RunDir:
+        """A new run folder holding config.yaml: {net, origin, config, data_files (the files' fingerprints)}."""
         path = Path(path)
         if path.exists() and any(path.iterdir()):
             raise GraspDataError("already holds files; resume it with --resume or choose another --out", path)
         run = cls(path)
         run.checkpoints.mkdir(parents=True, exist_ok=True)
-        record = {"net": net, "origin": origin, "config": config}
+        record = {"net": net, "origin": origin, "config": config, "data_files": data_files}
         write_text(path / CONFIG, yaml.safe_dump(record, sort_keys=False))
         return run
 
@@ -70,7 +73,7 @@ class RunDir:
         return run
 
     def record(self) -> dict[str, Any]:
-        """{net, origin, config} as written at creation."""
+        """{net, origin, config, data_files} as written at creation (runs before data_files: without it)."""
         try:
             data = yaml.safe_load((self.path / CONFIG).read_text(encoding="utf-8"))
         except (OSError, yaml.YAMLError) as exc:

@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import csv
 import os
+import shutil
 import signal
 
 import pytest
 import torch
+import yaml
 
+from graspdata.splits import SplitSpec, add_splits
 from train import checkpoint
 from train.cli import main
 from train.engine import Trainer
@@ -201,3 +204,18 @@ def test_validation_leaves_the_global_rng_alone(tmp_path, tiny_file, monkeypatch
     monkeypatch.setattr(Trainer, "validate", validate)
     ynet(tmp_path, tiny_file, "run", "workers=2")
     assert states == [True, True, True]
+
+
+def test_resume_refuses_data_files_other_than_the_runs_own(tmp_path, tiny_file, capsys):
+    data = tmp_path / "data.h5"
+    shutil.copy(tiny_file, data)
+    _, run = ynet(tmp_path, data, "run", "workers=0", "split=image-50-25-25-seed0")
+    (recorded,) = yaml.safe_load((run / "config.yaml").read_text())["data_files"]
+    assert recorded["path"] == str(data) and recorded["size"] == data.stat().st_size
+    assert len(recorded["content_id"]) == 64
+    add_splits(data, [SplitSpec(kind="image", fractions=(0.8, 0.1, 0.1), seed=1)])  # changed in place
+    capsys.readouterr()
+    assert main(["ynet", "--resume", str(run), "--set", "steps=14"]) == 2
+    err = capsys.readouterr().err
+    assert f"error: {data}: not the data this run started with" in err and err.count("\n") == 1
+    assert checkpoint.load(run / "checkpoints" / "last.pt")["step"] == 12
