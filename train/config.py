@@ -54,6 +54,7 @@ class RunConfig:
     amp: bool = True
     cpu_amp: bool = False
     channels_last: bool = False
+    sync_bn: bool = False
     threads: int = 0
     deterministic: bool = True
 

@@ -23,6 +23,7 @@ from graspdata.errors import GraspDataError
 from train import checkpoint, distributed
 from train.config import RunConfig
 from train.data.sampler import StepBatches, fixed_batches
+from train.models.syncbn import convert_sync_batchnorm
 from train.runs import METRICS, TIMING_COLUMNS, TIMINGS, Board, CsvLog, RunDir
 from train.tasks.base import Task
 
@@ -89,7 +90,10 @@ class Trainer:
         self.amp = device.type == "cuda" and self.config.amp
         self.cpu_amp = device.type == "cpu" and self.config.cpu_amp
         torch.manual_seed(self.config.seed)
-        self.model = task.model().to(device)
+        self.model = task.model()
+        if self.config.sync_bn and dist.active:
+            self.model = convert_sync_batchnorm(self.model, device)
+        self.model.to(device)
         if self.config.channels_last:
             self.model.to(memory_format=torch.channels_last)
         self.optimizer = optimizer_for(self.config, [p for p in self.model.parameters() if p.requires_grad])

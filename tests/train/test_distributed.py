@@ -45,3 +45,12 @@ def test_two_processes_stay_close_with_batchnorm(tmp_path, tiny_file):
     two = _train(tmp_path, tiny_file, "ynet", "two", 2, *sets)
     assert two == pytest.approx(one, rel=0.05)
     assert two != one
+
+
+def test_two_processes_with_sync_bn_match_one(tmp_path, tiny_file):
+    """sync_bn: BatchNorm normalises with the statistics of the global batch, as the one process does."""
+    sets = ("batch_size=8", "fc_width=32", "crop_size=32")
+    one = _train(tmp_path, tiny_file, "ynet", "one", 1, *sets)
+    two = _train(tmp_path, tiny_file, "ynet", "two", 2, *sets, "sync_bn=true")
+    assert len(one) == len(two) == 5
+    assert two == pytest.approx(one, rel=1e-4)
