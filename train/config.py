@@ -52,7 +52,7 @@ class RunConfig:
     val_split: str = ""
     device: str = "auto"
     amp: bool = True
-    cpu_amp: bool = False
+    cpu_amp: Any = "auto"  # auto, true or false (checked in check())
     channels_last: bool = False
     sync_bn: bool = False
     threads: int = 0
@@ -77,6 +77,8 @@ class RunConfig:
         for key in ("workers", "warmup_steps", "early_stop", "val_limit", "threads", "checkpoint_every"):
             if getattr(self, key) < 0:
                 raise ConfigError(f"{key}: must be >= 0, not {getattr(self, key)}")
+        if not (isinstance(self.cpu_amp, bool) or self.cpu_amp == "auto"):
+            raise ConfigError(f"cpu_amp: {self.cpu_amp!r} is not one of auto, true, false")
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

@@ -20,7 +20,7 @@ from torch.utils.data import DataLoader
 from tqdm import tqdm
 
 from graspdata.errors import GraspDataError
-from train import checkpoint, distributed
+from train import checkpoint, distributed, precision
 from train.config import RunConfig
 from train.data.sampler import StepBatches, fixed_batches
 from train.models.syncbn import convert_sync_batchnorm
@@ -88,7 +88,8 @@ class Trainer:
         self.run: RunDir | None = None
         self.config = task.config
         self.amp = device.type == "cuda" and self.config.amp
-        self.cpu_amp = device.type == "cpu" and self.config.cpu_amp
+        auto = self.config.cpu_amp == "auto"
+        self.cpu_amp = device.type == "cpu" and (precision.native_bfloat16() if auto else self.config.cpu_amp)
         torch.manual_seed(self.config.seed)
         self.model = task.model()
         if self.config.sync_bn and dist.active:
@@ -105,6 +106,11 @@ class Trainer:
             raise GraspDataError(f"best_metric {self.metric!r} is not one of {', '.join(task.val_metrics)}")
         self.train_set, self.val_set = task.datasets()
         self._stop = False
+
+    @property
+    def precision(self) -> str:
+        """The autocast dtype of the training steps: float16 (CUDA, `amp`), bfloat16 (CPU, `cpu_amp`) or float32."""
+        return "float16" if self.amp else "bfloat16" if self.cpu_amp else "float32"
 
     @property
     def net(self) -> nn.Module:
@@ -223,8 +229,9 @@ class Trainer:
         return {"loss": float(loss.detach()), **values}
 
     def _autocast(self, training: bool = True) -> torch.autocast:
-        """float16 on CUDA (`amp`, with the GradScaler); bfloat16 for training steps on the CPU (`cpu_amp`, no
-        scaler needed), whose validation stays float32 like the bundle's inference."""
+        """float16 on CUDA (`amp`, with the GradScaler); bfloat16 for training steps on the CPU (`cpu_amp` true, or
+        auto on a CPU with native bfloat16; no scaler needed), whose validation stays float32 like the bundle's
+        inference."""
         if training and self.cpu_amp:
             return torch.autocast("cpu", dtype=torch.bfloat16)
         return torch.autocast(self.device.type, dtype=torch.float16, enabled=self.amp)

@@ -46,7 +46,8 @@ def train(
         else:
             trainer.resume(saved)
         if dist.main:
-            run.write_env({"seed": config.seed, "device": str(device), "world_size": dist.world})
+            extra = {"seed": config.seed, "device": str(device), "world_size": dist.world}
+            run.write_env({**extra, "precision": trainer.precision})
         return trainer.fit(run)
     finally:
         distributed.cleanup(dist)

@@ -24,6 +24,7 @@ import yaml
 import graspdata
 from graspdata.atomic import write_text
 from graspdata.errors import GraspDataError
+from train.precision import cpu_record
 
 CONFIG, ENV, METRICS, TIMINGS, SUMMARY = (
     "config.yaml",
@@ -160,6 +161,7 @@ def environment() -> dict[str, Any]:
         "numpy": np.__version__,
         "threads": torch.get_num_threads(),
         "cuda": torch.cuda.get_device_name() if torch.cuda.is_available() else None,
+        **cpu_record(),
     }
     return env
 

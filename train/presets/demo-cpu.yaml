@@ -23,7 +23,7 @@ detector:
   warmup_steps: 40
   # bfloat16 autocast and channels_last: a step 1.5x faster here (AMX), so 900 steps fit in 6 minutes, which
   # leave the demo its evaluation inside 20 minutes. Batch 2 learned more per minute than batch 4 (docs/train.md).
-  cpu_amp: true
+  cpu_amp: auto
   channels_last: true
   batch_size: 2
   steps: 900
