@@ -1,6 +1,8 @@
 """Predictions files: a model's ranked grasps per sample, written by any program and scored by `grasp-eval score`.
 
-The layout (docs/FORMAT.md, "Predictions files") is the spec: a streaming writer and a checking reader.
+The layout (docs/FORMAT.md, "Predictions files") is the spec: a streaming writer and a checking reader. The rank is
+the row order, the producer's own: row 0 of a sample is the grasp the method would execute (the cascade's is the
+best grasp whose fingers are clear, not always its highest score), so nothing here re-sorts by score.
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ def _attr_value(value: Any) -> Any:
 
 
 def _clean(sample_id: str, params: Any, scores: Any) -> tuple[np.ndarray, np.ndarray]:
-    """Check one sample's grasps and return them ranked by score, best first, theta reduced to [0, pi)."""
+    """Check one sample's grasps and return them in the given (rank) order as float32, theta reduced to [0, pi)."""
     params = np.asarray(params, dtype=np.float64)
     scores = np.asarray(scores, dtype=np.float64)
     if params.size == 0 and scores.size == 0:
@@ -52,11 +54,10 @@ def _clean(sample_id: str, params: Any, scores: Any) -> tuple[np.ndarray, np.nda
         raise ValueError(f"sample {sample_id!r}: non-finite params or scores")
     if (params[:, 3:] < 0).any():
         raise ValueError(f"sample {sample_id!r}: negative opening or jaw")
-    order = np.argsort(-scores, kind="stable")
-    params = params[order].astype(np.float32)
+    params = params.astype(np.float32)
     params[:, 2] = normalize_angle(params[:, 2].astype(np.float64))
     params[params[:, 2] >= np.float32(np.pi), 2] = 0.0  # a theta just below pi rounds up to float32(pi)
-    return params, scores[order].astype(np.float32)
+    return params, scores.astype(np.float32)
 
 
 class PredictionWriter:
@@ -113,7 +114,7 @@ class PredictionWriter:
         return len(self._offsets) - 1
 
     def add(self, sample_id: str, params: Any, scores: Any) -> None:
-        """Add one sample's grasps (K, 5) with their scores (K,), in any order: they are stored best first."""
+        """Add one sample's grasps (K, 5) with their scores (K,), ranked: the first is the method's top-1."""
         if not isinstance(sample_id, str) or not sample_id:
             raise ValueError(f"sample id must be a non-empty string, not {sample_id!r}")
         if sample_id in self._seen:
@@ -164,8 +165,8 @@ class Predictions:
     attrs: dict[str, Any]
     sample_id: list[str]
     offsets: np.ndarray  # (N+1,) int64
-    params: np.ndarray  # (M, 5) float32, ranked best first within each sample
-    score: np.ndarray  # (M,) float32, descending within each sample
+    params: np.ndarray  # (M, 5) float32, ranked within each sample (row order = rank, 0 = top-1)
+    score: np.ndarray  # (M,) float32, the model's confidence (in any order within a sample)
 
     def __len__(self) -> int:
         return len(self.sample_id)
@@ -182,7 +183,7 @@ class Predictions:
 
     @property
     def rank(self) -> np.ndarray:
-        """(M,) the 0-based rank of each row within its sample (0 = best)."""
+        """(M,) the 0-based rank of each row within its sample (0 = the method's top-1)."""
         return np.arange(len(self.score)) - np.repeat(self.offsets[:-1], self.counts)
 
     def grasps(self, i: int) -> tuple[np.ndarray, np.ndarray]:
@@ -288,7 +289,7 @@ def _check_layout(pred: Predictions) -> None:
 
 
 def _check_values(pred: Predictions) -> None:
-    """Finite params in range, finite scores in descending order within each sample."""
+    """Finite params in range and finite scores."""
     rows = pred.row_sample
     problems = [
         ("params", ~np.isfinite(pred.params).all(axis=1), "non-finite params"),
@@ -296,14 +297,6 @@ def _check_values(pred: Predictions) -> None:
         ("params", (pred.params[:, 2] < 0) | (pred.params[:, 2] >= np.pi), "theta outside [0, pi)"),
         ("params", (pred.params[:, 3:] < 0).any(axis=1), "a negative opening or jaw"),
     ]
-    same = rows[1:] == rows[:-1]
-    problems.append(
-        (
-            "score",
-            np.r_[False, same & (pred.score[1:] > pred.score[:-1])],
-            "scores not in descending order (rank best first)",
-        )
-    )
     for name, bad, what in problems:
         if bad.any():
             row = int(np.flatnonzero(bad)[0])

@@ -1,4 +1,4 @@
-"""Predictions files: the streaming writer (ranking, atomic rename) and the checking reader."""
+"""Predictions files: the streaming writer (the producer's rank order, atomic rename) and the checking reader."""
 
 from __future__ import annotations
 
@@ -6,9 +6,14 @@ import h5py
 import numpy as np
 import pytest
 
+from evaluate import predict as predict_mod
 from evaluate import predictions as pred_mod
+from evaluate.grasps import PlanarGrasp
+from evaluate.predict import predict
 from evaluate.predictions import FORMAT_NAME, PredictionWriter, read_predictions
+from evaluate.rectmetric import score
 from graspdata.errors import FormatError, GraspDataError
+from graspdata.format import GraspFile
 from tests.factories import make_file
 
 ATTRS = {"model": "bundles/cascade", "data": "data/cornell.h5", "split": "image/test", "options": {"top": 5}}
@@ -26,12 +31,12 @@ def _write(path, samples=None, attrs=ATTRS):
     return path
 
 
-def test_round_trip_ranks_best_first_and_keeps_attrs(tmp_path):
+def test_round_trip_keeps_the_given_rank_order_and_attrs(tmp_path):
     pred = read_predictions(_write(tmp_path / "p.h5"))
     assert pred.sample_id == ["a/1", "a/2"]
     assert pred.offsets.tolist() == [0, 3, 3] and pred.counts.tolist() == [3, 0]
-    assert pred.score.tolist() == pytest.approx([0.9, 0.5, 0.2])
-    assert pred.params[:, 0].tolist() == [20, 30, 10]  # the params follow their scores
+    assert pred.score.tolist() == pytest.approx([0.2, 0.9, 0.5])  # not re-sorted by score
+    assert pred.params[:, 0].tolist() == [10, 20, 30]  # each row keeps its score
     assert pred.rank.tolist() == [0, 1, 2] and pred.row_sample.tolist() == [0, 0, 0]
     assert pred.params.dtype == np.float32 and pred.score.dtype == np.float32
     attrs = pred.attrs
@@ -43,7 +48,7 @@ def test_round_trip_ranks_best_first_and_keeps_attrs(tmp_path):
     assert params.shape == (0, 5) and scores.shape == (0,)
 
 
-def test_ties_keep_the_given_order_and_theta_is_reduced(tmp_path):
+def test_theta_is_reduced_to_zero_to_pi(tmp_path):
     samples = {"s": ([_rect(1, -0.25), _rect(2, np.pi + 0.5), _rect(3, np.pi - 1e-9)], [0.5, 0.5, 0.5])}
     pred = read_predictions(_write(tmp_path / "p.h5", samples))
     assert pred.params[:, 0].tolist() == [1, 2, 3]
@@ -165,7 +170,6 @@ def _set_row(name, row, column, value):
         (_set_row("params", 2, 2, 3.5), r"row 2 \(sample 'a/1'\): theta outside \[0, pi\)"),
         (_set_row("params", 0, 4, -2.0), "a negative opening or jaw"),
         (_set_row("score", 2, None, np.nan), "a non-finite score"),
-        (_set_row("score", 2, None, 5.0), r"score row 2 \(sample 'a/1'\): scores not in descending order"),
     ],
 )
 def test_reader_errors_are_one_line(tmp_path, edit, message):
@@ -201,3 +205,31 @@ def test_files_from_other_programs_are_read_by_their_layout(tmp_path):
     pred = read_predictions(path)
     assert pred.sample_id == ["x/1", "x/2"] and pred.counts.tolist() == [1, 2]
     assert pred.attrs["options"] == "free text" and pred.params.dtype == np.float32
+
+
+def test_predict_keeps_the_predictors_order_so_top1_is_the_grasp_it_would_execute(tmp_path, monkeypatch):
+    data = make_file(tmp_path / "d.h5", n=3)
+    with GraspFile(data) as f:
+        truths = [f.grasps(i).params[f.grasps(i).positive][0] for i in range(len(f))]
+
+    class ClearFirst:
+        name, options = "clear-first", {}
+
+        def __init__(self):
+            self.calls = 0
+
+        def __call__(self, arrays: dict, top: int) -> list[PlanarGrasp]:
+            """On the first positive (clear, quality 0.2), then 40 px off it (blocked, quality 0.9)."""
+            cx, cy, theta, opening, jaw = (float(v) for v in truths[self.calls])
+            self.calls += 1
+            clear = PlanarGrasp(cx, cy, theta, opening, jaw, 0.6, quality=0.2)
+            blocked = PlanarGrasp(cx + 40, cy, theta, opening, jaw, 0.6, quality=0.9)
+            return [clear, blocked][:top]
+
+    monkeypatch.setattr(predict_mod, "check_size", lambda model, data: None)  # no bundle behind it
+    with GraspFile(data) as f:
+        pred = read_predictions(predict(ClearFirst(), "clear-first", f, tmp_path / "p.h5", progress=False))
+        top1 = pred.params[pred.offsets[:-1]]
+        assert top1[:, 0].tolist() == pytest.approx([t[0] for t in truths])
+        assert pred.score.tolist() == pytest.approx([0.2, 0.9] * 3)
+        assert score(pred, f, top=1)["accuracy"] == 1.0
