@@ -17,6 +17,7 @@ from evaluate.models import load_predictor
 from evaluate.predict import predict
 from evaluate.rectmetric import score_files
 from graspdata.atomic import write_text
+from graspdata.errors import GraspDataError
 from graspdata.format import GraspFile, mask_method
 
 VARIANTS: dict[str, CascadeOptions] = {
@@ -74,7 +75,8 @@ def ablate(
     device: str = "cpu",
     progress: bool = True,
 ) -> list[dict[str, Any]]:
-    """Every variant, peer and baseline on every data file; writes ablate.md / .csv / .json into `out`."""
+    """Every variant, peer and baseline on every data file (the part `split` of each, which every file must
+    have; every sample without it); writes ablate.md / .csv / .json into `out`."""
     # (row name, the bundle its predictions name as their model, how to make the predictor)
     methods: list[tuple[str | None, Path, Any]] = [
         (name, model, lambda o=VARIANTS[name]: load_predictor(model, o, device))
@@ -82,9 +84,11 @@ def ablate(
     ]
     methods += [(None, p, lambda p=p: load_predictor(p, device=device)) for p in peers]
     methods += [(f"{b} (true masks)", model, lambda b=b: MaskBaseline(b)) for b in BASELINES]
+    if split:
+        for data in datas:
+            _check_split(data, split)
     rows, maskless = [], []
     for data in datas:
-        part = split if split and _has_split(data, split) else ""
         masked = _masked(data)
         if not masked:
             maskless.append(data.name)
@@ -96,8 +100,8 @@ def ablate(
             folder = out / _slug(data.stem) / _slug(name)
             timings: list[float] = []
             with GraspFile(data) as f:
-                predict(predictor, source, f, folder / "predictions.h5", part, 5, progress, timings)
-            rows.append(_row(data, name, folder, part, timings))
+                predict(predictor, source, f, folder / "predictions.h5", split, 5, progress, timings)
+            rows.append(_row(data, name, folder, split, timings))
     _write(out, rows, maskless)
     return rows
 
@@ -107,10 +111,14 @@ def _masked(data: Path) -> bool:
         return mask_method(f) != "none"
 
 
-def _has_split(data: Path, split: str) -> bool:
+def _check_split(data: Path, split: str) -> None:
+    """Refuse a data file without the split part NAME/PART (every file is scored on the same part)."""
     name, _, part = split.rpartition("/")
     with GraspFile(data) as f:
-        return part in f.splits().get(name, {})
+        stored = f.splits()
+    if part not in stored.get(name, {}):
+        have = ", ".join(f"{n}/{p}" for n in stored for p in stored[n]) or "none"
+        raise GraspDataError(f"no split part {split} (the file has: {have})", data)
 
 
 def _write(out: Path, rows: list[dict[str, Any]], maskless: list[str]) -> None:

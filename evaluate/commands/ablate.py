@@ -14,7 +14,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--model", type=Path, required=True, help="cascade bundle directory")
     parser.add_argument("--data", type=Path, nargs="+", required=True, help="unified .h5 files")
     parser.add_argument(
-        "--split", default="", metavar="NAME/PART", help="the part to score (files without it: all)"
+        "--split", default="", metavar="NAME/PART", help="the part to score; every file must have it"
     )
     parser.add_argument(
         "--peer", type=Path, action="append", default=[], help="a peer bundle scored alongside"

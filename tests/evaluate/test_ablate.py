@@ -92,18 +92,27 @@ def test_variants_restrict_the_cascade_rows(tiny, tmp_path, capsys):
 def test_a_file_without_instance_masks_has_no_mask_rows_and_a_note(tiny, tmp_path, capsys):
     maskless = make_file(tmp_path / "maskless.h5", n=3)  # instance_mask_method "none"
     run = tmp_path / "run"
-    argv = ["--model", tiny.bundle, "--data", tiny.data, maskless, "--split", f"{SPLIT}/test"]
+    argv = ["--model", tiny.bundle, "--data", tiny.data, maskless]
     code, printed, _ = _ablate(capsys, *argv, "--variants", "cascade", "oracle detector", "-o", run)
     assert code == 0
     rows = _rows(run)
     by_file = {name: [r["method"] for r in rows if r["data"] == name] for name in ("tiny.h5", "maskless.h5")}
     assert by_file["tiny.h5"] == ["cascade", "oracle detector", *BASELINES]
     assert by_file["maskless.h5"] == ["cascade"] and not NEED_MASKS & set(by_file["maskless.h5"])
-    # maskless.h5 has no such split: all its samples are scored
-    assert [r["scored"] for r in rows if r["data"] == "maskless.h5"] == [3]
+    assert [r["scored"] for r in rows if r["data"] == "maskless.h5"] == [3]  # no --split: every sample
     notes = [line for line in (run / "ablate.md").read_text().splitlines() if "no instance masks" in line]
     assert len(notes) == 1 and notes[0].startswith("maskless.h5: ") and "tiny.h5" not in notes[0]
     assert "maskless.h5: no instance masks" in printed
+
+
+def test_a_file_without_the_split_is_refused_in_one_line_before_any_work(tiny, tmp_path, capsys):
+    other = make_file(tmp_path / "other.h5", n=3, instance_mask_method="test")  # no splits
+    run = tmp_path / "run"
+    argv = ["--model", tiny.bundle, "--data", tiny.data, other, "--split", f"{SPLIT}/test", "-o", run]
+    code, _, err = _ablate(capsys, *argv)
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert f"{other}: no split part {SPLIT}/test (the file has: none)" in err
+    assert not run.exists()
 
 
 def test_an_output_folder_holding_files_is_refused(tiny, tmp_path, capsys):
