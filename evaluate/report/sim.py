@@ -3,12 +3,13 @@ its 95% interval), a grouped bar chart, and the failure reasons."""
 
 from __future__ import annotations
 
-import statistics
+from collections.abc import Callable
 
 import numpy as np
 
 from evaluate.report import fmt, plot
 from evaluate.report.runs import SimRun
+from evaluate.sim.report import PER_SCENE, scene_mean
 
 METHODS = {
     "cascade": "cascade",
@@ -47,28 +48,44 @@ def _entry(run: SimRun, kind: str, method: str) -> dict | None:
     return run.results.get(kind, {}).get(method)
 
 
-def _mean(values: list[float | None]) -> str:
-    known = [v for v in values if not fmt.missing(v)]
-    return f" (mean {fmt.pct(statistics.fmean(known))})" if len(known) > 1 else ""
+def _split(run: SimRun) -> tuple[list[str], list[str]]:
+    """The run's per-scene kinds (single, multiple, occluded) and the others (clutter), in its order."""
+    return [k for k in kinds(run) if k in PER_SCENE], [k for k in kinds(run) if k not in PER_SCENE]
+
+
+def _mean(run: SimRun, method: str) -> str:
+    """' (mean 87.5%)' over the per-scene kinds, '' unless two are known."""
+    scene, _ = _split(run)
+    mean = scene_mean({k: (_entry(run, k, method) or {}).get("rate") for k in scene})
+    return "" if mean is None else f" (mean {fmt.pct(mean)})"
+
+
+def _clutter(run: SimRun, method: str, rate: Callable[[dict], str], sep: str) -> str:
+    """'{sep}cluttered 70% per attempt (55.0% cleared)' for each kind of many attempts a scene."""
+    out = ""
+    for kind in _split(run)[1]:
+        e = _entry(run, kind, method)
+        if e is not None:
+            cleared = f" ({fmt.pct(e['cleared'])} cleared)" if e.get("cleared") is not None else ""
+            out += f"{sep}{kind} {rate(e)} per attempt{cleared}"
+    return out
 
 
 def with_intervals(run: SimRun, method: str) -> str:
-    """'90.0% [81.3-94.9%], 85.0% [...], ... (mean 87.5%)' over the kinds, clutter's cleared share added."""
-    cells, values = [], []
-    for kind in kinds(run):
-        e = _entry(run, kind, method)
-        if e is not None:
-            values.append(e["rate"])
-            cleared = f" ({fmt.pct(e['cleared'])} cleared)" if e.get("cleared") is not None else ""
-            cells.append(fmt.rate(e["rate"], e.get("ci")) + cleared)
-    return ", ".join(cells) + _mean(values)
+    """'90.0% [81.3-94.9%], 85.0% [...], ... (mean 87.5%); cluttered 70.0% [...] per attempt (55.0% cleared)'."""
+    scene, _ = _split(run)
+    entries = [e for k in scene if (e := _entry(run, k, method)) is not None]
+    cells = ", ".join(fmt.rate(e["rate"], e.get("ci")) for e in entries)
+    tail = _clutter(run, method, lambda e: fmt.rate(e["rate"], e.get("ci")), "; ")
+    return (cells + _mean(run, method) + tail).removeprefix("; ")
 
 
 def plain(run: SimRun, method: str) -> str:
-    """'88 / 89 / 56 / 35% (mean 67%)' over the kinds."""
-    values = [(_entry(run, k, method) or {}).get("rate") for k in kinds(run)]
-    cells = ["-" if fmt.missing(v) else f"{100 * v:.0f}" for v in values]
-    return " / ".join(cells) + "%" + _mean(values)
+    """'88 / 89 / 56% (mean 77.7%), cluttered 35% per attempt (30.0% cleared)'."""
+    values = [(_entry(run, k, method) or {}).get("rate") for k in _split(run)[0]]
+    cells = " / ".join("-" if fmt.missing(v) else f"{100 * v:.0f}" for v in values) + "%" if values else ""
+    tail = _clutter(run, method, lambda e: "-" if fmt.missing(e["rate"]) else f"{100 * e['rate']:.0f}%", ", ")
+    return (cells + _mean(run, method) + tail).removeprefix(", ")
 
 
 def headline(runs: list[SimRun]) -> list[str]:
@@ -76,7 +93,9 @@ def headline(runs: list[SimRun]) -> list[str]:
     for run in runs:
         names = methods(run)
         main = next((m for m in names if m == "cascade"), names[0])
-        text = f"Success in simulation ({_scenes(run)}; {' / '.join(kinds(run))}): {label(main)} "
+        scene, rest = _split(run)
+        listed = " / ".join(scene) + "".join(f"; {k}" for k in rest)
+        text = f"Success in simulation ({_scenes(run)}; {listed}): {label(main)} "
         text += with_intervals(run, main)
         others = [f"{label(m)} {plain(run, m)}" for m in names if m != main]
         lines.append(text + (f"; same scenes: {'; '.join(others)}" if others else ""))
@@ -90,22 +109,39 @@ def _scenes(run: SimRun) -> str:
     return scenes + (f", seed {seed}" if seed is not None else "") + ", test objects"
 
 
+def _table3_cells(run: SimRun, entries: dict[str, dict | None]) -> list[str]:
+    """Per-scene kinds (rate, interval, successes/attempts), their mean, then clutter per attempt and cleared."""
+    scene, rest = _split(run)
+    cells = [
+        "-" if (e := entries[k]) is None else fmt.rate(e["rate"], e.get("ci"), e["successes"], e["attempts"])
+        for k in scene
+    ]
+    if len(scene) > 1:
+        cells.append(fmt.pct(scene_mean({k: (entries[k] or {}).get("rate") for k in scene})))
+    for k in rest:
+        e = entries[k]
+        cell = "-" if e is None else fmt.rate(e["rate"], e.get("ci"), e["successes"], e["attempts"])
+        if e is not None and e.get("cleared") is not None:
+            cell += f", {fmt.pct(e['cleared'])} cleared"
+        cells.append(cell)
+    return cells
+
+
 def table3(run: SimRun) -> list[str]:
-    head = ["method", *kinds(run)]
+    """Methods by kinds; the mean is over the per-scene kinds only, clutter (per attempt) stands beside it."""
+    scene, rest = _split(run)
+    mean = [f"mean of {', '.join(scene)}"] if len(scene) > 1 else []
+    head = ["method", *scene, *mean, *(f"{k} (per attempt)" for k in rest)]
     rows = []
     for m in methods(run):
         for camera in ("", "calibrated"):
-            cells, any_cell = [], False
+            entries = {}
             for kind in kinds(run):
                 e = _entry(run, kind, m)
-                e = e.get(camera) if e is not None and camera else e
-                any_cell |= e is not None
-                cell = "-" if e is None else fmt.rate(e["rate"], e.get("ci"), e["successes"], e["attempts"])
-                if e is not None and e.get("cleared") is not None:
-                    cell += f", {fmt.pct(e['cleared'])} cleared"
-                cells.append(cell)
-            if any_cell:
-                rows.append([label(m) + (" (calibrated camera)" if camera else ""), *cells])
+                entries[kind] = e.get(camera) if e is not None and camera else e
+            if any(e is not None for e in entries.values()):
+                name = label(m) + (" (calibrated camera)" if camera else "")
+                rows.append([name, *_table3_cells(run, entries)])
     return fmt.table(head, rows)
 
 
@@ -165,7 +201,9 @@ def section(runs: list[SimRun], figures: plot.Figures) -> list[str]:
             "",
             f"### {run.name} ({_scenes(run)})",
             "",
-            "Success rate per scene kind, the paper's Table III (rate, Wilson 95% CI, successes/attempts):",
+            "Success rate per scene kind, the paper's Table III (rate, Wilson 95% CI, successes/attempts; the "
+            "mean is over the kinds of one attempt per scene, clutter's rate is per attempt and stands beside "
+            "it):",
             "",
             *table3(run),
             "",

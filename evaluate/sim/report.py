@@ -1,6 +1,11 @@
 """Trial records as the paper's Table III: per scene kind and method, successes, attempts, the success rate with
 its Wilson 95% interval and the failure reasons; for clutter also the share of placed objects cleared
-(VGN's declutter rate). The JSON summary, markdown and CSV tables."""
+(VGN's declutter rate). The JSON summary, markdown and CSV tables.
+
+The units differ: single, multiple and occluded scenes are one attempt each (a rate per scene), a clutter round
+is many attempts (a rate per attempt, and the share cleared). So the tables average only the per-scene kinds and
+give clutter's two figures beside that mean, never inside it.
+"""
 
 from __future__ import annotations
 
@@ -12,6 +17,7 @@ from collections import Counter
 from evaluate.sim.trials import FAILURES
 from evaluate.stats import wilson_interval
 
+PER_SCENE = ("single", "multiple", "occluded")  # kinds of one attempt per scene
 REASON_COLUMNS = {
     "nothing_grasped": "missed",
     "slipped": "slipped",
@@ -99,20 +105,47 @@ def _rows(summary: dict, kind: str) -> list[tuple[str, dict, float | None]]:
     return rows
 
 
+def scene_mean(rates: dict[str, float | None]) -> float | None:
+    """The mean success rate over the per-scene kinds among `rates` (kind -> rate); None unless two are known."""
+    known = [r for k, r in rates.items() if k in PER_SCENE and r is not None and r == r]
+    return statistics.fmean(known) if len(known) > 1 else None
+
+
+def _columns(kinds: list[str]) -> tuple[list[str], list[str]]:
+    """The per-scene kinds and the others (clutter), each in the run's order."""
+    return [k for k in kinds if k in PER_SCENE], [k for k in kinds if k not in PER_SCENE]
+
+
+def _counted(e: dict) -> str:
+    """'90.0% (18/20)'."""
+    return f"{_pct(e['rate'])} ({e['successes']}/{e['attempts']})"
+
+
+def _overview_row(label: str, entries: dict[str, dict], scene: list[str], rest: list[str], mean: bool) -> str:
+    """One method's row of the overview: per-scene kinds, their mean (when `mean`), clutter."""
+    cells = [_counted(entries[k]) for k in scene]
+    if mean:
+        cells.append(_pct(scene_mean({k: entries[k]["rate"] for k in scene})))
+    for k in rest:
+        e = entries[k]
+        cleared = f", {_pct(e['cleared'])} cleared" if "cleared" in e else ""
+        cells.append(f"{_counted(e)} per attempt{cleared}")
+    return f"| {label} | " + " | ".join(cells) + " |"
+
+
 def overview(summary: dict) -> list[str]:
+    """Methods by kinds: the per-scene kinds, their mean, then clutter's rate per attempt and share cleared."""
     kinds = list(summary)
     methods = list(summary[kinds[0]]) if kinds else []
-    lines = ["| method | " + " | ".join(kinds) + " |", "|---" * (len(kinds) + 1) + "|"]
+    scene, rest = _columns(kinds)
+    mean = len(scene) > 1
+    head = [*scene, *(["mean of " + ", ".join(scene)] if mean else []), *rest]
+    lines = ["| method | " + " | ".join(head) + " |", "|---" * (len(head) + 1) + "|"]
     for method in methods:
-        cells = []
-        for kind in kinds:
-            e = summary[kind][method]
-            cell = f"{_pct(e['rate'])} ({e['successes']}/{e['attempts']})"
-            cells.append(cell + (f", {_pct(e['cleared'])} cleared" if "cleared" in e else ""))
-        lines.append(f"| {method} | " + " | ".join(cells) + " |")
-        cal = [summary[k][method].get("calibrated") for k in kinds]
-        if all(cal):
-            lines.append(f"| {method} (calibrated) | " + " | ".join(_pct(e["rate"]) for e in cal) + " |")
+        lines.append(_overview_row(method, {k: summary[k][method] for k in kinds}, scene, rest, mean))
+        cal = {k: summary[k][method].get("calibrated") for k in kinds}
+        if all(cal.values()):
+            lines.append(_overview_row(f"{method} (calibrated)", cal, scene, rest, mean))
     return lines
 
 

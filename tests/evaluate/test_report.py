@@ -26,6 +26,7 @@ def _sim(root: Path) -> Path:
              "reasons": {"nothing_grasped": 1, "slipped": 1, "collision": 1, "no_grasp_found": 0, "wrong_object": 0}}  # fmt: skip
     results = {
         "single": {"cascade": entry, "heuristic": {**entry, "successes": 4, "rate": 0.4}},
+        "multiple": {"cascade": {**entry, "successes": 6, "rate": 0.6}, "heuristic": {**entry, "rate": 0.5}},
         "cluttered": {
             "cascade": {**entry, "cleared": 0.55},
             "heuristic": {**entry, "rate": 0.3, "cleared": 0.25},
@@ -89,7 +90,8 @@ def test_the_report_holds_every_runs_numbers_and_valid_small_figures(tmp_path, r
     cascade = _load(runs["speed"])["models"]["cascade"]
     assert f"| cascade | {fmt.ms(cascade['total']['median_ms'])} (" in text
     assert "70.0% [39.7-89.2%] (7/10), 55.0% cleared" in text  # Table III cell of the sim run
-    assert "mask heuristic 40 / 30% (mean 35.0%)" in text  # the headline's same-scene baseline
+    # the headline's same-scene baseline: the mean of single and multiple, clutter's per-attempt rate beside it
+    assert "mask heuristic 40 / 50% (mean 45.0%), cluttered 30% per attempt (25.0% cleared)" in text
     figures = sorted((out / "figures").glob("*.png"))
     linked = {line.split("](")[1].rstrip(")") for line in text.splitlines() if line.startswith("![")}
     assert linked == {f"figures/{p.name}" for p in figures}

@@ -1,0 +1,60 @@
+"""The simulation tables keep their units apart: one mean over the per-scene kinds (single, multiple, occluded),
+clutter's success per attempt and share cleared beside it, never averaged in."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from evaluate.report import sim as report_sim
+from evaluate.report.runs import load_run
+from evaluate.sim.report import overview, scene_mean
+
+
+def _e(successes: int, attempts: int, **extra) -> dict:
+    return {"successes": successes, "attempts": attempts, "rate": successes / attempts, "ci": [0.1, 0.9],
+            "reasons": {}, "seconds": 1.0, **extra}  # fmt: skip
+
+
+SUMMARY = {
+    "single": {"cascade": _e(19, 20), "random": _e(19, 20)},
+    "multiple": {"cascade": _e(18, 20), "random": _e(14, 20)},
+    "occluded": {"cascade": _e(11, 20), "random": _e(7, 20)},
+    "cluttered": {"cascade": _e(83, 105, cleared=0.83), "random": _e(51, 93, cleared=0.51)},
+}
+
+
+def test_the_mean_is_over_the_per_scene_kinds_only():
+    rates = {kind: SUMMARY[kind]["cascade"]["rate"] for kind in SUMMARY}
+    assert scene_mean(rates) == pytest.approx(
+        (19 + 18 + 11) / 60
+    )  # 80.0%, not the 79.8% with clutter's 79.0% averaged in
+    assert scene_mean({"single": 0.5, "cluttered": 0.9}) is None  # one per-scene kind: no mean
+
+
+def test_table_md_gives_the_mean_and_then_clutter_per_attempt():
+    head, _, cascade, random = overview(SUMMARY)
+    assert (
+        head == "| method | single | multiple | occluded | mean of single, multiple, occluded | cluttered |"
+    )
+    assert cascade.endswith("| 55.0% (11/20) | 80.0% | 79.0% (83/105) per attempt, 83.0% cleared |")
+    assert "| 66.7% | 54.8% (51/93) per attempt, 51.0% cleared |" in random
+
+
+def test_the_reports_headline_and_table3_keep_clutter_beside_the_mean(tmp_path):
+    (tmp_path / "summary.json").write_text(json.dumps(SUMMARY))
+    run = load_run(tmp_path / "summary.json")
+    (line,) = report_sim.headline([run])
+    assert "cascade 95.0% [10.0-90.0%], 90.0% [10.0-90.0%], 55.0% [10.0-90.0%] (mean 80.0%); " in line
+    assert "cluttered 79.0% [10.0-90.0%] per attempt (83.0% cleared)" in line
+    assert (
+        "random grasp on the mask 95 / 70 / 35% (mean 66.7%), cluttered 55% per attempt (51.0% cleared)"
+        in line
+    )
+    head, _, cascade, _ = report_sim.table3(run)
+    assert (
+        head
+        == "| method | single | multiple | occluded | mean of single, multiple, occluded | cluttered (per attempt) |"
+    )
+    assert "| 80.0% | 79.0% [10.0-90.0%] (83/105), 83.0% cleared |" in cascade
