@@ -7,11 +7,16 @@ import csv
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from evaluate.ablate import COLUMNS, VARIANTS
+from evaluate.baselines import MaskBaseline
 from evaluate.cli import main
+from evaluate.predict import FIELDS
 from evaluate.predictions import read_predictions
+from evaluate.rectmetric import score
+from graspdata.format import GraspFile
 from tests.evaluate.tinybundles import SPLIT, part_ids, patch_blob_detector
 from tests.factories import make_file
 
@@ -43,15 +48,40 @@ def full_run(tiny, tmp_path_factory) -> Path:
     return run
 
 
+def _folder(run: Path, method: str) -> Path:
+    """Where ablate keeps a row's predictions (RUN/<data stem>/<method slug>)."""
+    return run / "tiny" / "".join(c if c.isalnum() else "-" for c in method).strip("-").lower()
+
+
 def test_every_variant_peer_and_baseline_is_one_row_on_the_same_samples(full_run, tiny):
+    """Each row is its own predictions, scored on the test part: rescored here, exact and legacy IoU alike."""
     rows = _rows(full_run)
     assert [r["method"] for r in rows] == [*VARIANTS, "grconvnet", *BASELINES]
-    assert {r["scored"] for r in rows} == {len(part_ids(tiny.data))}  # the test part; all have positives
     assert {r["data"] for r in rows} == {"tiny.h5"}
-    for r in rows:
-        assert 0 <= r["accuracy"] <= 1 and r["ci_low"] - 1e-12 <= r["accuracy"] <= r["ci_high"] + 1e-12
-        assert r["correct"] == round(r["accuracy"] * r["scored"]) and 0 <= r["legacy_accuracy"] <= 1
-        assert r["ms_per_frame"] > 0
+    test = part_ids(tiny.data)  # the test part; all have positives
+    with GraspFile(tiny.data) as f:
+        for r in rows:
+            pred = read_predictions(_folder(full_run, r["method"]) / "predictions.h5")
+            assert pred.sample_id == test
+            exact = score(pred, f, split=f"{SPLIT}/test")
+            legacy = score(pred, f, split=f"{SPLIT}/test", iou="legacy")
+            assert (r["correct"], r["accuracy"], [r["ci_low"], r["ci_high"]]) == (
+                exact["correct"], exact["accuracy"], exact["ci"]
+            )  # fmt: skip
+            assert r["scored"] == len(test) and r["legacy_accuracy"] == legacy["accuracy"]
+            assert r["ms_per_frame"] > 0
+
+
+def test_the_heuristic_row_holds_the_heuristics_grasps(full_run, tiny):
+    """The baseline run anew on each test sample gives the row's predictions, rank for rank."""
+    pred = read_predictions(_folder(full_run, "heuristic (true masks)") / "predictions.h5")
+    heuristic = MaskBaseline("heuristic")
+    with GraspFile(tiny.data) as f:
+        for i, sample_id in enumerate(pred.sample_id):
+            grasps = heuristic(f.read(f.index_of(sample_id), FIELDS), 5)
+            params, scores = pred.grasps(i)
+            assert params == pytest.approx(np.stack([g.params for g in grasps]), abs=1e-5)
+            assert scores.tolist() == pytest.approx([g.quality for g in grasps])
 
 
 def test_the_csv_and_the_markdown_hold_the_same_rows(full_run):

@@ -10,8 +10,14 @@ import sys
 import pytest
 
 from evaluate.report import fmt
+from evaluate.report.sim import label
 
 pytestmark = pytest.mark.slow
+
+
+def _rows_with(lines: list[str], name: str, cells: list[str]) -> list[str]:
+    """The table rows of `name` holding every one of `cells`."""
+    return [line for line in lines if line.startswith(f"| {name} | ") and all(c in line for c in cells)]
 
 
 def test_a_shrunken_demo_runs_end_to_end_and_its_report_holds_this_runs_numbers(tmp_path):
@@ -27,10 +33,17 @@ def test_a_shrunken_demo_runs_end_to_end_and_its_report_holds_this_runs_numbers(
         assert (out / "bundles" / bundle / "bundle.json").is_file()
     report = (out / "report" / "report.md").read_text()
     assert "## Headline" in report and any(p.suffix == ".png" for p in (out / "report").rglob("*"))
+    lines = report.splitlines()
     sim = json.loads((out / "eval" / "sim" / "summary.json").read_text())["results"]
-    for kind in ("single", "multiple", "occluded", "cluttered"):
-        for method in ("cascade", "random", "heuristic"):
-            assert fmt.pct(sim[kind][method]["rate"]) in report, (kind, method)
+    for method in ("cascade", "random", "heuristic"):
+        entries = [sim[kind][method] for kind in ("single", "multiple", "occluded", "cluttered")]
+        assert all(e["attempts"] > 0 for e in entries), method
+        cells = [fmt.rate(e["rate"], e["ci"], e["successes"], e["attempts"]) for e in entries]
+        cells.append(f"{fmt.pct(entries[-1]['cleared'])} cleared")
+        assert len(_rows_with(lines, label(method), cells)) == 1, (method, cells)  # its Table III row
     ablation = json.loads((out / "eval" / "ablate" / "ablate.json").read_text())
     assert {row["method"] for row in ablation} >= {"cascade", "oracle detector", "grconvnet"}
-    assert fmt.pct(ablation[0]["accuracy"]) in report
+    for row in ablation:
+        assert row["scored"] > 0
+        cells = [f"{row['correct']} / {row['scored']}", fmt.pct(row["accuracy"])]
+        assert _rows_with(lines, row["method"], cells), row

@@ -6,7 +6,6 @@ import csv
 import json
 import math
 
-import numpy as np
 import pytest
 import torch
 
@@ -144,7 +143,15 @@ def test_an_unknown_split_lists_the_files_splits(tmp_path, tiny_file, capsys):
 
 
 def test_train_on_one_file_and_validate_on_another(tmp_path, tiny_file):
-    run = train(tmp_path, tiny_file, "qnet", f"val_data=[{tiny_file}]", "val_split=image-50-25-25-seed0/val")
+    """Q-Net trains on the train part of tiny_file (6 samples) and validates on all of another file (5 samples,
+    ids of its own); each sample holds one object with positive grasps, so the items count the samples."""
+    other = tmp_path / "other.h5"
+    with GraspWriter(
+        other, (96, 128), depth_kind="camera_z", sources=[{"kind": "test"}], instance_mask_method="test"
+    ) as w:
+        for i in range(100, 105):
+            w.append(make_sample(i, (96, 128)).complete())
+    run = train(tmp_path, tiny_file, "qnet", f"val_data=[{other}]", "split=image-50-25-25-seed0")
     data = json.loads((run / "summary.json").read_text())["data"]
-    assert data["files"] == [str(tiny_file), str(tiny_file)]
-    assert np.isfinite(data["val_items"])
+    assert data["files"] == [str(tiny_file), str(other)]
+    assert (data["train_items"], data["val_items"]) == (6, 5)
