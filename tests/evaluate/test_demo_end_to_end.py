@@ -16,8 +16,8 @@ pytestmark = pytest.mark.slow
 
 
 def _rows_with(lines: list[str], name: str, cells: list[str]) -> list[str]:
-    """The table rows of `name` holding every one of `cells`."""
-    return [line for line in lines if line.startswith(f"| {name} | ") and all(c in line for c in cells)]
+    """The table rows with a cell `name` holding every one of `cells`."""
+    return [line for line in lines if f"| {name} | " in line and all(c in line for c in cells)]
 
 
 def test_a_shrunken_demo_runs_end_to_end_and_its_report_holds_this_runs_numbers(tmp_path):
