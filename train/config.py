@@ -55,8 +55,9 @@ class RunConfig:
     init: str = ""
     device: str = "auto"
     amp: bool = True
-    cpu_amp: bool = False
+    cpu_amp: Any = "auto"  # auto, true or false (checked in check())
     channels_last: bool = False
+    sync_bn: bool = False
     threads: int = 0
     deterministic: bool = True
 
@@ -84,6 +85,8 @@ class RunConfig:
                 "val_fold: false validates on the training part, which must decide nothing: set keep_best=false "
                 "and early_stop=0"
             )
+        if not (isinstance(self.cpu_amp, bool) or self.cpu_amp == "auto"):
+            raise ConfigError(f"cpu_amp: {self.cpu_amp!r} is not one of auto, true, false")
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

@@ -20,8 +20,10 @@ from torch.utils.data import DataLoader
 from tqdm import tqdm
 
 from graspdata.errors import GraspDataError
-from train import checkpoint, distributed
+from train import checkpoint, distributed, precision
+from train.config import RunConfig
 from train.data.sampler import StepBatches, fixed_batches
+from train.models.syncbn import convert_sync_batchnorm
 from train.runs import METRICS, TIMING_COLUMNS, TIMINGS, Board, CsvLog, RunDir
 from train.tasks.base import Task
 
@@ -57,18 +59,20 @@ def optimizer_for(config, params) -> torch.optim.Optimizer:
     return cls(params, lr=config.lr, weight_decay=config.weight_decay)
 
 
-def scheduler_for(config, optimizer: torch.optim.Optimizer) -> torch.optim.lr_scheduler.LambdaLR:
-    """Linear warm-up over warmup_steps, then constant or cosine decay to zero at `steps`."""
-    warm, total, cosine = config.warmup_steps, config.steps, config.scheduler == "cosine"
+def lr_factor(config: RunConfig, step: int) -> float:
+    """The learning rate of optimiser step `step` (0-based) as a fraction of `lr`: linear warm-up over warmup_steps,
+    then constant or cosine decay to zero at `steps`."""
+    warm, total = config.warmup_steps, config.steps
+    if step < warm:
+        return (step + 1) / warm
+    if config.scheduler != "cosine":
+        return 1.0
+    return 0.5 * (1 + math.cos(math.pi * min(step - warm, total - warm) / max(total - warm, 1)))
 
-    def factor(step: int) -> float:
-        if step < warm:
-            return (step + 1) / warm
-        if not cosine:
-            return 1.0
-        return 0.5 * (1 + math.cos(math.pi * min(step - warm, total - warm) / max(total - warm, 1)))
 
-    return torch.optim.lr_scheduler.LambdaLR(optimizer, factor)
+def scheduler_for(config: RunConfig, optimizer: torch.optim.Optimizer) -> torch.optim.lr_scheduler.LambdaLR:
+    """The schedule of `lr_factor`, stepped once per optimiser step."""
+    return torch.optim.lr_scheduler.LambdaLR(optimizer, lambda step: lr_factor(config, step))
 
 
 def _ignore_sigint(_: int) -> None:
@@ -84,9 +88,13 @@ class Trainer:
         self.run: RunDir | None = None
         self.config = task.config
         self.amp = device.type == "cuda" and self.config.amp
-        self.cpu_amp = device.type == "cpu" and self.config.cpu_amp
+        auto = self.config.cpu_amp == "auto"
+        self.cpu_amp = device.type == "cpu" and (precision.native_bfloat16() if auto else self.config.cpu_amp)
         torch.manual_seed(self.config.seed)
-        self.model = task.model().to(device)
+        self.model = task.model()
+        if self.config.sync_bn and dist.active:
+            self.model = convert_sync_batchnorm(self.model, device)
+        self.model.to(device)
         if self.config.channels_last:
             self.model.to(memory_format=torch.channels_last)
         self.optimizer = optimizer_for(self.config, [p for p in self.model.parameters() if p.requires_grad])
@@ -98,6 +106,11 @@ class Trainer:
             raise GraspDataError(f"best_metric {self.metric!r} is not one of {', '.join(task.val_metrics)}")
         self.train_set, self.val_set = task.datasets()
         self._stop = False
+
+    @property
+    def precision(self) -> str:
+        """The autocast dtype of the training steps: float16 (CUDA, `amp`), bfloat16 (CPU, `cpu_amp`) or float32."""
+        return "float16" if self.amp else "bfloat16" if self.cpu_amp else "float32"
 
     @property
     def net(self) -> nn.Module:
@@ -216,8 +229,9 @@ class Trainer:
         return {"loss": float(loss.detach()), **values}
 
     def _autocast(self, training: bool = True) -> torch.autocast:
-        """float16 on CUDA (`amp`, with the GradScaler); bfloat16 for training steps on the CPU (`cpu_amp`, no
-        scaler needed), whose validation stays float32 like the bundle's inference."""
+        """float16 on CUDA (`amp`, with the GradScaler); bfloat16 for training steps on the CPU (`cpu_amp` true, or
+        auto on a CPU with native bfloat16; no scaler needed), whose validation stays float32 like the bundle's
+        inference."""
         if training and self.cpu_amp:
             return torch.autocast("cpu", dtype=torch.bfloat16)
         return torch.autocast(self.device.type, dtype=torch.float16, enabled=self.amp)
@@ -265,6 +279,8 @@ class Trainer:
         return bool(c.early_stop) and s.stale >= c.early_stop
 
     def validate(self) -> dict[str, float]:
+        """The task's validation metrics. The loader draws its seeds from its own generator, never from the global
+        RNG that training reads (the detector's box sampling), so validating leaves the training unchanged."""
         batches = fixed_batches(len(self.val_set), self.config.batch_size, self.config.val_limit)
         loader = DataLoader(
             self.val_set,
@@ -272,6 +288,7 @@ class Trainer:
             num_workers=self.config.workers,
             collate_fn=self.task.collate,
             worker_init_fn=_ignore_sigint if self.config.workers else None,
+            generator=torch.Generator().manual_seed(self.config.seed),
         )
         self.net.eval()
         with torch.no_grad(), self._autocast(training=False):

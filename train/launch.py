@@ -11,8 +11,10 @@ import torch
 from graspdata.errors import GraspDataError
 from train import checkpoint, distributed
 from train.config import ConfigError, RunConfig, build
+from train.data.overlap import check_disjoint
 from train.data.sources import select
-from train.engine import Trainer
+from train.engine import Trainer, lr_factor
+from train.fingerprint import fingerprint
 from train.initial import initialise
 from train.runs import RunDir
 from train.tasks import task_class
@@ -43,16 +45,22 @@ def train(
             extra=config.extra_data,
             val_fold=config.val_fold,
         )
+        if config.val_fold:  # val_fold=false validates on the training part by design (cross-validation)
+            check_disjoint(selection)
+        files = [fingerprint(f) for f in selection.files]
+        if saved is not None:
+            _check_files(run.record().get("data_files"), files)
         task = task_class(net)(config, selection)
         trainer = Trainer(task, device, dist)
         if saved is None:
             if config.init:
                 initialise(trainer.net, net, config.init)
-            run = _create(out, net, config, origin or "", dist)
+            run = _create(out, net, config, origin or "", files, dist)
         else:
             trainer.resume(saved)
         if dist.main:
-            run.write_env({"seed": config.seed, "device": str(device), "world_size": dist.world})
+            extra = {"seed": config.seed, "device": str(device), "world_size": dist.world}
+            run.write_env({**extra, "precision": trainer.precision})
         return trainer.fit(run)
     finally:
         distributed.cleanup(dist)
@@ -74,13 +82,46 @@ def _reopen(net: str, path: Path, changes: dict[str, Any], changeable: tuple[str
     saved = checkpoint.load(ckpt)
     if saved.get("net") != net:
         raise GraspDataError(f"checkpoint of {saved.get('net')}, not {net}", ckpt)
+    _check_steps(build(task_class(net).Config, record["config"]), config, int(saved["step"]))
     return run, saved, config
 
 
-def _create(out: Path, net: str, config: RunConfig, origin: str, dist: distributed.Dist) -> RunDir:
+def _check_steps(started: RunConfig, config: RunConfig, step: int) -> None:
+    """A resume may change `steps` only beyond the checkpoint and where the learning rates of the steps done stay
+    those of a run started with the new `steps` (constant schedules, or a cosine one still in its warm-up)."""
+    if config.steps == started.steps:
+        return
+    if config.steps <= step:
+        raise ConfigError(f"--set steps={config.steps}: the checkpoint is already at step {step}")
+    if any(lr_factor(started, k) != lr_factor(config, k) for k in range(step + 1)):
+        raise ConfigError(
+            f"--set steps={config.steps} would change the learning rates of the {step} steps done (the "
+            f"{config.scheduler} schedule ends at steps={started.steps}); start a new run with steps={config.steps}"
+        )
+
+
+def _check_files(started: list[dict[str, Any]] | None, files: list[dict[str, Any]]) -> None:
+    """Refuse to resume on data other than the run's own: each file's size and content id as fingerprinted when
+    the run started (a run recorded before fingerprints is not checked)."""
+    if started is None:
+        return
+    for before, now in zip(started, files, strict=True):
+        if (before["size"], before["content_id"]) != (now["size"], now["content_id"]):
+            where = "" if before["path"] == now["path"] else f" as {before['path']}"
+            raise GraspDataError(
+                f"not the data this run started with (now {now['size']} bytes, content id "
+                f"{now['content_id'][:12]}; at the start{where} {before['size']} bytes, "
+                f"{before['content_id'][:12]}); resume on the same files or start a new run",
+                now["path"],
+            )
+
+
+def _create(
+    out: Path, net: str, config: RunConfig, origin: str, files: list[dict[str, Any]], dist: distributed.Dist
+) -> RunDir:
     """Rank 0 makes the run directory; the other ranks wait for it."""
     if dist.main:
-        run = RunDir.create(out, net, config.to_dict(), origin)
+        run = RunDir.create(out, net, config.to_dict(), origin, files)
     distributed.barrier(dist)
     return run if dist.main else RunDir.open(out)
 

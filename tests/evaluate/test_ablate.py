@@ -7,11 +7,16 @@ import csv
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from evaluate.ablate import COLUMNS, VARIANTS
+from evaluate.baselines import MaskBaseline
 from evaluate.cli import main
+from evaluate.predict import FIELDS
 from evaluate.predictions import read_predictions
+from evaluate.rectmetric import score
+from graspdata.format import GraspFile
 from tests.evaluate.tinybundles import SPLIT, part_ids, patch_blob_detector
 from tests.factories import make_file
 
@@ -43,15 +48,40 @@ def full_run(tiny, tmp_path_factory) -> Path:
     return run
 
 
+def _folder(run: Path, method: str) -> Path:
+    """Where ablate keeps a row's predictions (RUN/<data stem>/<method slug>)."""
+    return run / "tiny" / "".join(c if c.isalnum() else "-" for c in method).strip("-").lower()
+
+
 def test_every_variant_peer_and_baseline_is_one_row_on_the_same_samples(full_run, tiny):
+    """Each row is its own predictions, scored on the test part: rescored here, exact and legacy IoU alike."""
     rows = _rows(full_run)
     assert [r["method"] for r in rows] == [*VARIANTS, "grconvnet", *BASELINES]
-    assert {r["scored"] for r in rows} == {len(part_ids(tiny.data))}  # the test part; all have positives
     assert {r["data"] for r in rows} == {"tiny.h5"}
-    for r in rows:
-        assert 0 <= r["accuracy"] <= 1 and r["ci_low"] - 1e-12 <= r["accuracy"] <= r["ci_high"] + 1e-12
-        assert r["correct"] == round(r["accuracy"] * r["scored"]) and 0 <= r["legacy_accuracy"] <= 1
-        assert r["ms_per_frame"] > 0
+    test = part_ids(tiny.data)  # the test part; all have positives
+    with GraspFile(tiny.data) as f:
+        for r in rows:
+            pred = read_predictions(_folder(full_run, r["method"]) / "predictions.h5")
+            assert pred.sample_id == test
+            exact = score(pred, f, split=f"{SPLIT}/test")
+            legacy = score(pred, f, split=f"{SPLIT}/test", iou="legacy")
+            assert (r["correct"], r["accuracy"], [r["ci_low"], r["ci_high"]]) == (
+                exact["correct"], exact["accuracy"], exact["ci"]
+            )  # fmt: skip
+            assert r["scored"] == len(test) and r["legacy_accuracy"] == legacy["accuracy"]
+            assert r["ms_per_frame"] > 0
+
+
+def test_the_heuristic_row_holds_the_heuristics_grasps(full_run, tiny):
+    """The baseline run anew on each test sample gives the row's predictions, rank for rank."""
+    pred = read_predictions(_folder(full_run, "heuristic (true masks)") / "predictions.h5")
+    heuristic = MaskBaseline("heuristic")
+    with GraspFile(tiny.data) as f:
+        for i, sample_id in enumerate(pred.sample_id):
+            grasps = heuristic(f.read(f.index_of(sample_id), FIELDS), 5)
+            params, scores = pred.grasps(i)
+            assert params == pytest.approx(np.stack([g.params for g in grasps]), abs=1e-5)
+            assert scores.tolist() == pytest.approx([g.quality for g in grasps])
 
 
 def test_the_csv_and_the_markdown_hold_the_same_rows(full_run):
@@ -92,18 +122,27 @@ def test_variants_restrict_the_cascade_rows(tiny, tmp_path, capsys):
 def test_a_file_without_instance_masks_has_no_mask_rows_and_a_note(tiny, tmp_path, capsys):
     maskless = make_file(tmp_path / "maskless.h5", n=3)  # instance_mask_method "none"
     run = tmp_path / "run"
-    argv = ["--model", tiny.bundle, "--data", tiny.data, maskless, "--split", f"{SPLIT}/test"]
+    argv = ["--model", tiny.bundle, "--data", tiny.data, maskless]
     code, printed, _ = _ablate(capsys, *argv, "--variants", "cascade", "oracle detector", "-o", run)
     assert code == 0
     rows = _rows(run)
     by_file = {name: [r["method"] for r in rows if r["data"] == name] for name in ("tiny.h5", "maskless.h5")}
     assert by_file["tiny.h5"] == ["cascade", "oracle detector", *BASELINES]
     assert by_file["maskless.h5"] == ["cascade"] and not NEED_MASKS & set(by_file["maskless.h5"])
-    # maskless.h5 has no such split: all its samples are scored
-    assert [r["scored"] for r in rows if r["data"] == "maskless.h5"] == [3]
+    assert [r["scored"] for r in rows if r["data"] == "maskless.h5"] == [3]  # no --split: every sample
     notes = [line for line in (run / "ablate.md").read_text().splitlines() if "no instance masks" in line]
     assert len(notes) == 1 and notes[0].startswith("maskless.h5: ") and "tiny.h5" not in notes[0]
     assert "maskless.h5: no instance masks" in printed
+
+
+def test_a_file_without_the_split_is_refused_in_one_line_before_any_work(tiny, tmp_path, capsys):
+    other = make_file(tmp_path / "other.h5", n=3, instance_mask_method="test")  # no splits
+    run = tmp_path / "run"
+    argv = ["--model", tiny.bundle, "--data", tiny.data, other, "--split", f"{SPLIT}/test", "-o", run]
+    code, _, err = _ablate(capsys, *argv)
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert f"{other}: no split part {SPLIT}/test (the file has: none)" in err
+    assert not run.exists()
 
 
 def test_an_output_folder_holding_files_is_refused(tiny, tmp_path, capsys):

@@ -4,10 +4,14 @@ from __future__ import annotations
 
 import csv
 import os
+import shutil
 import signal
 
 import pytest
+import torch
+import yaml
 
+from graspdata.splits import SplitSpec, add_splits
 from train import checkpoint
 from train.cli import main
 from train.engine import Trainer
@@ -148,3 +152,70 @@ def test_the_loss_falls_on_a_learnable_toy(tmp_path, bars_file):
     assert main(argv) == 0
     losses = [float(r[4]) for r in rows(out)[1:] if r[2] == "train"]
     assert losses[-1] < losses[0] - 0.3, losses
+
+
+def test_resume_refuses_new_steps_that_would_change_a_cosine_schedule(tmp_path, tiny_file, capsys):
+    _, run = ynet(tmp_path, tiny_file, "run", "workers=0", "scheduler=cosine")
+    capsys.readouterr()
+    assert main(["ynet", "--resume", str(run), "--set", "steps=16"]) == 2
+    err = capsys.readouterr().err
+    assert "steps=16 would change the learning rates of the 12 steps done" in err and err.count("\n") == 1
+    assert checkpoint.load(run / "checkpoints" / "last.pt")["step"] == 12
+    assert main(["ynet", "--resume", str(run), "--set", "steps=10"]) == 2
+    assert "already at step 12" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("schedule", [["scheduler=constant"], ["scheduler=cosine", "warmup_steps=12"]])
+def test_resuming_with_more_steps_equals_a_run_started_with_them(tmp_path, tiny_file, schedule):
+    """Allowed where the steps done keep their learning rates: then the resumed run is the longer run."""
+    _, short = ynet(tmp_path, tiny_file, "short", "workers=0", *schedule)
+    assert main(["ynet", "--resume", str(short), "--set", "steps=16"]) == 0
+    _, long = ynet(tmp_path, tiny_file, "long", "workers=0", *schedule, "steps=16")
+    assert (short / "metrics.csv").read_bytes() == (long / "metrics.csv").read_bytes()
+
+
+def _detector(tmp_path, data, name, *extra):
+    out = tmp_path / name
+    argv = ["detector", "--preset", "demo-cpu", "--data", str(data), "--out", str(out), "--set", "steps=2",
+            "workers=0", "log_every=1", "checkpoint_every=0", "image_size=[48,64]", "batch_size=2", "val_limit=2", *extra]  # fmt: skip
+    assert main(argv) == 0
+    return {(r[0], r[2]): r for r in rows(out)[1:]}
+
+
+def test_the_detectors_rows_at_a_step_do_not_depend_on_val_every(tmp_path, tiny_file):
+    """Mask R-CNN's box sampling reads the global torch RNG; a validation in between must not move it."""
+    often = _detector(tmp_path, tiny_file, "often", "val_every=1")
+    once = _detector(tmp_path, tiny_file, "once", "val_every=2")
+    assert ("1", "val") in often and ("1", "val") not in once
+    assert often[("2", "train")] == once[("2", "train")]
+    assert often[("2", "val")] == once[("2", "val")]
+
+
+def test_validation_leaves_the_global_rng_alone(tmp_path, tiny_file, monkeypatch):
+    states = []
+    real = Trainer.validate
+
+    def validate(self):
+        before = torch.get_rng_state()
+        values = real(self)
+        states.append(torch.equal(before, torch.get_rng_state()))
+        return values
+
+    monkeypatch.setattr(Trainer, "validate", validate)
+    ynet(tmp_path, tiny_file, "run", "workers=2")
+    assert states == [True, True, True]
+
+
+def test_resume_refuses_data_files_other_than_the_runs_own(tmp_path, tiny_file, capsys):
+    data = tmp_path / "data.h5"
+    shutil.copy(tiny_file, data)
+    _, run = ynet(tmp_path, data, "run", "workers=0", "split=image-50-25-25-seed0")
+    (recorded,) = yaml.safe_load((run / "config.yaml").read_text())["data_files"]
+    assert recorded["path"] == str(data) and recorded["size"] == data.stat().st_size
+    assert len(recorded["content_id"]) == 64
+    add_splits(data, [SplitSpec(kind="image", fractions=(0.8, 0.1, 0.1), seed=1)])  # changed in place
+    capsys.readouterr()
+    assert main(["ynet", "--resume", str(run), "--set", "steps=14"]) == 2
+    err = capsys.readouterr().err
+    assert f"error: {data}: not the data this run started with" in err and err.count("\n") == 1
+    assert checkpoint.load(run / "checkpoints" / "last.pt")["step"] == 12
