@@ -51,6 +51,7 @@ class RunConfig:
     val_data: list[str] = field(default_factory=list)
     val_split: str = ""
     extra_data: list[str] = field(default_factory=list)
+    extra_share: float = 0.0
     val_fold: bool = True
     init: str = ""
     device: str = "auto"
@@ -80,6 +81,8 @@ class RunConfig:
         for key in ("workers", "warmup_steps", "early_stop", "val_limit", "threads", "checkpoint_every"):
             if getattr(self, key) < 0:
                 raise ConfigError(f"{key}: must be >= 0, not {getattr(self, key)}")
+        if not 0.0 <= self.extra_share < 1.0:
+            raise ConfigError(f"extra_share: must be in [0, 1), not {self.extra_share}")
         if not self.val_fold and (self.keep_best or self.early_stop):
             raise ConfigError(
                 "val_fold: false validates on the training part, which must decide nothing: set keep_best=false "

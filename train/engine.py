@@ -13,6 +13,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
 import torch
 from torch import nn
 from torch.nn.parallel import DistributedDataParallel
@@ -155,6 +156,14 @@ class Trainer:
             raise KeyboardInterrupt
         self._stop = True
 
+    def _extra_items(self) -> np.ndarray | None:
+        """The training items that come from extra_data files (the sampler's second group), if any."""
+        selection = self.task.selection
+        rows = getattr(self.train_set, "rows", None)
+        if selection is None or not selection.extra or rows is None:
+            return None
+        return np.flatnonzero(np.asarray(rows)[:, 0] >= len(selection.files) - selection.extra)
+
     def _loader(self) -> DataLoader:
         c = self.config
         per_rank = c.batch_size // self.dist.world
@@ -166,6 +175,8 @@ class Trainer:
             self.state.step,
             self.dist.rank,
             self.dist.world,
+            extra=self._extra_items(),
+            share=c.extra_share,
         )
         assert per_rank * self.dist.world == c.batch_size
         return DataLoader(

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from train.data.sampler import StepBatches, fixed_batches
 
 
@@ -35,3 +37,22 @@ def test_validation_batches_cover_the_items_or_an_even_spread():
     assert [k for b in fixed_batches(5, 2) for k in b] == [(i, -1) for i in range(5)]
     spread = [i for b in fixed_batches(100, 8, limit=10) for i, _ in b]
     assert len(spread) == 10 and spread[0] == 0 and spread[-1] == 99
+
+
+def test_a_share_of_extra_items_in_every_stretch_of_the_stream():
+    extra = np.arange(10, 50)  # 40 simulated items beside 10 real ones
+    sampler = StepBatches(50, 8, seed=3, steps=50, extra=extra, share=0.25)
+    items = [sampler.item(p) for p in range(400)]
+    flags = np.isin(items, extra)
+    assert flags.sum() == 100 and all(flags[k : k + 40].sum() == 10 for k in range(0, 400, 40))
+    real = [i for i in items if i < 10]
+    assert all(sorted(real[k : k + 10]) == list(range(10)) for k in range(0, len(real) - 9, 10))  # epochs
+    again = StepBatches(50, 8, seed=3, steps=50, start=20, extra=extra, share=0.25)
+    assert [k for batch in again for k, _ in batch][:16] == items[160:176]  # resume: the same stream
+
+
+def test_no_share_or_no_extra_items_is_the_plain_stream():
+    plain = StepBatches(20, 4, seed=1, steps=5)
+    for sampler in (StepBatches(20, 4, seed=1, steps=5, extra=np.arange(5), share=0.0),
+                    StepBatches(20, 4, seed=1, steps=5, extra=np.zeros(0, int), share=0.5)):  # fmt: skip
+        assert list(sampler) == list(plain)

@@ -4,6 +4,11 @@ The stream of a run is the concatenation of per-epoch permutations (`default_rng
 positions s*B .. s*B+B-1 of it; each key handed to the dataset is (item, position), and datasets draw their
 augmentation from `default_rng([seed, position])`, so a sample looks the same whichever worker loads it. Under
 DDP, rank r of w takes positions r, r+w, ... of each global batch.
+
+With a `share` s of `extra` items (for example simulated scenes beside a few real images), position p draws from
+the extra items when floor((p + 1) s) > floor(p s), so a fixed share of every stretch of the stream is extra
+whatever the sizes of the two groups; each group has its own per-epoch permutations
+(`default_rng([seed, group, epoch])`). The stream stays a pure function of (seed, position).
 """
 
 from __future__ import annotations
@@ -18,22 +23,48 @@ Key = tuple[int, int]  # (item index, stream position); position -1 = no augment
 
 class StepBatches(Sampler[list[Key]]):
     def __init__(
-        self, n: int, batch_size: int, seed: int, steps: int, start: int = 0, rank: int = 0, world: int = 1
+        self,
+        n: int,
+        batch_size: int,
+        seed: int,
+        steps: int,
+        start: int = 0,
+        rank: int = 0,
+        world: int = 1,
+        extra: np.ndarray | None = None,
+        share: float = 0.0,
     ):
         if n <= 0:
             raise ValueError("no training samples")
         self.n, self.batch_size, self.seed = n, batch_size, seed
         self.steps, self.start, self.rank, self.world = steps, start, rank, world
-        self._epoch, self._order = -1, np.zeros(0, np.int64)
+        extra = np.zeros(0, np.int64) if extra is None else np.unique(np.asarray(extra, np.int64))
+        main = np.setdiff1d(np.arange(n), extra)
+        self.share = share if share > 0 and len(extra) and len(main) else 0.0
+        self.groups = (main, extra) if self.share else (np.arange(n),)
+        self._orders: dict[tuple[int, int], np.ndarray] = {}
 
     def __len__(self) -> int:
         return max(self.steps - self.start, 0)
 
+    def _order(self, group: int, epoch: int) -> np.ndarray:
+        key = (group, epoch)
+        if key not in self._orders:
+            if len(self._orders) > 8:
+                self._orders.clear()
+            seed = [self.seed, epoch] if not self.share else [self.seed, group, epoch]
+            self._orders[key] = np.random.default_rng(seed).permutation(len(self.groups[group]))
+        return self._orders[key]
+
     def item(self, position: int) -> int:
-        epoch, k = divmod(position, self.n)
-        if epoch != self._epoch:
-            self._epoch, self._order = epoch, np.random.default_rng([self.seed, epoch]).permutation(self.n)
-        return int(self._order[k])
+        group, count = 0, position
+        if self.share:
+            before = int(np.floor(position * self.share))
+            extra = int(np.floor((position + 1) * self.share)) > before
+            group, count = (1, before) if extra else (0, position - before)
+        members = self.groups[group]
+        epoch, k = divmod(count, len(members))
+        return int(members[self._order(group, epoch)[k]])
 
     def __iter__(self) -> Iterator[list[Key]]:
         b = self.batch_size

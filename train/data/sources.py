@@ -37,6 +37,7 @@ class Selection:
     files: list[GraspFile]
     parts: dict[str, list[np.ndarray]]
     split: str
+    extra: int = 0  # the last `extra` files are extra_data (every sample trains)
 
     def samples(self, part: str) -> np.ndarray:
         """(K, 2) int64 rows (file index, sample index) of a part, file by file in ascending order."""
@@ -103,7 +104,7 @@ def with_extra(selection: Selection, extra: list[GraspFile]) -> Selection:
         "test": [*selection.parts["test"], *[empty] * len(extra)],
     }
     label = f"{selection.split} + {', '.join(f.path.name for f in extra)}"
-    return Selection([*selection.files, *extra], parts, label)
+    return Selection([*selection.files, *extra], parts, label, len(extra))
 
 
 def _train_val(files: list[GraspFile], split: str, val_files: list[GraspFile], val_split: str) -> Selection:

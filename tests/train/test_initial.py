@@ -1,0 +1,67 @@
+"""Runs that start from another run's weights (init), train beside extra files (extra_data, extra_share), and
+validate without a held-out fold (val_fold false), as the cross-validation and the demo's fine-tuning do."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import torch
+
+from graspdata.splits import SplitSpec, add_splits
+from tests.factories import make_file
+from tests.train.test_tasks import SETS, train
+from train.bundle import Bundle
+from train.cli import main
+from train.initial import initial_state
+
+
+def _weights(run) -> dict[str, torch.Tensor]:
+    return torch.load(run / "checkpoints" / "last.pt", weights_only=True)["model"]
+
+
+def test_a_run_starts_from_a_run_a_bundle_or_a_weights_file(tmp_path, tiny_file):
+    first = train(tmp_path / "a", tiny_file, "qnet")
+    assert main(["bundle", "--generative", str(train(tmp_path / "p", tiny_file, "grconvnet")), "-o",
+                 str(tmp_path / "peer")]) == 0  # fmt: skip
+    state = initial_state("qnet", first)
+    assert all(torch.equal(state[k], v) for k, v in _weights(first).items())
+    zero = train(tmp_path / "b", tiny_file, "qnet", "lr=0.0", f"init={first}")  # lr 0: the weights stay
+    for k, v in _weights(zero).items():
+        if v.is_floating_point() and "running" not in k:
+            assert torch.equal(v, state[k]), k
+    peer = initial_state("grconvnet", tmp_path / "peer")
+    assert set(peer) == set(Bundle(tmp_path / "peer").model("grconvnet").state_dict())
+
+
+@pytest.mark.parametrize(
+    "source, message",
+    [("qnet-run", "this run trained qnet, not ynet"), ("nowhere", "neither a bundle, a run directory")],
+)
+def test_init_from_the_wrong_thing_is_one_line(tmp_path, tiny_file, capsys, source, message):
+    train(tmp_path / "q", tiny_file, "qnet")
+    path = tmp_path / "q" / "qnet" if source == "qnet-run" else tmp_path / source
+    argv = ["ynet", "--preset", "demo-cpu", "--data", str(tiny_file), "--out", str(tmp_path / "y"), "--set",
+            "steps=1", "workers=0", f"init={path}", *SETS["ynet"]]  # fmt: skip
+    assert main(argv) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_extra_data_trains_beside_a_fold_and_val_fold_false_trains_every_other_fold(tmp_path):
+    real = make_file(tmp_path / "real.h5", n=6)
+    add_splits(real, [SplitSpec(kind="image", folds=3, seed=0)])
+    sim = make_file(tmp_path / "sim.h5", n=4)
+    run = train(tmp_path, real, "qnet", "split=image-3fold-seed0/fold0")
+    assert (
+        json.loads((run / "summary.json").read_text())["data"]["train_items"] == 2
+    )  # one fold trains, one validates
+    both = train(tmp_path / "x", real, "qnet", "split=image-3fold-seed0/fold0", "val_fold=false",
+                 "keep_best=false", f"extra_data=[{sim}]", "extra_share=0.5")  # fmt: skip
+    data = json.loads((both / "summary.json").read_text())["data"]
+    assert (data["train_items"], data["val_items"]) == (
+        4 + 4,
+        4,
+    )  # two real folds and the 4 simulated samples
+    argv = ["qnet", "--preset", "demo-cpu", "--data", str(real), "--split", "image-3fold-seed0/fold0", "--out",
+            str(tmp_path / "bad"), "--set", "val_fold=false", *SETS["qnet"]]  # fmt: skip
+    assert main(argv) == 2  # keep_best would choose on the training part
