@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from evaluate.baselines import BASELINES, MaskBaseline
+from evaluate.baselines import BASELINES, DepthHeuristic, MaskBaseline
 from evaluate.cascade import CascadeOptions
 from evaluate.models import load_predictor
 from evaluate.predict import predict
@@ -27,6 +27,7 @@ VARIANTS: dict[str, CascadeOptions] = {
     "object crop (the paper's order)": CascadeOptions(order="object-crop"),
     "oracle detector": CascadeOptions(detector="oracle"),
 }
+DEPTH_HEURISTIC = "depth heuristic (no masks)"
 NEEDS_MASKS = {"oracle detector", *(f"{b} (true masks)" for b in BASELINES)}  # left out of mask-less files
 COLUMNS = (
     "data",
@@ -74,16 +75,20 @@ def ablate(
     variants: list[str] | None = None,
     device: str = "cpu",
     progress: bool = True,
+    compare: dict[str, Path] | None = None,
 ) -> list[dict[str, Any]]:
-    """Every variant, peer and baseline on every data file (the part `split` of each, which every file must
-    have; every sample without it); writes ablate.md / .csv / .json into `out`."""
+    """Every variant, peer, compared bundle (row name -> bundle, e.g. a simulation-only cascade) and baseline on
+    every data file (the part `split` of each, which every file must have; every sample without it); writes
+    ablate.md / .csv / .json into `out`."""
     # (row name, the bundle its predictions name as their model, how to make the predictor)
-    methods: list[tuple[str | None, Path, Any]] = [
+    methods: list[tuple[str | None, Path | None, Any]] = [
         (name, model, lambda o=VARIANTS[name]: load_predictor(model, o, device))
         for name in (variants or VARIANTS)
     ]
+    methods += [(n, b, lambda b=b: load_predictor(b, device=device)) for n, b in (compare or {}).items()]
     methods += [(None, p, lambda p=p: load_predictor(p, device=device)) for p in peers]
     methods += [(f"{b} (true masks)", model, lambda b=b: MaskBaseline(b)) for b in BASELINES]
+    methods.append((DEPTH_HEURISTIC, None, DepthHeuristic))
     if split:
         for data in datas:
             _check_split(data, split)

@@ -6,8 +6,8 @@ For fold i of the split `{kind}-{K}fold-seed{S}` (graspdata split), each trained
 `extra_data`, e.g. simulated scenes, beside them), nothing held out chooses a checkpoint, and the last
 weights are bundled. Then every method predicts the test fold of every data file and the rectangle metric
 scores it: the trained cascade and peers, bundles given for comparison (e.g. the simulation-only cascade that
-initialised the fine-tuning), and the baselines that need no training (the depth heuristic; the mask
-heuristic on the true masks where the file has them). Each step is skipped when its output is complete, so an
+initialised the fine-tuning), each cascade also with the oracle detector (the true masks), and the baselines
+that need no training (the depth heuristic; the mask heuristic on the true masks where the file has them). Each step is skipped when its output is complete, so an
 interrupted run resumes where it stopped. docs/crossval.md describes the protocol.
 """
 
@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from evaluate.baselines import DepthHeuristic, MaskBaseline
+from evaluate.cascade import CascadeOptions
 from evaluate.models import Predictor, load_predictor
 from evaluate.predict import predict
 from evaluate.rectmetric import score_files
@@ -33,9 +34,11 @@ from evaluate.stats import wilson_interval
 from graspdata.atomic import write_text
 from graspdata.errors import GraspDataError
 from graspdata.format import GraspFile, mask_method
-from train.bundle import CASCADE, GENERATIVE
+from train.bundle import CASCADE, GENERATIVE, Bundle
 
 NETS = ("cascade", *GENERATIVE)
+ORACLE = "(oracle detector)"
+ORACLE_OPTIONS = CascadeOptions(detector="oracle")
 FOLD_SETS = ("val_fold=false", "keep_best=false", "early_stop=0")
 
 
@@ -132,11 +135,19 @@ def train_fold(plan: Plan, fold: int, root: Path) -> dict[str, Path]:
 
 
 def _methods(plan: Plan, bundles: dict[str, Path]) -> list[tuple[str, Path | None, Any]]:
-    """(row name, bundle or None, predictor factory) of every method scored on a fold."""
-    rows: list[tuple[str, Path | None, Any]] = [
-        (m, b, lambda b=b: load_predictor(b, device=_device(plan))) for m, b in bundles.items()
-    ]
-    rows += [(n, b, lambda b=b: load_predictor(b, device=_device(plan))) for n, b in plan.compare.items()]
+    """(row name, bundle or None, predictor factory) of every method scored on a fold; each cascade also with
+    the oracle detector (the true masks: what the rest of the cascade does given perfect detections)."""
+    rows: list[tuple[str, Path | None, Any]] = []
+    for name, bundle in [*bundles.items(), *plan.compare.items()]:
+        rows.append((name, bundle, lambda b=bundle: load_predictor(b, device=_device(plan))))
+        if Bundle(bundle).kind == "cascade":
+            rows.append(
+                (
+                    f"{name} {ORACLE}",
+                    bundle,
+                    lambda b=bundle: load_predictor(b, ORACLE_OPTIONS, _device(plan)),
+                )
+            )
     rows.append(("depth heuristic", None, DepthHeuristic))
     rows.append(("mask heuristic (true masks)", None, lambda: MaskBaseline("heuristic")))
     return rows
@@ -158,7 +169,7 @@ def score_fold(plan: Plan, fold: int, root: Path, bundles: dict[str, Path]) -> l
         with GraspFile(path) as f:
             masked = mask_method(f) != "none"
         for name, bundle, make in _methods(plan, bundles):
-            if name.startswith("mask heuristic") and not masked:
+            if (name.startswith("mask heuristic") or name.endswith(ORACLE)) and not masked:
                 continue
             folder = root / "eval" / path.stem / _slug(name)
             score = folder / "score.json"

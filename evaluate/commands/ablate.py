@@ -22,10 +22,24 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--variants", nargs="+", choices=list(VARIANTS), help="a subset of the cascade variants"
     )
+    parser.add_argument(
+        "--compare", action="append", default=[], metavar="NAME=BUNDLE",
+        help="another bundle scored alongside under this row name (e.g. cascade-sim-only=models/sim)",
+    )  # fmt: skip
     parser.add_argument("--device", default="cpu")
     parser.add_argument("-o", "--output", type=Path, required=True, help="run directory to create")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
     parser.set_defaults(func=run)
+
+
+def _compare(items: list[str]) -> dict[str, Path]:
+    out = {}
+    for item in items:
+        name, sep, path = item.partition("=")
+        if not sep or not name or not path:
+            raise GraspDataError(f"--compare {item!r}: expected NAME=BUNDLE")
+        out[name] = Path(path)
+    return out
 
 
 def run(args: argparse.Namespace) -> int:
@@ -33,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
         raise GraspDataError("already holds files; choose another -o", args.output)
     ablate(
         args.model, args.data, args.output, split=args.split, peers=args.peer, variants=args.variants,
-        device=args.device, progress=not args.quiet,
+        device=args.device, progress=not args.quiet, compare=_compare(args.compare),
     )  # fmt: skip
     print((args.output / "ablate.md").read_text(encoding="utf-8"), end="")
     print(f"\nwrote {args.output}/ablate.md, ablate.csv, ablate.json")
