@@ -1,12 +1,16 @@
-"""`make demo`: from nothing to a report. Capture simulated scenes, convert, expand, train the cascade's three
-networks and a peer (demo-cpu preset), score the rectangle metric on held-out scenes of test objects (and on
-../shared/realdata when it is there, as a sim-to-real figure), run simulated grasping trials of the four scene
-kinds with the baselines, time the models, and write the report.
+"""`make demo`: from nothing to a report. Capture simulated scenes (domain-randomised for training), convert
+them and ../shared/realdata's Cornell and Jacquard samples, train the cascade's three networks and a peer on
+simulation (demo-cpu preset), fine-tune each on simulation plus the real training folds (real-cpu preset),
+score the rectangle metric on held-out scenes of test objects and on the real test fold (the cascade trained on
+simulation only, the fine-tuned one, the peer and the depth heuristic side by side), run simulated grasping
+trials of the four scene kinds with the baselines, time the models, and write the report.
 
 Every step is one graspkit command, printed before it runs, so the demo doubles as a walk-through. Outputs go
 to demo/ (a previous demo there is removed first; a folder holding anything else is refused): captures, unified
-files, training runs, the bundles (demo/bundles/cascade, demo/bundles/grconvnet), evaluation runs and
-demo/report/report.md.
+files, training runs, the bundles (demo/bundles/cascade, the one cascade for simulated trials and real images;
+demo/bundles/grconvnet; the simulation-only ones as demo/bundles/*-sim), evaluation runs and
+demo/report/report.md. Without ../shared/realdata the demo stops after simulation training's bundles and
+evaluates on simulation only.
 """
 
 from __future__ import annotations
@@ -21,8 +25,18 @@ from pathlib import Path
 
 REALDATA = Path(__file__).resolve().parents[1].parent / "shared" / "realdata"
 OUTPUTS = {"capture", "data", "runs", "bundles", "eval", "report"}
-REAL = ("real-cornell.h5", "real-jacquard.h5")  # ../shared/realdata converted (a sim-to-real figure)
+REAL = ("real-cornell.h5", "real-jacquard.h5")  # ../shared/realdata converted
 HELD = "image-2fold-seed0"  # held-out scenes: fold0 validates (checkpoint choice), fold1 tests
+REAL_SPLIT = (
+    "image-5fold-seed0"  # the real samples: fold0 tests, the other four fine-tune (nothing validates)
+)
+RANDOMIZE = (
+    "--randomize",
+    "all",
+    "--height-range",
+    "0.3",
+    "1.2",
+)  # the training scenes' domain randomisation
 
 
 @dataclass(frozen=True)
@@ -35,14 +49,15 @@ class Plan:
     detector_val: int = 120  # mask-only scenes of test objects: the detector's validation (20 are too few)
     sim_scenes: int = 20  # simulated trials per scene kind
     overrides: tuple[tuple[str, str], ...] = ()  # (network, "key=value ...") set over the preset's
+    tunes: tuple[tuple[str, str], ...] = ()  # the same over real-cpu's, for the fine-tuning
     peer: str = "grconvnet"
     seed: int = 0
 
 
 TINY = "steps=4 val_every=2"
-QUICK = Plan(labelled=8, masks_only=4, held_out=6, detector_val=2, sim_scenes=2,
-             overrides=(("detector", f"{TINY} box_detections_per_img=4"),  # an untrained detector finds dozens
-                        ("ynet", TINY), ("qnet", TINY), ("grconvnet", TINY)))  # fmt: skip
+SHORT = (("detector", f"{TINY} box_detections_per_img=4"),  # an untrained detector finds dozens
+         ("ynet", TINY), ("qnet", TINY), ("grconvnet", TINY))  # fmt: skip
+QUICK = Plan(labelled=8, masks_only=4, held_out=6, detector_val=2, sim_scenes=2, overrides=SHORT, tunes=SHORT)
 
 
 class Demo:
@@ -75,13 +90,13 @@ STAGES = 9
 def capture(d: Demo) -> None:
     p = d.plan
     d.heading("capture simulated scenes (PyBullet; grasp labels from simulated trials)")
-    jobs = (("train", p.labelled, "train", "mixed", []),
-            ("masks", p.masks_only, "train", "occluded,cluttered", ["--candidates", "0"]),
-            ("held-out", p.held_out, "test", "mixed", []),
-            ("detector-val", p.detector_val, "test", "mixed", ["--candidates", "0"]))  # fmt: skip
+    jobs = (("train", p.labelled, "train", "mixed", RANDOMIZE),
+            ("masks", p.masks_only, "train", "occluded,cluttered", (*RANDOMIZE, "--candidates", "0")),
+            ("held-out", p.held_out, "test", "mixed", ("--jitter",)),
+            ("detector-val", p.detector_val, "test", "mixed", ("--jitter", "--candidates", "0")))  # fmt: skip
     for k, (name, scenes, objects, kinds, extra) in enumerate(jobs):
         d.run("graspdata", "capture", "--kind", kinds, "--scenes", str(scenes), "--seed", str(p.seed + k),
-              "--objects", objects, "--jitter", "-o", d.path("capture", name), "--quiet", *extra)  # fmt: skip
+              "--objects", objects, "-o", d.path("capture", name), "--quiet", *extra)  # fmt: skip
 
 
 def convert(d: Demo) -> None:
@@ -97,28 +112,65 @@ def convert(d: Demo) -> None:
     for name in ("train", "held-out", "train-ynet-1deg"):
         d.run("graspdata", "validate", d.path("data", f"{name}.h5"), "--quiet")
     if REALDATA.is_dir():
+        plate = str(REALDATA / "cornell" / "backgrounds" / "pcdb0002r.png")
+        ids = str(Path(__file__).resolve().parents[1] / "datasets" / "cornell-dev-z.txt")
         d.run("graspdata", "convert", "cornell", str(REALDATA / "cornell"), "-o", d.path("data", "real-cornell.h5"),
-              "--quiet")  # fmt: skip
+              "--background", plate, "--z-txt", ids, "--quality-mode", "center-third", "--quiet")  # fmt: skip
         d.run("graspdata", "convert", "jacquard", str(REALDATA / "jacquard"), "-o",
-              d.path("data", "real-jacquard.h5"), "--size", "480", "480", "--quiet")  # fmt: skip
+              d.path("data", "real-jacquard.h5"), "--size", "480", "480", "--quality-mode", "center-third",
+              "--quiet")  # fmt: skip
+        for name in REAL:
+            d.run(
+                "graspdata", "split", d.path("data", name), "--kind", "image", "--folds", "5", "--seed", "0"
+            )
+
+
+def real_files(d: Demo) -> list[str]:
+    """The converted real samples (none without ../shared/realdata)."""
+    return [d.path("data", f) for f in REAL if (d.out / "data" / f).exists()]
 
 
 def train(d: Demo) -> None:
-    d.heading("train the detector, Y-Net, Q-Net and the peer (demo-cpu preset, validated on held-out scenes)")
+    d.heading(
+        "train the detector, Y-Net, Q-Net and the peer on simulation (demo-cpu, validated on held-out scenes)"
+    )
     overrides = dict(d.plan.overrides)
     held = [f"val_data=[{d.path('data', 'held-out.h5')}]", f"val_split={HELD}/fold0"]
     for net in ("detector", "ynet", "qnet", d.plan.peer):
         data = [d.path("data", "train.h5")] + ([d.path("data", "masks.h5")] if net == "detector" else [])
         val = [f"val_data=[{d.path('data', 'detector-val.h5')}]"] if net == "detector" else held
         extra = overrides.get(net, "").split()
-        d.run("train", net, "--preset", "demo-cpu", "--data", *data, "--out", d.path("runs", net), "--set", *val,
-              *extra)  # fmt: skip
-    d.heading("bundle the trained networks (safetensors weights + configs)")
-    d.run("train", "bundle", "--detector", d.path("runs", "detector"), "--ynet", d.path("runs", "ynet"),
-          "--qnet", d.path("runs", "qnet"), "-o", d.path("bundles", "cascade"))  # fmt: skip
-    d.run(
-        "train", "bundle", "--generative", d.path("runs", d.plan.peer), "-o", d.path("bundles", d.plan.peer)
+        d.run("train", net, "--preset", "demo-cpu", "--data", *data, "--out", d.path("runs", f"{net}-sim"),
+              "--set", *val, *extra)  # fmt: skip
+    bundle(d, "-sim")
+
+
+def bundle(d: Demo, suffix: str) -> None:
+    """The cascade and the peer runs with `suffix` as bundles of the same name."""
+    d.run("train", "bundle", *(x for n in ("detector", "ynet", "qnet") for x in (f"--{n}", d.path("runs", n + suffix))),
+          "-o", d.path("bundles", "cascade" + suffix))  # fmt: skip
+    peer = d.plan.peer + suffix
+    d.run("train", "bundle", "--generative", d.path("runs", peer), "-o", d.path("bundles", peer))
+
+
+def finetune(d: Demo) -> None:
+    """Each network from its simulation run on simulation plus the real training folds (real fold0 tests)."""
+    real = real_files(d)
+    if not real:
+        for name in ("cascade", d.plan.peer):
+            shutil.copytree(d.out / "bundles" / f"{name}-sim", d.out / "bundles" / name)
+        return
+    d.heading(
+        "fine-tune every network on simulation + the real training folds (real-cpu; real fold0 held out)"
     )
+    tunes = dict(d.plan.tunes)
+    for net in ("detector", "ynet", "qnet", d.plan.peer):
+        sim = [d.path("data", "train.h5")] + ([d.path("data", "masks.h5")] if net == "detector" else [])
+        keys = [f"init={d.path('runs', net + '-sim')}", f"extra_data=[{','.join(sim)}]", "extra_share=0.5",
+                "val_fold=false", "keep_best=false"]  # fmt: skip
+        d.run("train", net, "--preset", "real-cpu", "--data", *real, "--split", f"{REAL_SPLIT}/fold0", "--out",
+              d.path("runs", net), "--set", *keys, *tunes.get(net, "").split())  # fmt: skip
+    bundle(d, "")
 
 
 def evaluate(d: Demo) -> None:
@@ -126,10 +178,16 @@ def evaluate(d: Demo) -> None:
     d.heading("rectangle metric: ablations, peer and baselines on held-out fold1 (and real data)")
     d.run("evaluate", "ablate", "--model", cascade, "--peer", peer, "--data", d.path("data", "held-out.h5"),
           "--split", f"{HELD}/fold1", "-o", d.path("eval", "ablate"), "--quiet")  # fmt: skip
-    real = [d.path("data", f) for f in REAL if (d.out / "data" / f).exists()]
+    real = real_files(d)
     if real:
-        d.run("evaluate", "ablate", "--model", cascade, "--peer", peer, "--data", *real, "--variants", "cascade",
-              "-o", d.path("eval", "ablate-real"), "--quiet")  # fmt: skip
+        d.heading(
+            "rectangle metric on the real test fold: the cascade trained on simulation only, fine-tuned, the peer"
+        )
+        sims = [f"--compare=cascade trained on simulation only={d.path('bundles', 'cascade-sim')}",
+                f"--compare={d.plan.peer} trained on simulation only={d.path('bundles', d.plan.peer + '-sim')}"]  # fmt: skip
+        d.run("evaluate", "ablate", "--model", cascade, "--peer", peer, "--data", *real, "--split",
+              f"{REAL_SPLIT}/fold0", "--variants", "cascade", "oracle detector", *sims, "-o",
+              d.path("eval", "ablate-real"), "--quiet")  # fmt: skip
     d.heading("simulated grasping trials of test objects: the four scene kinds, with the baselines")
     d.run("evaluate", "sim", "--model", cascade, "--peer", peer, "--kind", "all", "--scenes", str(d.plan.sim_scenes),
           "--seed", str(d.plan.seed), "-o", d.path("eval", "sim"))  # fmt: skip
@@ -150,7 +208,8 @@ def evaluate(d: Demo) -> None:
 
 def report(d: Demo) -> None:
     d.heading("write the report")
-    runs = [d.path("runs", n) for n in ("detector", "ynet", "qnet", d.plan.peer)]
+    nets = ("detector", "ynet", "qnet", d.plan.peer)
+    runs = [d.path("runs", n + s) for s in ("-sim", "") for n in nets if (d.out / "runs" / (n + s)).is_dir()]
     runs += [
         d.path("eval", n)
         for n in ("ablate", "ablate-real", "sim", "speed.json")
@@ -162,7 +221,7 @@ def report(d: Demo) -> None:
     print("\n" + headline([Path(r) for r in runs]))
     print(f"\ndemo finished in {time.perf_counter() - d.start:.0f} s")
     print(f"  report        {d.path('report', 'report.md')}")
-    print(f"  bundles       {d.path('bundles', 'cascade')}, {d.path('bundles', d.plan.peer)}")
+    print(f"  bundles       {d.path('bundles', 'cascade')}, {d.path('bundles', d.plan.peer)} (and *-sim)")
 
 
 def clear(out: Path) -> None:
@@ -185,7 +244,7 @@ def main(argv: list[str] | None = None) -> int:
     plan = replace(QUICK if args.quick else Plan(), seed=args.seed)
     clear(args.output)
     demo = Demo(args.output, plan)
-    for step in (capture, convert, train, evaluate, report):
+    for step in (capture, convert, train, finetune, evaluate, report):
         step(demo)
     return 0
 

@@ -35,10 +35,11 @@ detector:
 ynet:
   fc_width: 512
   label_sigma: 4.0
-  # A fixed 56 px crop (the median grasp diagonal of the simulated data at 640x480, 0.7 m) learned fastest of the
-  # crops the cascade can cut at inference (docs/train.md).
-  crop_scale: fixed
-  crop_min: 56
+  # The crop follows the grasp (its diagonal in training, Q-Net's opening at inference), so one network serves any
+  # camera height and image size; a fixed 56 px crop learned a little faster on the simulated scenes alone but
+  # saw Jacquard's objects at half their training scale (docs/geometry.md).
+  crop_scale: grasp
+  crop_min: 16
   optimizer: adam
   lr: 0.001
   weight_decay: 0.0001
@@ -50,6 +51,8 @@ ynet:
   val_limit: 1500
   workers: 1
 qnet:
+  # 128 px crops: large objects (Jacquard's ladder) carry grasps a few percent of their length wide.
+  crop_size: 128
   optimizer: adam
   lr: 0.001
   batch_size: 32

@@ -1,0 +1,80 @@
+# Real images on 2 CPU cores: fine-tuning on a few dozen Cornell / Jacquard images (the development samples),
+# usually from a simulation-trained bundle (`--set init=BUNDLE`, or `grasp-eval crossval --init cascade=BUNDLE`).
+# The architectures are demo-cpu's, so its weights fit. What each setting measured: docs/crossval.md.
+detector:
+  backbone: resnet18_fpn
+  input: rgbd
+  image_size: [240, 320]
+  norm: batch
+  returned_layers: [1, 2, 3]
+  fpn_channels: 128
+  anchor_sizes: [[14, 20], [28, 40], [56, 80], [112, 160]]
+  rpn_pre_nms_top_n_train: 600
+  rpn_post_nms_top_n_train: 300
+  rpn_pre_nms_top_n_test: 300
+  rpn_post_nms_top_n_test: 100
+  box_batch_size_per_image: 64
+  mask_head_channels: 64
+  train_scales: [0.75, 1.25]
+  rotate90: true
+  optimizer: adamw
+  lr: 0.001
+  weight_decay: 0.0001
+  scheduler: cosine
+  warmup_steps: 20
+  cpu_amp: auto
+  batch_size: 2
+  steps: 200
+  log_every: 10
+  val_every: 100
+  checkpoint_every: 100
+  workers: 1
+ynet:
+  fc_width: 512
+  label_sigma: 4.0
+  # The crop follows the grasp: the labelled rectangle's diagonal in training, Q-Net's opening at inference.
+  crop_scale: grasp
+  crop_min: 16
+  optimizer: adam
+  lr: 0.001
+  weight_decay: 0.0001
+  batch_size: 64
+  steps: 300
+  log_every: 10
+  val_every: 150
+  checkpoint_every: 150
+  workers: 1
+qnet:
+  # 128 px crops: Jacquard's large objects (a ladder 700 px long at 1024 px) carry grasps 25 px wide.
+  crop_size: 128
+  optimizer: adam
+  lr: 0.001
+  batch_size: 32
+  steps: 400
+  log_every: 10
+  val_every: 200
+  checkpoint_every: 200
+  workers: 1
+ggcnn2:
+  input: depth
+  crop_size: 224
+  optimizer: adam
+  lr: 0.001
+  batch_size: 8
+  steps: 400
+  log_every: 10
+  val_every: 200
+  checkpoint_every: 200
+  workers: 1
+grconvnet:
+  input: rgbd
+  crop_size: 224
+  channel_size: 16
+  optimizer: adam
+  lr: 0.001
+  batch_size: 8
+  steps: 400
+  log_every: 10
+  val_every: 200
+  checkpoint_every: 200
+  workers: 1
