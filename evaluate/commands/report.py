@@ -19,7 +19,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="training, rect, ablate or sim run directories; speed or sim JSON files",
     )
     parser.add_argument("-o", "--output", type=Path, required=True, help="report directory to write")
-    parser.add_argument("--samples", type=int, default=3, help="best and worst samples drawn per rect run")
+    parser.add_argument(
+        "--samples", type=int, default=3, help="best and worst samples drawn per rect run on simulated data"
+    )
+    parser.add_argument(
+        "--real-rows",
+        type=int,
+        default=6,
+        help="samples drawn per run on real images (Cornell, Jacquard), a third of them the worst",
+    )
     parser.add_argument(
         "--ynet-grasps", type=int, default=48, help="positive grasps for Y-Net's error per angle bin"
     )
@@ -29,7 +37,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    options = Options(args.samples, args.ynet_grasps, args.device, not args.quiet)
+    options = Options(args.samples, args.ynet_grasps, args.device, not args.quiet, args.real_rows)
     path = write_report(args.runs, args.output, options)
     print(headline(args.runs))
     print(f"\nwrote {path}")

@@ -4,12 +4,15 @@ samples, as a table and a bar chart with the 95% intervals, per data file."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 
 from evaluate.ablate import VARIANTS
-from evaluate.report import fmt, plot
+from evaluate.report import fmt, plot, real
+from evaluate.report.options import Options
 from evaluate.report.runs import AblateRun
+from graspdata.format import GraspFile
 
 
 def is_baseline(method: str) -> bool:
@@ -94,7 +97,23 @@ def chart(run: AblateRun):
     return fig
 
 
-def section(runs: list[AblateRun], figures: plot.Figures) -> list[str]:
+def _real(run: AblateRun, figures: plot.Figures, options: Options) -> list[str]:
+    """Per data file of real images, the spread of samples of the full cascade's row."""
+    lines = []
+    for path in sorted(run.path.glob("*/cascade/predictions.h5")):
+        scored = real.scored(path)
+        data = Path(str(scored.pred.attrs.get("data", "")))
+        if not data.is_file():
+            continue
+        with GraspFile(data) as f:
+            if real.is_real(f):
+                what = f"{run.name}, the full cascade on {data.name}"
+                name = f"ablate-{run.name}-{data.stem}-real"
+                lines += ["", *real.section(f, [scored], figures, name, what, options)]
+    return lines
+
+
+def section(runs: list[AblateRun], figures: plot.Figures, options: Options) -> list[str]:
     lines = [
         "## Ablations",
         "",
@@ -111,6 +130,7 @@ def section(runs: list[AblateRun], figures: plot.Figures) -> list[str]:
             *_table(run.rows),
             "",
             fmt.figure(path, f"ablation accuracies, {run.name}"),
+            *_real(run, figures, options),
         ]
     return lines
 

@@ -12,13 +12,15 @@ from evaluate.report import plot
 from evaluate.report.samples import draw_rects
 
 HEIGHT_SPAN = (-0.01, 0.05)  # m: the height panel's colour range (objects stand 1-6 cm tall)
+PANEL = (3.2, 2.8)  # inches per panel
 
 
 @dataclass
 class Row:
     """One image: RGB, the ranked grasps (the first is the picked one), every object's candidates
-    (u, v, theta, opening px), Q-Net's quality in the image (NaN off the crops), the height map (m), and the
-    positive ground truth where there is one."""
+    (u, v, theta, opening px), Q-Net's quality in the image (NaN off the crops), the height map (m), the
+    positive ground truth where there is one, and the part of the image to show (u0, u1, v0, v1; all of it
+    when None)."""
 
     title: str
     rgb: np.ndarray
@@ -27,12 +29,21 @@ class Row:
     quality: np.ndarray | None = None
     height: np.ndarray | None = None
     truth: np.ndarray | None = None
+    view: tuple[float, float, float, float] | None = None
+
+
+def _frame(ax, row: Row, title: str) -> None:
+    """No ticks, the title, and the row's view of the image."""
+    ax.set(xticks=[], yticks=[])
+    ax.set_title(title, fontsize=7)
+    if row.view is not None:
+        u0, u1, v0, v1 = row.view
+        ax.set(xlim=(u0, u1), ylim=(v1, v0))
 
 
 def _axes(ax, row: Row, title: str) -> None:
     ax.imshow(row.rgb, interpolation="antialiased")
-    ax.set(xticks=[], yticks=[])
-    ax.set_title(title, fontsize=7)
+    _frame(ax, row, title)
 
 
 def _candidates(ax, candidates: list[tuple[float, float, float, float]]) -> None:
@@ -44,7 +55,8 @@ def _candidates(ax, candidates: list[tuple[float, float, float, float]]) -> None
 
 
 def _grasps(ax, row: Row) -> None:
-    _axes(ax, row, f"{row.title}\npicked (red), {len(row.candidates)} candidates (orange)")
+    others = f", {len(row.grasps) - 1} other grasps (yellow)" if len(row.grasps) > 1 else ""
+    _axes(ax, row, f"{row.title}\npicked (red){others}, {len(row.candidates)} candidates (orange)")
     _candidates(ax, row.candidates)
     if len(row.grasps) > 1:
         draw_rects(ax, row.grasps[1:], "yellow", 1.0, alpha=0.8)
@@ -65,16 +77,17 @@ def _quality(ax, row: Row):
 
 
 def _height(ax, row: Row):
-    ax.set(xticks=[], yticks=[])
-    ax.set_title("height above the fitted support (m)", fontsize=7)
-    return ax.imshow(row.height, cmap="viridis", vmin=HEIGHT_SPAN[0], vmax=HEIGHT_SPAN[1])
+    image = ax.imshow(row.height, cmap="viridis", vmin=HEIGHT_SPAN[0], vmax=HEIGHT_SPAN[1])
+    _frame(ax, row, "height above the fitted support (m)")
+    return image
 
 
-def rows_figure(rows: list[Row]):
-    """One row of panels per image: ground truth (when known), grasps, Q map, height channel."""
+def rows_figure(rows: list[Row], panel: tuple[float, float] = PANEL):
+    """One row of panels per image: ground truth (when known), grasps, Q map, height channel; each panel
+    `panel` inches."""
     truth = int(any(r.truth is not None for r in rows))
     cols = 3 + truth
-    fig, axes = plot.new(3.2 * cols, 2.8 * len(rows), len(rows), cols)
+    fig, axes = plot.new(panel[0] * cols, panel[1] * len(rows), len(rows), cols)
     heat = height = None
     for ax, row in zip(axes, rows, strict=True):
         if truth:

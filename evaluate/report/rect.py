@@ -1,5 +1,6 @@
 """Rect runs: the rectangle metric next to the mask baselines on the same samples, the best and worst samples
-drawn (with Q-Net's heat maps for a cascade) and Y-Net's error per angle bin."""
+drawn (with Q-Net's heat maps for a cascade; on real images a spread of samples instead, report.real) and
+Y-Net's error per angle bin."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import numpy as np
 
 from evaluate.cascade import Cascade
 from evaluate.predictions import read_predictions
-from evaluate.report import fmt, maskbase, picks, plot, ynetbins
+from evaluate.report import fmt, maskbase, picks, plot, real, ynetbins
 from evaluate.report.options import Options
 from evaluate.report.qmaps import cascade_options
 from evaluate.report.runs import RectRun
@@ -155,13 +156,23 @@ def _ynet(
     return ["", about, "", *fmt.table(head, rows), "", fmt.figure(path, "Y-Net error per angle bin")]
 
 
+def _real(run: RectRun, data: GraspFile, figures: plot.Figures, options: Options, bundle) -> list[str]:
+    """The spread of real samples, the worst among them, as the run's own predictions scored them."""
+    s = run.score
+    scored = real.Scored(read_predictions(run.predictions), bundle, s.get("split"), s.get("iou", "exact"))
+    return real.section(data, [scored], figures, f"rect-{run.name}-real", model_name(run), options)
+
+
 def _figures(run: RectRun, figures: plot.Figures, options: Options) -> list[str]:
     path = data_file(run)
     if path is None:
         return [f"(The data file {run.score.get('data')} is not at hand: no sample figures.)"]
     bundle = bundle_of(run)
     with GraspFile(path) as data:
-        lines = _samples(run, data, figures, options, bundle)
+        if real.is_real(data):
+            lines = _real(run, data, figures, options, bundle)
+        else:
+            lines = _samples(run, data, figures, options, bundle)
         if bundle is None:
             lines += [
                 "",

@@ -36,18 +36,27 @@ def draw_rects(ax, params: np.ndarray, colour: str, width: float, alpha: float =
         ax.plot(fingers[:, 0], fingers[:, 1], color=colour, lw=width, alpha=alpha)
 
 
-def view(panel: Panel) -> tuple[float, float, float, float]:
-    """(u0, u1, v0, v1): the part of the image holding the grasps and the chosen points, with a margin."""
-    h, w = panel.rgb.shape[:2]
-    pts = [params_to_corners(p).reshape(-1, 2) for p in (panel.predicted, panel.truth) if len(p)]
-    if panel.qmaps and panel.qmaps.points:
-        pts.append(np.asarray([p[:2] for p in panel.qmaps.points]))
+def bounds(
+    shape: tuple[int, ...], rects: list[np.ndarray], points: np.ndarray | None = None
+) -> tuple[float, float, float, float]:
+    """(u0, u1, v0, v1): the part of an image of `shape` holding the (K, 5) rectangles and the (P, 2) points,
+    with a margin; the whole image when there are none."""
+    h, w = shape[:2]
+    pts = [params_to_corners(p).reshape(-1, 2) for p in rects if len(p)]
+    if points is not None and len(points):
+        pts.append(np.asarray(points, np.float64).reshape(-1, 2))
     if not pts:
         return 0.0, float(w), 0.0, float(h)
     uv = np.vstack(pts)
     u0, v0 = np.maximum(uv.min(0) - MARGIN, 0)
     u1, v1 = np.minimum(uv.max(0) + MARGIN, (w, h))
     return float(u0), float(u1), float(v0), float(v1)
+
+
+def view(panel: Panel) -> tuple[float, float, float, float]:
+    """(u0, u1, v0, v1): the part of the image holding the grasps and the chosen points, with a margin."""
+    points = np.asarray([p[:2] for p in panel.qmaps.points]) if panel.qmaps and panel.qmaps.points else None
+    return bounds(panel.rgb.shape, [panel.predicted, panel.truth], points)
 
 
 def _frame(ax, panel: Panel, title: str) -> None:

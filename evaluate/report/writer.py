@@ -17,7 +17,14 @@ from graspdata.errors import GraspDataError
 
 REPORT = "report.md"
 ORDER = ("sim", "rect", "ablate", "speed", "training")  # the headline's and the sections' order
-MODULES = {"training": training, "rect": rect, "ablate": ablate, "speed": speed, "sim": sim}
+MODULES = {
+    "training": training,
+    "rect": rect,
+    "ablate": ablate,
+    "speed": speed,
+    "sim": sim,
+}
+DRAWS_SAMPLES = ("rect", "ablate")  # kinds whose sections take the options (they re-run bundles)
 
 
 def _grouped(runs: Sequence[Run]) -> dict[str, list[Run]]:
@@ -31,8 +38,12 @@ def _loaded(runs: Sequence[Path | str | Run]) -> list[Run]:
     return [r if isinstance(r, Run) else next(loaded) for r in runs]
 
 
+def _headline(kind: str, group: list[Run], runs: Sequence[Run]) -> list[str]:
+    return MODULES[kind].headline(group)
+
+
 def headline_lines(runs: Sequence[Run]) -> list[str]:
-    return [line for kind, group in _grouped(runs).items() for line in MODULES[kind].headline(group)]
+    return [line for kind, group in _grouped(runs).items() for line in _headline(kind, group, runs)]
 
 
 def headline(runs: Sequence[Path | str | Run]) -> str:
@@ -40,15 +51,21 @@ def headline(runs: Sequence[Path | str | Run]) -> str:
     return "\n".join(f"- {line}" for line in headline_lines(_loaded(runs)))
 
 
-def _section(kind: str, group: list[Run], figures: plot.Figures, options: Options) -> list[str]:
-    if kind == "rect":
-        return rect.section(group, figures, options)
+def _section(
+    kind: str, group: list[Run], figures: plot.Figures, options: Options, runs: list[Run]
+) -> list[str]:
+    if kind in DRAWS_SAMPLES:
+        return MODULES[kind].section(group, figures, options)
     return MODULES[kind].section(group, figures)
 
 
 def markdown(runs: list[Run], figures: plot.Figures, options: Options) -> str:
     groups = _grouped(runs)
-    body = [line for kind, group in groups.items() for line in ["", *_section(kind, group, figures, options)]]
+    body = [
+        line
+        for kind, group in groups.items()
+        for line in ["", *_section(kind, group, figures, options, runs)]
+    ]
     made = [line for kind, group in groups.items() for line in MODULES[kind].provenance(group)]
     lines = [
         "# Grasp detection report",
