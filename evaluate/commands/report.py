@@ -16,7 +16,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=Path,
         nargs="+",
         metavar="RUN",
-        help="training, rect, ablate or sim run directories; speed or sim JSON files",
+        help="training, rect, ablate, crossval or sim run directories; speed or sim JSON files",
     )
     parser.add_argument("-o", "--output", type=Path, required=True, help="report directory to write")
     parser.add_argument(

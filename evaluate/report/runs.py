@@ -6,6 +6,8 @@ ablate     grasp-eval ablate run directory: ablate.json (and ablate.md, ablate.c
 speed      grasp-eval speed -o FILE.json: {device, threads, models, ...}
 sim        grasp-eval sim run directory (run.json, summary.json {results, scenes, run}), or the JSON that
            `grasp-eval sim --json` prints: {kind: {method: {successes, attempts, rate, ...}}}
+crossval   grasp-eval crossval -o DIR: crossval.json {split, nets, data, compare, folds, methods}, and per fold
+           fold{i}/runs/<net>, fold{i}/bundles/<method>, fold{i}/eval/<data stem>/<method>/
 A path that is none of these is a one-line error.
 """
 
@@ -22,9 +24,9 @@ import yaml
 from evaluate.predictions import read_predictions
 from graspdata.errors import GraspDataError
 
-KINDS = ("training", "rect", "ablate", "speed", "sim")
+KINDS = ("training", "rect", "ablate", "speed", "sim", "crossval")
 SIM_FORMAT = "graspkit-sim-eval"  # run.json's format (evaluate.sim.runner)
-KNOWN = "a training, rect, ablate or sim run directory, or a speed or sim JSON file"
+KNOWN = "a training, rect, ablate, crossval or sim run directory, or a speed or sim JSON file"
 
 
 @dataclass
@@ -83,6 +85,23 @@ class SimRun(Run):
     settings: dict[str, Any] = field(default_factory=dict)  # run.json
 
     kind = "sim"
+
+
+@dataclass
+class CrossvalRun(Run):
+    summary: dict[str, Any] = field(default_factory=dict)  # crossval.json
+
+    kind = "crossval"
+
+    @property
+    def methods(self) -> list[dict[str, Any]]:
+        """Per (data, method): folds (accuracy per fold), mean, std, correct, scored, ci."""
+        return list(self.summary["methods"])
+
+    @property
+    def folds(self) -> list[int]:
+        """The fold indices that were scored."""
+        return sorted({int(r["fold"]) for r in self.summary.get("folds", [])})
 
 
 def _json(path: Path) -> Any:
@@ -147,6 +166,24 @@ def _ablate(path: Path) -> AblateRun:
     return AblateRun(path, rows=rows)
 
 
+CROSSVAL_KEYS = {"data", "method", "folds", "mean", "std", "correct", "scored", "ci"}
+
+
+def _crossval(path: Path) -> CrossvalRun:
+    summary = _json(path / "crossval.json")
+    methods = summary.get("methods") if isinstance(summary, dict) else None
+    if (
+        not isinstance(methods, list)
+        or not methods
+        or not all(isinstance(m, dict) and set(m) >= CROSSVAL_KEYS for m in methods)
+        or "split" not in summary
+    ):
+        raise GraspDataError(
+            "not a cross-validation summary (split, methods with mean, std and folds)", path / "crossval.json"
+        )
+    return CrossvalRun(path, summary=summary)
+
+
 def is_sim_results(value: Any) -> bool:
     """Whether `value` is {kind: {method: {successes, attempts, rate, ...}}}."""
     return (
@@ -207,12 +244,16 @@ def load_run(path: str | Path) -> Run:
         raise GraspDataError("no such file or directory", path)
     if path.is_file() and path.name == "summary.json" and _is_sim_dir(path.parent):
         path = path.parent
+    if path.is_file() and path.name == "crossval.json":
+        path = path.parent
     if path.is_file():
         run = _json_file(path) if path.suffix == ".json" else None
     elif (path / "config.yaml").is_file():
         run = _training(path)
     elif (path / "ablate.json").is_file():
         run = _ablate(path)
+    elif (path / "crossval.json").is_file():
+        run = _crossval(path)
     elif (path / "score.json").is_file() and (path / "predictions.h5").is_file():
         run = _rect(path)
     elif _is_sim_dir(path):

@@ -149,7 +149,8 @@ def _speed_json(tmp_path: Path) -> Path:
 
 
 def _not_a_run(kind: str, root: Path) -> Path:
-    """A path that is no run: absent, an empty folder, JSON of another kind, broken JSON, an unfinished run."""
+    """A path that is no run: absent, an empty folder, JSON of another kind, broken JSON, an unfinished run, a
+    crossval folder whose summary has no methods."""
     path = root / kind
     if kind == "empty":
         path.mkdir()
@@ -158,6 +159,9 @@ def _not_a_run(kind: str, root: Path) -> Path:
     elif kind == "unfinished":
         path.mkdir()
         (path / "config.yaml").write_text("net: ynet\nconfig: {}\n")
+    elif kind == "crossval":
+        path.mkdir()
+        (path / "crossval.json").write_text(json.dumps({"split": "image-5fold-seed0", "methods": []}))
     return path
 
 
@@ -169,6 +173,7 @@ def _not_a_run(kind: str, root: Path) -> Path:
         ("other.json", "not a run of a known kind"),
         ("broken.json", "is not valid JSON"),
         ("unfinished", "without summary.json"),
+        ("crossval", "not a cross-validation summary"),
     ],
 )
 def test_a_path_that_is_no_run_is_one_line_and_nothing_is_written(tmp_path, capsys, kind, message):
