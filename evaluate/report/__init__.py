@@ -1,12 +1,13 @@
-"""`grasp-eval report`: one markdown file with the tables and PNG figures of training, rect, ablate, speed and
-sim runs (docs/evaluate.md, "Reports").
+"""`grasp-eval report`: one markdown file with the tables and PNG figures of training, rect, ablate, speed, sim
+and crossval runs (docs/evaluate.md, "Reports").
 
     from evaluate.report import headline, write_report
     path = write_report([Path("runs/ynet"), Path("rect/test")], Path("report"))   # report/report.md
     print(headline([Path("runs/ynet"), Path("rect/test")]))
 
 runs.py recognises and loads the runs; one module per kind of run writes its headline, section and figures
-(training, rect with samples/qmaps/ynetbins, ablate, speed, sim); writer.py puts report.md together.
+(training with tested, rect with samples/qmaps/ynetbins, ablate, speed, sim, crossval; real draws real images
+for rect, ablate and crossval); writer.py puts report.md together.
 """
 
 from evaluate.report.writer import headline, write_report

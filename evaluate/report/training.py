@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 import statistics
+from collections.abc import Sequence
 from typing import Any
 
-from evaluate.report import fmt, plot
-from evaluate.report.runs import TrainingRun
+from evaluate.report import fmt, plot, tested
+from evaluate.report.runs import Run, TrainingRun
+
+SELECTION = "selection (validation set that chose the checkpoint)"  # what a run's best validation value is
+SCORED = "the same weights scored in this report (a test part unless marked)"
 
 # net -> [(validation metric, [its same-run baselines])]; the first pair is the headline's when no best_metric
 CURVES: dict[str, list[tuple[str, list[str]]]] = {
@@ -83,6 +87,21 @@ def reached(run: TrainingRun) -> str:
     return text + (f" ({', '.join(bases)})" if bases else " (no baseline in the run)")
 
 
+def caveat(run: TrainingRun) -> str:
+    """Where the run's validation chose nothing (cross-validation folds, keep_best off), what it was instead."""
+    config = run.record.get("config", {})
+    if config.get("val_fold") is False:
+        return " (val_fold=false: measured on the training part, it chose nothing)"
+    if config.get("keep_best") is False:
+        return " (keep_best=false: no checkpoint was kept by it)"
+    return ""
+
+
+def on_test(run: TrainingRun, found: list[tested.Scoring]) -> str:
+    """The scores of the run's weights among the report's runs (marked where not a test part), or none."""
+    return "; ".join(tested.of(run, found)) or "none in this report"
+
+
 def title(run: TrainingRun) -> str:
     return run.name if run.name == run.net else f"{run.name} ({run.net})"
 
@@ -92,22 +111,31 @@ def samples_per_s(run: TrainingRun) -> float | None:
     return statistics.median(values) if values else None
 
 
-def headline(runs: list[TrainingRun]) -> list[str]:
+def _headline_run(run: TrainingRun, found: list[tested.Scoring]) -> str:
+    """'ynet angle within 30 deg 36.4% at step 100 (...) [scored: rect run test (...): cascade 50.0% ...]'."""
+    scored = tested.of(run, found)
+    return f"{title(run)} {reached(run)}{caveat(run)}" + (f" [scored: {'; '.join(scored)}]" if scored else "")
+
+
+def headline(runs: list[TrainingRun], others: Sequence[Run] = ()) -> list[str]:
+    """One line: each run's selection figure with its same-run baselines, and where its weights were tested."""
     if not runs:
         return []
+    found = tested.scores(others)
     return [
-        "Training (validation, best step; same-run baselines): "
-        + "; ".join(f"{title(r)} {reached(r)}" for r in runs)
+        f"Training, {SELECTION}, best step, same-run baselines: "
+        + "; ".join(_headline_run(r, found) for r in runs)
     ]
 
 
-def _table(runs: list[TrainingRun]) -> list[str]:
+def _table(runs: list[TrainingRun], found: list[tested.Scoring]) -> list[str]:
     head = [
         "run",
         "net",
         "steps",
-        "best (validation)",
+        SELECTION,
         "same-run baselines at that step",
+        SCORED,
         "samples/s (median)",
         "train / val items",
     ]
@@ -121,8 +149,9 @@ def _table(runs: list[TrainingRun]) -> list[str]:
                 r.name,
                 r.net,
                 f"{s.get('step')} / {s.get('steps')}",
-                f"{label(metric)} {value(metric, s.get('best_value'))} at step {s.get('best_step')}",
+                f"{label(metric)} {value(metric, s.get('best_value'))} at step {s.get('best_step')}{caveat(r)}",
                 bases,
+                on_test(r, found),
                 fmt.num(samples_per_s(r)),
                 f"{data.get('train_items', '-')} / {data.get('val_items', '-')}",
             ]
@@ -165,15 +194,18 @@ def curves(run: TrainingRun, figures: plot.Figures) -> str:
     return figures.save(fig, f"training-{run.name}")
 
 
-def section(runs: list[TrainingRun], figures: plot.Figures) -> list[str]:
+def section(runs: list[TrainingRun], figures: plot.Figures, others: Sequence[Run] = ()) -> list[str]:
     lines = [
         "## Training runs",
         "",
-        "What each run reached on its validation data, next to the baselines the same",
-        "validation computed (Y-Net: a random angle and the object mask rectangle's angle; Q-Net: the crop",
-        "centre and a random mask pixel). AP and the peers' rectangle metric have no baseline in the run.",
+        f"The {SELECTION} column is a selection figure, not a result: the best of the run's validations, on "
+        "the very set that chose the checkpoint (and so biased upward). It stands next to the baselines the "
+        "same validation computed (Y-Net: a random angle and the object mask rectangle's angle; Q-Net: the "
+        "crop centre and a random mask pixel; AP and the peers' rectangle metric have none in the run). The "
+        "results are the test-part scores of the same weights: a rect, ablate or crossval run of this report "
+        "whose bundle holds them is named beside the run.",
         "",
-        *_table(runs),
+        *_table(runs, tested.scores(others)),
     ]
     for run in runs:
         lines += [

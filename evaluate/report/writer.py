@@ -40,6 +40,8 @@ def _loaded(runs: Sequence[Path | str | Run]) -> list[Run]:
 
 
 def _headline(kind: str, group: list[Run], runs: Sequence[Run]) -> list[str]:
+    if kind == "training":
+        return training.headline(group, runs)
     return MODULES[kind].headline(group)
 
 
@@ -57,6 +59,8 @@ def _section(
 ) -> list[str]:
     if kind in DRAWS_SAMPLES:
         return MODULES[kind].section(group, figures, options)
+    if kind == "training":
+        return training.section(group, figures, runs)
     return MODULES[kind].section(group, figures)
 
 

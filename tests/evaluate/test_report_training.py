@@ -1,0 +1,66 @@
+"""The training section's validation figures are labelled as selection figures, and each run names the rect runs of
+the same report that score its weights, marking a part that is not held out from its training."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+
+from evaluate.cli import main as eval_main
+from evaluate.report import headline, plot, training
+from evaluate.report.runs import load_runs
+from tests.evaluate.tinybundles import SPLIT
+
+SELECTION = "selection (validation set that chose the checkpoint)"
+SCORED = "the same weights scored in this report (a test part unless marked)"
+
+
+@pytest.fixture(scope="module")
+def rects(tiny, tmp_path_factory) -> dict[str, Path]:
+    """The tiny cascade's rect runs on the test part of the tiny file and on its training part."""
+    root = tmp_path_factory.mktemp("report-training")
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        for part in ("test", "train"):
+            argv = ["rect", "--model", str(tiny.bundle), "--data", str(tiny.data), "--split", f"{SPLIT}/{part}",
+                    "--detector", "oracle", "--quiet", "-o", str(root / part)]  # fmt: skip
+            assert eval_main(argv) == 0
+    finally:
+        torch.set_num_threads(before)
+    return {part: root / part for part in ("test", "train")}
+
+
+def _cells(lines: list[str], name: str) -> list[str]:
+    """The cells of the table row that starts with `name`."""
+    (line,) = [x for x in lines if x.startswith(f"| {name} |")]
+    return [c.strip() for c in line.strip("|").split(" | ")]
+
+
+def test_the_column_and_the_headline_say_selection_and_name_the_test_score(tiny, rects, tmp_path):
+    runs = load_runs([*tiny.runs.values(), rects["test"]])
+    lines = training.section([r for r in runs if r.kind == "training"], plot.Figures(tmp_path), runs)
+    head = _cells(lines, "run")
+    assert SELECTION in head and "best (validation)" not in head
+    score = json.loads((rects["test"] / "score.json").read_text())
+    networks = json.loads((tiny.bundle / "bundle.json").read_text())["networks"]
+    column = head.index(SCORED)
+    for net in ("detector", "ynet", "qnet"):
+        cell = _cells(lines, net)[column]
+        assert cell.startswith(f"rect run test (tiny.h5, {SPLIT}/test, exact IoU, top-1): cascade")
+        assert f"({score['correct']}/{score['scored']})" in cell
+        assert cell.endswith(f"with its best checkpoint, step {networks[net]['step']}")  # no mark: held out
+    assert _cells(lines, "grconvnet")[column] == "none in this report"  # the rect run scored the cascade only
+    (line,) = [x for x in headline(runs).splitlines() if x.startswith("- Training")]
+    assert line.startswith(f"- Training, {SELECTION}") and "[scored: rect run test" in line
+
+
+def test_a_score_on_the_samples_that_trained_the_network_is_marked(tiny, rects, tmp_path):
+    runs = load_runs([tiny.runs["qnet"], rects["train"]])
+    lines = training.section([runs[0]], plot.Figures(tmp_path), runs)
+    cell = _cells(lines, "qnet")[_cells(lines, "run").index(SCORED)]
+    assert cell.startswith("rect run train (")
+    assert cell.endswith("(NOT a test part: some of these samples trained or validated it)")
