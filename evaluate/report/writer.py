@@ -8,7 +8,7 @@ from collections.abc import Sequence
 from datetime import datetime, timezone
 from pathlib import Path
 
-from evaluate.report import ablate, plot, rect, sim, speed, training
+from evaluate.report import ablate, crossval, plot, rect, sim, speed, training
 from evaluate.report.options import Options
 from evaluate.report.runs import Run, load_runs
 from graspdata import __version__
@@ -16,8 +16,16 @@ from graspdata.atomic import temporary_path
 from graspdata.errors import GraspDataError
 
 REPORT = "report.md"
-ORDER = ("sim", "rect", "ablate", "speed", "training")  # the headline's and the sections' order
-MODULES = {"training": training, "rect": rect, "ablate": ablate, "speed": speed, "sim": sim}
+ORDER = ("sim", "crossval", "rect", "ablate", "speed", "training")  # the headline's and the sections' order
+MODULES = {
+    "training": training,
+    "rect": rect,
+    "ablate": ablate,
+    "speed": speed,
+    "sim": sim,
+    "crossval": crossval,
+}
+DRAWS_SAMPLES = ("rect", "ablate", "crossval")  # kinds whose sections take the options (they re-run bundles)
 
 
 def _grouped(runs: Sequence[Run]) -> dict[str, list[Run]]:
@@ -31,8 +39,14 @@ def _loaded(runs: Sequence[Path | str | Run]) -> list[Run]:
     return [r if isinstance(r, Run) else next(loaded) for r in runs]
 
 
+def _headline(kind: str, group: list[Run], runs: Sequence[Run]) -> list[str]:
+    if kind == "training":
+        return training.headline(group, runs)
+    return MODULES[kind].headline(group)
+
+
 def headline_lines(runs: Sequence[Run]) -> list[str]:
-    return [line for kind, group in _grouped(runs).items() for line in MODULES[kind].headline(group)]
+    return [line for kind, group in _grouped(runs).items() for line in _headline(kind, group, runs)]
 
 
 def headline(runs: Sequence[Path | str | Run]) -> str:
@@ -40,15 +54,23 @@ def headline(runs: Sequence[Path | str | Run]) -> str:
     return "\n".join(f"- {line}" for line in headline_lines(_loaded(runs)))
 
 
-def _section(kind: str, group: list[Run], figures: plot.Figures, options: Options) -> list[str]:
-    if kind == "rect":
-        return rect.section(group, figures, options)
+def _section(
+    kind: str, group: list[Run], figures: plot.Figures, options: Options, runs: list[Run]
+) -> list[str]:
+    if kind in DRAWS_SAMPLES:
+        return MODULES[kind].section(group, figures, options)
+    if kind == "training":
+        return training.section(group, figures, runs)
     return MODULES[kind].section(group, figures)
 
 
 def markdown(runs: list[Run], figures: plot.Figures, options: Options) -> str:
     groups = _grouped(runs)
-    body = [line for kind, group in groups.items() for line in ["", *_section(kind, group, figures, options)]]
+    body = [
+        line
+        for kind, group in groups.items()
+        for line in ["", *_section(kind, group, figures, options, runs)]
+    ]
     made = [line for kind, group in groups.items() for line in MODULES[kind].provenance(group)]
     lines = [
         "# Grasp detection report",
