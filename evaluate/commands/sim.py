@@ -22,7 +22,7 @@ from graspdata.sim.world import RENDERERS, resolve_renderer
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sim", help="execute predicted grasps in PyBullet scenes (Table III, clutter removal)")
     p.add_argument(
-        "--model", type=Path, help="cascade bundle (needed by the cascade, centre and unchecked methods)"
+        "--model", type=Path, help=f"cascade bundle (needed by the {', '.join(MODEL_METHODS)} methods)"
     )
     p.add_argument("--peer", type=Path, action="append", default=[], metavar="BUNDLE", help="a peer's bundle")
     p.add_argument("--kind", default="all", help=f"{', '.join(KINDS)} or all (default)")
@@ -60,7 +60,7 @@ def _methods(text: str | None, model: Path | None) -> tuple[str, ...]:
     if unknown or not names:
         raise GraspDataError(f"unknown method {', '.join(unknown) or '(none)'} (of {', '.join(METHODS)})")
     if model is None and any(m in MODEL_METHODS for m in names):
-        raise GraspDataError("the cascade, centre and unchecked methods need --model BUNDLE")
+        raise GraspDataError(f"the {', '.join(MODEL_METHODS)} methods need --model BUNDLE")
     return tuple(m for m in METHODS if m in names)
 
 

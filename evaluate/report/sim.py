@@ -9,10 +9,11 @@ import numpy as np
 
 from evaluate.report import fmt, plot
 from evaluate.report.runs import SimRun
-from evaluate.sim.report import PER_SCENE, scene_mean
+from evaluate.sim.report import PER_SCENE, method_order, scene_mean
 
 METHODS = {
     "cascade": "cascade",
+    "cascade-oracle-target": "cascade, target given by its true mask (oracle selection)",
     "centre": "rectangle centre + detected angle (no Q-Net)",
     "unchecked": "cascade, first candidate only (no finger check)",
     "random": "random grasp on the mask",
@@ -38,10 +39,7 @@ def kinds(run: SimRun) -> list[str]:
 
 def methods(run: SimRun) -> list[str]:
     """Every method of any kind, in the order the run lists them."""
-    out: list[str] = []
-    for per_kind in run.results.values():
-        out += [m for m in per_kind if m not in out]
-    return out
+    return method_order(run.results)
 
 
 def _entry(run: SimRun, kind: str, method: str) -> dict | None:
@@ -71,19 +69,36 @@ def _clutter(run: SimRun, method: str, rate: Callable[[dict], str], sep: str) ->
     return out
 
 
+def _first(e: dict, text: Callable[[dict], str]) -> str:
+    """' (first attempt 55.0%)' for a retrieval's entry (`text` formats its first-attempt rate), '' otherwise."""
+    return f" (first attempt {text(e)})" if "first_attempt" in e else ""
+
+
+def _first_rate(e: dict) -> str:
+    """A retrieval's first-attempt rate with its interval: '55.0% [34.2-74.2%]'."""
+    return fmt.rate(e["first_attempt"], e.get("first_attempt_ci"))
+
+
 def with_intervals(run: SimRun, method: str) -> str:
-    """'90.0% [81.3-94.9%], 85.0% [...], ... (mean 87.5%); cluttered 70.0% [...] per attempt (55.0% cleared)'."""
+    """'90.0% [81.3-94.9%], 85.0% [...], 80.0% [...] (first attempt 55.0% [...]) (mean 85.0%); cluttered 70.0%
+    [...] per attempt (55.0% cleared)'."""
     scene, _ = _split(run)
     entries = [e for k in scene if (e := _entry(run, k, method)) is not None]
-    cells = ", ".join(fmt.rate(e["rate"], e.get("ci")) for e in entries)
+    cells = ", ".join(fmt.rate(e["rate"], e.get("ci")) + _first(e, _first_rate) for e in entries)
     tail = _clutter(run, method, lambda e: fmt.rate(e["rate"], e.get("ci")), "; ")
     return (cells + _mean(run, method) + tail).removeprefix("; ")
 
 
+def _whole(value: float | None) -> str:
+    """'56' (a rate in whole percent); '-' when missing."""
+    return "-" if fmt.missing(value) else f"{100 * value:.0f}"
+
+
 def plain(run: SimRun, method: str) -> str:
-    """'88 / 89 / 56% (mean 77.7%), cluttered 35% per attempt (30.0% cleared)'."""
-    values = [(_entry(run, k, method) or {}).get("rate") for k in _split(run)[0]]
-    cells = " / ".join("-" if fmt.missing(v) else f"{100 * v:.0f}" for v in values) + "%" if values else ""
+    """'88 / 89 / 76 (first attempt 56)% (mean 84.3%), cluttered 35% per attempt (30.0% cleared)'."""
+    entries = [_entry(run, k, method) or {} for k in _split(run)[0]]
+    values = [_whole(e.get("rate")) + _first(e, lambda e: _whole(e["first_attempt"])) for e in entries]
+    cells = " / ".join(values) + "%" if values else ""
     tail = _clutter(run, method, lambda e: "-" if fmt.missing(e["rate"]) else f"{100 * e['rate']:.0f}%", ", ")
     return (cells + _mean(run, method) + tail).removeprefix(", ")
 
@@ -116,6 +131,12 @@ def _table3_cells(run: SimRun, entries: dict[str, dict | None]) -> list[str]:
         "-" if (e := entries[k]) is None else fmt.rate(e["rate"], e.get("ci"), e["successes"], e["attempts"])
         for k in scene
     ]
+    for n, k in enumerate(scene):
+        if (e := entries[k]) is not None and "first_attempt" in e:
+            first = fmt.rate(
+                e["first_attempt"], e.get("first_attempt_ci"), e["first_successes"], e["attempts"]
+            )
+            cells[n] = f"retrieved {cells[n]}; first attempt {first}"
     if len(scene) > 1:
         cells.append(fmt.pct(scene_mean({k: (entries[k] or {}).get("rate") for k in scene})))
     for k in rest:
@@ -192,8 +213,10 @@ def section(runs: list[SimRun], figures: plot.Figures) -> list[str]:
         "## Simulated grasping trials",
         "",
         "Grasps executed by the simulated gripper in PyBullet scenes of test objects: one attempt per scene "
-        "(single, multiple, occluded) or clutter-removal rounds (cluttered; cleared = share of the placed "
-        "objects removed). Every method ran on the same scenes in the same run.",
+        "(single, multiple), target retrieval (occluded: the clicked target lifted within the objects in the "
+        "scene plus one attempts, with the first attempt's rate beside it) or clutter-removal rounds "
+        "(cluttered; cleared = share of the placed objects removed). Every method ran on the same scenes in "
+        "the same run.",
     ]
     for run in runs:
         path = figures.save(chart(run), f"sim-{run.name}")

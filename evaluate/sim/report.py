@@ -1,10 +1,11 @@
 """Trial records as the paper's Table III: per scene kind and method, successes, attempts, the success rate with
-its Wilson 95% interval and the failure reasons; for clutter also the share of placed objects cleared
+its Wilson 95% interval and the failure reasons; for occluded scenes the retrieval rate (the target lifted within
+the attempt budget) with the first attempt's rate beside it; for clutter also the share of placed objects cleared
 (VGN's declutter rate). The JSON summary, markdown and CSV tables.
 
-The units differ: single, multiple and occluded scenes are one attempt each (a rate per scene), a clutter round
-is many attempts (a rate per attempt, and the share cleared). So the tables average only the per-scene kinds and
-give clutter's two figures beside that mean, never inside it.
+The units differ: single, multiple and occluded scenes give one outcome each (a rate per scene: an occluded
+scene's is its retrieval), a clutter round is many attempts (a rate per attempt, and the share cleared). So the
+tables average only the per-scene kinds and give clutter's two figures beside that mean, never inside it.
 """
 
 from __future__ import annotations
@@ -17,7 +18,8 @@ from collections import Counter
 from evaluate.sim.trials import FAILURES
 from evaluate.stats import wilson_interval
 
-PER_SCENE = ("single", "multiple", "occluded")  # kinds of one attempt per scene
+PER_SCENE = ("single", "multiple", "occluded")  # kinds of one outcome per scene
+RETRIEVAL = "occluded"  # the kind whose scenes are target retrievals (several attempts, one outcome)
 REASON_COLUMNS = {
     "nothing_grasped": "missed",
     "slipped": "slipped",
@@ -46,10 +48,36 @@ def entry(rows: list[dict], clutter: bool) -> dict:
     return out
 
 
+def retrieval_entry(rows: list[dict]) -> dict:
+    """Per scene one retrieval: entry() of the scenes' last attempts (successes = targets lifted, attempts =
+    scenes, reasons = why the failed ones ended), first_attempt (rate), first_attempt_ci, first_successes, and
+    grasp_attempts (every attempt made)."""
+    rounds: dict[int, list[dict]] = {}
+    for r in sorted(rows, key=lambda r: (r["index"], r["attempt"])):
+        rounds.setdefault(r["index"], []).append(r)
+    out = entry([attempts[-1] for attempts in rounds.values()], clutter=False)
+    first = sum(attempts[0]["success"] for attempts in rounds.values())
+    n = len(rounds)
+    lo, hi = wilson_interval(first, n)
+    out.update(
+        first_attempt=first / n if n else None,
+        first_attempt_ci=[lo, hi] if n else None,
+        first_successes=first,
+        grasp_attempts=len(rows),
+    )
+    return out
+
+
+def kind_entry(rows: list[dict], kind: str) -> dict:
+    """The entry of one kind's rows: a retrieval per occluded scene, clutter rounds, else one attempt a scene."""
+    return retrieval_entry(rows) if kind == RETRIEVAL else entry(rows, kind == "cluttered")
+
+
 def summarise(
     trials: list[dict], scenes: list[dict], kinds: list[str], methods: list[str], cameras: list[str]
 ) -> dict:
-    """{kind: {method: entry + seconds per scene, and a "calibrated" entry when it was run}}."""
+    """{kind: {method: entry + seconds per scene, and a "calibrated" entry when it was run}}; a method that
+    does not run in a kind (cascade-oracle-target outside occluded scenes) is left out of it."""
     groups: dict[tuple, list[dict]] = {}
     for r in trials:
         groups.setdefault((r["kind"], r["method"], r["camera"]), []).append(r)
@@ -58,10 +86,12 @@ def summarise(
         times = [s["seconds"] for s in scenes if s["scene"]["kind"] == kind]
         out[kind] = {}
         for m in methods:
-            result = entry(groups.get((kind, m, "true"), []), kind == "cluttered")
+            if times and not all(m in t for t in times):
+                continue
+            result = kind_entry(groups.get((kind, m, "true"), []), kind)
             result["seconds"] = statistics.fmean(t[m] for t in times) if times else None
             for camera in cameras[1:]:
-                result[camera] = entry(groups.get((kind, m, camera), []), kind == "cluttered")
+                result[camera] = kind_entry(groups.get((kind, m, camera), []), kind)
             out[kind][m] = result
     return out
 
@@ -116,48 +146,80 @@ def _columns(kinds: list[str]) -> tuple[list[str], list[str]]:
     return [k for k in kinds if k in PER_SCENE], [k for k in kinds if k not in PER_SCENE]
 
 
-def _counted(e: dict) -> str:
-    """'90.0% (18/20)'."""
-    return f"{_pct(e['rate'])} ({e['successes']}/{e['attempts']})"
+def _counted(e: dict | None) -> str:
+    """'90.0% (18/20)'; for a retrieval also ', first attempt 55.0% (11/20)'; '-' where the method did not run."""
+    if e is None:
+        return "-"
+    text = f"{_pct(e['rate'])} ({e['successes']}/{e['attempts']})"
+    if "first_attempt" in e:
+        text += f", first attempt {_pct(e['first_attempt'])} ({e['first_successes']}/{e['attempts']})"
+    return text
 
 
-def _overview_row(label: str, entries: dict[str, dict], scene: list[str], rest: list[str], mean: bool) -> str:
+def _overview_row(
+    label: str, entries: dict[str, dict | None], scene: list[str], rest: list[str], mean: bool
+) -> str:
     """One method's row of the overview: per-scene kinds, their mean (when `mean`), clutter."""
     cells = [_counted(entries[k]) for k in scene]
     if mean:
-        cells.append(_pct(scene_mean({k: entries[k]["rate"] for k in scene})))
+        cells.append(_pct(scene_mean({k: (entries[k] or {}).get("rate") for k in scene})))
     for k in rest:
         e = entries[k]
-        cleared = f", {_pct(e['cleared'])} cleared" if "cleared" in e else ""
-        cells.append(f"{_counted(e)} per attempt{cleared}")
+        cleared = f", {_pct(e['cleared'])} cleared" if e and "cleared" in e else ""
+        cells.append(f"{_counted(e)} per attempt{cleared}" if e else "-")
     return f"| {label} | " + " | ".join(cells) + " |"
 
 
+def method_order(summary: dict) -> list[str]:
+    """Every method of any kind, each after the one it follows in its kinds (a method of one kind keeps its
+    place among the others)."""
+    out: list[str] = []
+    for per_kind in summary.values():
+        at = 0
+        for m in per_kind:
+            if m not in out:
+                out.insert(at, m)
+            at = out.index(m) + 1
+    return out
+
+
 def overview(summary: dict) -> list[str]:
-    """Methods by kinds: the per-scene kinds, their mean, then clutter's rate per attempt and share cleared."""
+    """Methods by kinds: the per-scene kinds (occluded: retrieved, and the first attempt), their mean, then
+    clutter's rate per attempt and share cleared."""
     kinds = list(summary)
-    methods = list(summary[kinds[0]]) if kinds else []
     scene, rest = _columns(kinds)
     mean = len(scene) > 1
     head = [*scene, *(["mean of " + ", ".join(scene)] if mean else []), *rest]
     lines = ["| method | " + " | ".join(head) + " |", "|---" * (len(head) + 1) + "|"]
-    for method in methods:
-        lines.append(_overview_row(method, {k: summary[k][method] for k in kinds}, scene, rest, mean))
-        cal = {k: summary[k][method].get("calibrated") for k in kinds}
-        if all(cal.values()):
+    for method in method_order(summary):
+        entries = {k: summary[k].get(method) for k in kinds}
+        lines.append(_overview_row(method, entries, scene, rest, mean))
+        cal = {k: e.get("calibrated") if e else None for k, e in entries.items()}
+        if all(cal[k] for k, e in entries.items() if e):
             lines.append(_overview_row(f"{method} (calibrated)", cal, scene, rest, mean))
     return lines
 
 
+def _ci(ci: list | None) -> str:
+    return f"{_pct(ci[0])}-{_pct(ci[1])}" if ci else "-"
+
+
 def detail(summary: dict, kind: str) -> list[str]:
-    clutter = kind == "cluttered"
-    head = ["method", "successes", "attempts", "success rate", "95% CI"] + (["cleared"] if clutter else [])
+    """One kind's table: successes, attempts, rate, interval, cleared (clutter), the first attempt and the
+    grasp attempts made (occluded: a retrieval per scene), the failure reasons, seconds per scene."""
+    clutter, retrieval = kind == "cluttered", kind == RETRIEVAL
+    head = ["method", "retrieved", "scenes", "retrieval rate"] if retrieval else ["method", "successes"]
+    head += [] if retrieval else ["attempts", "success rate"]
+    head += ["95% CI"] + (["cleared"] if clutter else [])
+    head += ["first attempt", "first-attempt 95% CI", "grasp attempts"] if retrieval else []
     head += [*REASON_COLUMNS.values(), "s/scene"]
     lines = ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
     for label, e, seconds in _rows(summary, kind):
-        ci = f"{_pct(e['ci'][0])}-{_pct(e['ci'][1])}" if e["ci"] else "-"
-        cells = [label, str(e["successes"]), str(e["attempts"]), _pct(e["rate"]), ci]
+        cells = [label, str(e["successes"]), str(e["attempts"]), _pct(e["rate"]), _ci(e["ci"])]
         cells += [_pct(e["cleared"])] if clutter else []
+        if retrieval:
+            first = f"{_pct(e['first_attempt'])} ({e['first_successes']}/{e['attempts']})"
+            cells += [first, _ci(e["first_attempt_ci"]), str(e["grasp_attempts"])]
         cells += [str(e["reasons"][r]) for r in REASON_COLUMNS]
         cells.append("-" if seconds is None else f"{seconds:.2f}")
         lines.append("| " + " | ".join(cells) + " |")
@@ -171,14 +233,17 @@ def markdown(summary: dict, notes: dict, title: str) -> str:
         about = f"{n['scenes']} scenes"
         if kind == "cluttered":
             about += f" (clutter-removal rounds, {n['objects'] or 0:.1f} objects each)"
-        if kind == "occluded" and n["visible_median"] is not None:
+        if kind == RETRIEVAL:
+            about += " (each a target retrieval of up to its objects + 1 attempts)"
+        if kind == RETRIEVAL and n["visible_median"] is not None:
             about += f", target visible: median {_pct(n['visible_median'])}, {n['visible_over_80']} over 80%"
         lines += ["", f"## {kind}: {about}", "", *detail(summary, kind)]
     return "\n".join(lines) + "\n"
 
 
 CSV_COLUMNS = ["kind", "method", "camera", "successes", "attempts", "rate", "ci_low", "ci_high", "cleared",
-               "rounds", "objects", *FAILURES, "seconds_per_scene"]  # fmt: skip
+               "rounds", "objects", "first_attempt", "first_successes", "grasp_attempts", *FAILURES,
+               "seconds_per_scene"]  # fmt: skip
 
 
 def table_csv(summary: dict) -> str:
@@ -190,6 +255,7 @@ def table_csv(summary: dict) -> str:
             for camera, e in _placed(result):
                 lo, hi = e["ci"] or (None, None)
                 row = [kind, method, camera, e["successes"], e["attempts"], e["rate"], lo, hi, e.get("cleared"),
-                       e.get("rounds"), e.get("objects"), *(e["reasons"][r] for r in FAILURES), result["seconds"]]  # fmt: skip
+                       e.get("rounds"), e.get("objects"), e.get("first_attempt"), e.get("first_successes"),
+                       e.get("grasp_attempts"), *(e["reasons"][r] for r in FAILURES), result["seconds"]]  # fmt: skip
                 writer.writerow(["" if v is None else f"{v:.6g}" if isinstance(v, float) else v for v in row])
     return buffer.getvalue()

@@ -29,7 +29,7 @@ from graspdata.atomic import claim_record, write_text
 from graspdata.errors import GraspDataError
 from graspdata.sim.world import World
 
-FORMAT, VERSION = "graspkit-sim-eval", 1
+FORMAT, VERSION = "graspkit-sim-eval", 2  # 2: occluded scenes are target retrievals from a click
 RUN, TRIALS = "run.json", "trials.jsonl"
 
 

@@ -1,14 +1,16 @@
 """A seeded evaluation scene of test objects: built, rendered by the jittered capture camera with depth noise.
 
 Scene `index` of kind K draws everything from (seed, K, index), one independent generator per use (scene,
-camera, noise, the random baseline, the oracle's candidates) and per attempt, as graspdata.sim.capture's
-`streams` does for a capture; so any worker reproduces any scene, and every method sees the same renders.
+camera, noise, the random baseline, the oracle's candidates, the user's click on an occluded target) and per
+attempt, as graspdata.sim.capture's `streams` does for a capture; so any worker reproduces any scene, and every
+method sees the same renders and the same clicks.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 
 from graspdata.sim import scenes
@@ -18,7 +20,8 @@ from graspdata.sim.labels import LabelConfig
 from graspdata.sim.world import World
 
 KIND_IDS = {kind: i for i, kind in enumerate(scenes.KINDS)}
-STREAMS = ("scene", "camera", "noise", "random", "oracle")
+STREAMS = ("scene", "camera", "noise", "random", "oracle", "click")
+CLICK_MARGIN = 4  # px: a click lies this far inside the target's visible part (where that is wide enough)
 MIN_PIXELS = LabelConfig().min_pixels  # objects with fewer visible pixels are not offered to mask methods
 SETTLE_STEPS = scenes.SETTLE_STEPS  # after an attempt of a clutter round, the pile comes to rest
 
@@ -50,8 +53,9 @@ class SceneConfig:
 @dataclass
 class Observation:
     """One render as the methods get it: RGB, noisy depth (NaN holes), the clean depth (the oracle's labels
-    use it, as the capture's do), the true instance mask (mask id k = scene object k), the true camera, and
-    the target's mask id (occluded scenes)."""
+    use it, as the capture's do), the true instance mask (mask id k = scene object k), the true camera; in an
+    occluded scene the target's mask id (for judging and the oracle selection only), the user's click on it
+    (u, v), and the attempt at it this render is for (0: the first; later ones follow failed attempts)."""
 
     rgb: np.ndarray
     depth: np.ndarray
@@ -59,6 +63,8 @@ class Observation:
     mask: np.ndarray
     camera: Camera
     target: int | None = None
+    click: tuple[int, int] | None = None
+    attempt: int = 0
 
     @property
     def focal(self) -> float:
@@ -83,14 +89,16 @@ class Stage:
     bodies: dict[int, int]  # mask id -> body id, for the objects still in the scene
 
     def observe(self, attempt: int = 0) -> Observation:
-        """Render the scene as it is now; depth noise drawn for this attempt."""
+        """Render the scene as it is now; depth noise and the click on the target drawn for this attempt."""
         frame = self.camera.render(self.world)
         mask = np.zeros(frame.seg.shape, np.uint16)
         for k, body in self.bodies.items():
             mask[frame.seg == body] = k
         noise = self.config.noise
         depth = frame.depth if noise is None else noise.apply(frame.depth, self.key.rng("noise", attempt))
-        return Observation(frame.rgb, depth, frame.depth, mask, self.camera, self.scene.target)
+        target = self.scene.target
+        click = None if target is None else draw_click(mask == target, self.key.rng("click", attempt))
+        return Observation(frame.rgb, depth, frame.depth, mask, self.camera, target, click, attempt)
 
     def mask_id(self, body: int) -> int | None:
         return next((k for k, b in self.bodies.items() if b == body), None)
@@ -109,6 +117,17 @@ class Stage:
         for k in [k for k, body in self.bodies.items() if not on_table(self.world, body)]:
             self.remove(k)
         self.gripper.snapshot()
+
+
+def draw_click(visible: np.ndarray, rng: np.random.Generator) -> tuple[int, int] | None:
+    """A user's click (u, v) on an object's visible pixels: drawn among those at least CLICK_MARGIN px inside
+    its edge (the image border counts as one), or among its innermost ones where none is; None if none shows."""
+    if not visible.any():
+        return None
+    inside = cv2.distanceTransform(np.pad(visible, 1).astype(np.uint8), cv2.DIST_L2, 5)[1:-1, 1:-1]
+    rows, cols = np.nonzero(inside >= min(CLICK_MARGIN, inside.max()))
+    i = int(rng.integers(len(rows)))
+    return int(cols[i]), int(rows[i])
 
 
 def on_table(world: World, body: int) -> bool:

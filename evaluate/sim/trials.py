@@ -1,12 +1,14 @@
-"""Executing proposed grasps: one attempt per scene (single, multiple, occluded) or clutter-removal rounds.
+"""Executing proposed grasps: one attempt per scene (single, multiple), target retrieval (occluded) or
+clutter-removal rounds (cluttered).
 
 An image grasp becomes a gripper pose through graspdata.sim.planar.planar_to_pose with the camera the grasp
 is placed by: the true one, or the hand-eye calibrated one (the scene is always rendered by the true camera).
-Single, multiple, occluded: every method gets the same render and its first grasp runs from the same saved
-state (trials are independent of their order). Cluttered: each method clears its own copy of the scene, as
-ethz-asl/vgn runs clutter removal: attempts go on until the table is clear, the method proposes nothing, or
-MAX_FAILURES grasps fail in a row; a lifted object is removed and the world continues (re-rendered) from the
-state the attempt left it in.
+Single, multiple: every method gets the same render and its first grasp runs from the same saved state (trials
+are independent of their order). Occluded and cluttered: each method works on its own copy of the scene, and
+a lifted object is removed and the world continues (re-rendered) from the state the attempt left it in.
+Occluded: attempts at the clicked target go on until it is lifted, the method proposes nothing, or the budget
+(the objects in the scene plus one) is spent. Cluttered, as ethz-asl/vgn runs clutter removal: until the table
+is clear, the method proposes nothing, or MAX_FAILURES grasps fail in a row.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import statistics
 import time
 import warnings
 from collections import Counter
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -74,20 +76,25 @@ def grasp_record(g: PlanarGrasp) -> dict:
 
 
 def attempt(st: Stage, method: Method, grasps: Iterable[PlanarGrasp], placement: Placement) -> dict:
-    """Execute a method's first grasp (every grasp until one succeeds if exhaustive); the attempt's record."""
+    """Execute a method's first grasp (if exhaustive, every grasp until one succeeds, or one meant to take off
+    what lies on the target lifts it); the attempt's record. `lifted`: its last trial lifted `object`."""
     camera = placement.camera(st.camera)
     reasons: Counter = Counter()
     for g in grasps:
-        success, reason, k = judge(st, execute(st, camera, g))
+        outcome = execute(st, camera, g)
+        success, reason, k = judge(st, outcome)
         reasons[reason] += 1
-        if success or not method.exhaustive:
+        removed = outcome.success and g.extra.get("removal", False)
+        if success or removed or not method.exhaustive:
             break
     tries = sum(reasons.values())
     if not tries:
-        return {"success": False, "reason": NO_GRASP, "object": None, "grasp": None, "tries": 0}
-    if not success:  # the exhaustive oracle: its most frequent failure (ties in FAILURES order)
+        return {"success": False, "reason": NO_GRASP, "object": None, "lifted": False, "removal": False,
+                "grasp": None, "tries": 0}  # fmt: skip
+    if not (success or removed):  # the exhaustive oracle: its most frequent failure (ties in FAILURES order)
         reason = max(FAILURES, key=lambda r: reasons[r])
-    return {"success": bool(success), "reason": reason, "object": k, "grasp": grasp_record(g), "tries": tries}
+    return {"success": bool(success), "reason": reason, "object": k, "lifted": bool(outcome.success),
+            "removal": bool(g.extra.get("removal", False)), "grasp": grasp_record(g), "tries": tries}  # fmt: skip
 
 
 def _base(key: SceneKey, method: Method, placement: Placement, t: int) -> dict:
@@ -103,7 +110,7 @@ def _named(st: Stage, record: dict) -> dict:
 def one_attempt(
     world: World, key: SceneKey, config: SceneConfig, methods: list[Method], places: list[Placement]
 ) -> tuple[list[dict], dict]:
-    """Single, multiple, occluded: every method's first grasp on the same render, from the same state."""
+    """Single, multiple: every method's first grasp on the same render, from the same state."""
     start = time.perf_counter()
     st, warning = _stage(world, key, config)
     obs = st.observe()
@@ -119,30 +126,59 @@ def one_attempt(
     return records, _scene_record(key, st, seconds, warning)
 
 
+def _step(st: Stage, method: Method, placement: Placement, t: int, placed: int) -> dict:
+    """Attempt t of a round: render, propose, execute; an object its last trial lifted leaves the scene."""
+    obs: Observation = st.observe(t)
+    record = attempt(st, method, method.propose(obs, st.key.rng(method.stream, t)), placement)
+    if record["lifted"] and record["object"] is not None:
+        st.remove(record["object"])
+    return _named(st, _base(st.key, method, placement, t) | record) | {"objects": placed}
+
+
 def clutter_round(st: Stage, method: Method, placement: Placement) -> list[dict]:
     """One clutter-removal round of `method` on a freshly built scene; the records of its attempts."""
-    key = st.key
     placed, failures, t, records = len(st.bodies), 0, 0, []
     while st.bodies and failures < MAX_FAILURES:
-        obs: Observation = st.observe(t)
-        record = attempt(st, method, method.propose(obs, key.rng(method.stream, t)), placement)
-        if record["success"]:
-            st.remove(record["object"])
+        record = _step(st, method, placement, t, placed)
         failures = 0 if record["success"] else failures + 1
         if record["reason"] != NO_GRASP:
             st.settle()
-        records.append(_named(st, _base(key, method, placement, t) | record) | {"objects": placed})
-        records[-1]["remaining"] = len(st.bodies)
+        records.append(record | {"remaining": len(st.bodies)})
         if record["reason"] == NO_GRASP:
             break
         t += 1
     return records
 
 
-def clutter_scene(
-    world: World, key: SceneKey, config: SceneConfig, methods: list[Method], places: list[Placement]
+def retrieval_round(st: Stage, method: Method, placement: Placement) -> list[dict]:
+    """Target retrieval of `method` on a freshly built occluded scene: attempts until the target is lifted, the
+    method proposes nothing, the target leaves the table, or the objects in the scene plus one were made."""
+    placed, records = len(st.bodies), []
+    for t in range(placed + 1):
+        if st.scene.target not in st.bodies:
+            break
+        record = _step(st, method, placement, t, placed)
+        done = record["success"] or record["reason"] == NO_GRASP
+        if not done:
+            st.settle()
+        records.append(record | {"remaining": len(st.bodies)})
+        if done:
+            break
+    return records
+
+
+Round = Callable[[Stage, Method, Placement], list[dict]]
+
+
+def rounds_scene(
+    world: World,
+    key: SceneKey,
+    config: SceneConfig,
+    methods: list[Method],
+    places: list[Placement],
+    play: Round,
 ) -> tuple[list[dict], dict]:
-    """Every method's clutter-removal round (one per placement), each on its own build of the same scene.
+    """Every method's round (`play`, one per placement), each on its own build of the same scene.
 
     A method's seconds exclude its builds; `setup` is the mean build."""
     records, builds, seconds = [], [], {}
@@ -152,18 +188,23 @@ def clutter_scene(
             start = time.perf_counter()
             st, warning = _stage(world, key, config)
             built = time.perf_counter()
-            records += clutter_round(st, method, placement)
+            records += play(st, method, placement)
             builds.append(built - start)
             seconds[method.name] += time.perf_counter() - built
     return records, _scene_record(key, st, {"setup": statistics.fmean(builds), **seconds}, warning)
 
 
+ROUNDS: dict[str, Round] = {"occluded": retrieval_round, "cluttered": clutter_round}
+
+
 def run_scene(
     world: World, key: SceneKey, config: SceneConfig, methods: list[Method], places: list[Placement]
 ) -> tuple[list[dict], dict]:
-    """The trial records and the scene record of one scene."""
-    run = clutter_scene if key.kind == "cluttered" else one_attempt
-    return run(world, key, config, methods, places)
+    """The trial records and the scene record of one scene, of the methods that run in its kind."""
+    methods = [m for m in methods if m.runs_in(key.kind)]
+    if key.kind in ROUNDS and methods:
+        return rounds_scene(world, key, config, methods, places, ROUNDS[key.kind])
+    return one_attempt(world, key, config, methods, places)
 
 
 def _stage(world: World, key: SceneKey, config: SceneConfig) -> tuple[Stage, str | None]:

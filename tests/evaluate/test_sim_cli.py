@@ -16,6 +16,7 @@ BASE = ["sim", "--methods", "random,heuristic,oracle", "--kind", "all", "--scene
         "--objects-per-round", "2", "--quiet", "--json"]  # fmt: skip
 KINDS = ["single", "multiple", "occluded", "cluttered"]
 FIELDS = {"successes", "attempts", "rate", "ci", "reasons", "seconds"}
+RETRIEVAL = {"first_attempt", "first_attempt_ci", "first_successes", "grasp_attempts"}
 
 
 def _run(capsys, *args: str) -> tuple[int, str, str]:
@@ -56,6 +57,7 @@ def test_the_summary_has_every_kind_and_method_and_the_tables_are_written(baseli
         assert list(methods) == ["random", "heuristic", "oracle"]
         for result in methods.values():
             assert set(result) >= FIELDS and ("cleared" in result) == (kind == "cluttered")
+            assert (set(result) >= RETRIEVAL) == (kind == "occluded")
             assert (
                 0 <= result["successes"] <= result["attempts"]
                 and sum(result["reasons"].values()) <= result["attempts"]
@@ -76,9 +78,15 @@ def test_clutter_rounds_end_by_the_rules_and_occluded_successes_lift_the_target(
         two_failures = len(rows) >= 2 and not rows[-1]["success"] and not rows[-2]["success"]
         assert last["remaining"] == 0 or two_failures or last["reason"] == "no_grasp_found"
     (occluded,) = [s for s in scenes if s["scene"]["kind"] == "occluded"]
-    for r in trials:
-        if r["kind"] == "occluded" and r["success"]:
-            assert r["object"] == occluded["target"]
+    summary = baseline_run[1]["occluded"]
+    for method in ("random", "heuristic", "oracle"):
+        rows = [r for r in trials if r["kind"] == "occluded" and r["method"] == method]
+        assert [r["attempt"] for r in rows] == list(range(len(rows))) and len(rows) <= rows[0]["objects"] + 1
+        assert all(not r["success"] for r in rows[:-1])  # a retrieval ends when the target is lifted
+        assert all(r["object"] == occluded["target"] for r in rows if r["success"])
+        result = summary[method]
+        assert result["rate"] == rows[-1]["success"] and result["first_attempt"] == rows[0]["success"]
+        assert result["attempts"] == 1 and result["grasp_attempts"] == len(rows)
 
 
 @pytest.mark.slow
@@ -192,7 +200,8 @@ def test_the_cascade_its_ablation_and_a_peer_run_beside_the_baselines(tiny_bundl
     code, printed, _ = _run(capsys, *args, "-o", str(tmp_path / "run"))
     assert code == 0
     methods = json.loads(printed)["occluded"]
-    assert list(methods) == ["cascade", "centre", "unchecked", "ggcnn2", "random", "heuristic", "oracle"]
+    assert list(methods) == ["cascade", "cascade-oracle-target", "centre", "unchecked", "ggcnn2", "random",
+                             "heuristic", "oracle"]  # fmt: skip
     assert all(m["attempts"] == 1 and m["calibrated"]["attempts"] == 1 for m in methods.values())
     trials, _ = _lines(tmp_path / "run")
     assert {r["camera"] for r in trials} == {"true", "calibrated"}

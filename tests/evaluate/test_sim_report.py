@@ -58,3 +58,42 @@ def test_the_reports_headline_and_table3_keep_clutter_beside_the_mean(tmp_path):
         == "| method | single | multiple | occluded | mean of single, multiple, occluded | cluttered (per attempt) |"
     )
     assert "| 80.0% | 79.0% [10.0-90.0%] (83/105), 83.0% cleared |" in cascade
+
+
+RETRIEVED = {
+    **SUMMARY,
+    "occluded": {
+        "cascade": _e(
+            18, 20, first_attempt=0.55, first_attempt_ci=[0.3, 0.7], first_successes=11, grasp_attempts=31
+        ),
+        "cascade-oracle-target": _e(
+            12, 20, first_attempt=0.5, first_attempt_ci=[0.3, 0.7], first_successes=10, grasp_attempts=40
+        ),
+        "random": _e(
+            7, 20, first_attempt=0.25, first_attempt_ci=[0.1, 0.5], first_successes=5, grasp_attempts=50
+        ),
+    },
+}
+
+
+def test_occluded_cells_give_the_retrieval_and_the_first_attempt_and_its_rate_enters_the_mean():
+    _, _, cascade, oracle_target, random = overview(RETRIEVED)
+    assert "| 90.0% (18/20), first attempt 55.0% (11/20) | 91.7% |" in cascade  # (95 + 90 + 90) / 3
+    assert random.startswith("| random | 95.0% (19/20) |")  # the one-kind row keeps its place
+    assert (
+        oracle_target
+        == "| cascade-oracle-target | - | - | 60.0% (12/20), first attempt 50.0% (10/20) | - | - |"
+    )
+
+
+def test_the_reports_table3_and_headline_give_both_occluded_rates(tmp_path):
+    (tmp_path / "summary.json").write_text(json.dumps(RETRIEVED))
+    run = load_run(tmp_path / "summary.json")
+    (line,) = report_sim.headline([run])
+    assert "90.0% [10.0-90.0%] (first attempt 55.0% [30.0-70.0%]) (mean 91.7%)" in line
+    assert "random grasp on the mask 95 / 70 / 35 (first attempt 25)% (mean 66.7%)" in line
+    rows = report_sim.table3(run)
+    cascade = next(r for r in rows if r.startswith("| cascade |"))
+    assert "| retrieved 90.0% [10.0-90.0%] (18/20); first attempt 55.0% [30.0-70.0%] (11/20) |" in cascade
+    oracle_target = next(r for r in rows if r.startswith("| cascade, target given by its true mask"))
+    assert oracle_target.split(" | ")[1:3] == ["-", "-"]
