@@ -14,7 +14,7 @@ import numpy as np
 from evaluate.baselines import BASELINES, DepthHeuristic, MaskBaseline
 from evaluate.cascade import CascadeOptions
 from evaluate.models import load_predictor
-from evaluate.predict import predict
+from evaluate.predict import folder_name, predict
 from evaluate.rectmetric import score_files
 from graspdata.atomic import write_text
 from graspdata.errors import GraspDataError
@@ -40,10 +40,6 @@ COLUMNS = (
     "legacy_accuracy",
     "ms_per_frame",
 )
-
-
-def _slug(name: str) -> str:
-    return "".join(c if c.isalnum() else "-" for c in name).strip("-").lower()
 
 
 def _row(data: Path, name: str, folder: Path, split: str, timings: list[float]) -> dict[str, Any]:
@@ -102,7 +98,7 @@ def ablate(
                 continue
             predictor = make()
             name = name or predictor.name
-            folder = out / _slug(data.stem) / _slug(name)
+            folder = out / folder_name(data.stem) / folder_name(name)
             timings: list[float] = []
             with GraspFile(data) as f:
                 predict(predictor, source, f, folder / "predictions.h5", split, 5, progress, timings)

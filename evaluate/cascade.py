@@ -146,7 +146,7 @@ class Cascade:
         `depth_kind`: camera_z or range (a unified file's attribute).
         """
         self.watch = Stopwatch()
-        self.candidates = []
+        self.candidates, self.heatmaps = [], []
         with self.watch.stage("preprocess"):
             filled = self.fit(depth, K, depth_kind, filled)
         with self.watch.stage("detector"):

@@ -28,7 +28,7 @@ import numpy as np
 from evaluate.baselines import DepthHeuristic, MaskBaseline
 from evaluate.cascade import CascadeOptions
 from evaluate.models import Predictor, load_predictor
-from evaluate.predict import predict
+from evaluate.predict import folder_name, predict
 from evaluate.rectmetric import score_files
 from evaluate.stats import wilson_interval
 from graspdata.atomic import write_text
@@ -171,7 +171,7 @@ def score_fold(plan: Plan, fold: int, root: Path, bundles: dict[str, Path]) -> l
         for name, bundle, make in _methods(plan, bundles):
             if (name.startswith("mask heuristic") or name.endswith(ORACLE)) and not masked:
                 continue
-            folder = root / "eval" / path.stem / _slug(name)
+            folder = root / "eval" / path.stem / folder_name(name)
             score = folder / "score.json"
             if not score.is_file():
                 predictor: Predictor = make()
@@ -183,10 +183,6 @@ def score_fold(plan: Plan, fold: int, root: Path, bundles: dict[str, Path]) -> l
             rows.append({"data": path.stem, "method": name, "fold": fold, "correct": result["correct"],
                          "scored": result["scored"], "accuracy": result["accuracy"]})  # fmt: skip
     return rows
-
-
-def _slug(name: str) -> str:
-    return "".join(c if c.isalnum() else "-" for c in name).strip("-").lower()
 
 
 def crossval(plan: Plan, out: Path) -> dict[str, Any]:

@@ -18,6 +18,11 @@ from train.bundle import Bundle
 FIELDS = ("rgb", "depth", "depth_filled", "camera_K", "camera_pose", "instance_mask")
 
 
+def folder_name(name: str) -> str:
+    """The folder `grasp-eval ablate` and `grasp-eval crossval` give a data file's stem or a method's name."""
+    return "".join(c if c.isalnum() else "-" for c in name).strip("-").lower()
+
+
 def sample_arrays(data: GraspFile, i: int) -> dict:
     """What a predictor reads of sample i: the FIELDS, and the file's depth_kind (camera_z or range)."""
     return {**data.read(i, FIELDS), "depth_kind": str(data.attrs.get("depth_kind", "camera_z"))}

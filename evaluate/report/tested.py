@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from evaluate.ablate import VARIANTS
+from evaluate.predict import folder_name
 from evaluate.rectmetric import split_indices
 from evaluate.report import fmt
 from evaluate.report.ablate import is_baseline
@@ -35,11 +36,6 @@ class Scoring:
     data: str  # the data file it scored
     split: str | None  # the part it scored (None: every sample)
     weights: Weights = field(default_factory=dict)
-
-
-def folder_name(name: str) -> str:
-    """The folder `grasp-eval ablate` and `grasp-eval crossval` give a data stem or a method."""
-    return "".join(c if c.isalnum() else "-" for c in name).strip("-").lower()
 
 
 def weights_of(bundle: str | Path) -> Weights:

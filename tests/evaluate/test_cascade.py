@@ -146,13 +146,13 @@ def test_ynet_angles_are_whole_degrees_and_the_sampling_baseline_steps_of_5(tiny
             assert steps == pytest.approx(round(steps), abs=1e-6)
 
 
-def test_sampling_runs_one_ynet_pass_per_candidate_angle(tiny, scene):
+def test_sampling_scores_every_candidate_angle_in_one_batch_per_point(tiny, scene):
     cascade = _cascade(tiny, detector="oracle", angle="sampling", points_per_object=1)
     calls: list[int] = []
     handle = _count(cascade.ynet, calls)
     cascade(scene.rgb, scene.depth, instance_mask=scene.mask)
     handle.remove()
-    assert calls == [1] * (2 * 36)  # 2 objects x 180 / 5 candidates
+    assert calls == [36, 36]  # 2 objects x one point, each point's 180 / 5 candidate crops in one batch
 
 
 @pytest.mark.parametrize("order", ["point-first", "object-crop"])
