@@ -56,6 +56,7 @@ class Plan:
     init: dict[str, str] = field(default_factory=dict)  # network or "cascade" -> bundle, run or weights
     extra: list[Path] = field(default_factory=list)
     compare: dict[str, Path] = field(default_factory=dict)  # row name -> bundle scored without training
+    selection: tuple[int, ...] = ()  # folds a decision looked at (tuning): shown apart, out of the mean
     device: str = "auto"
     quiet: bool = False
 
@@ -198,25 +199,29 @@ def crossval(plan: Plan, out: Path) -> dict[str, Any]:
     summary = {"split": plan.split, "preset": plan.preset, "nets": list(plan.nets),
                "data": [str(p) for p in plan.data], "extra_data": [str(p) for p in plan.extra],
                "init": plan.init, "compare": {k: str(v) for k, v in plan.compare.items()},
-               "folds": rows, "methods": aggregate(rows)}  # fmt: skip
+               "selection_folds": list(plan.selection), "folds": rows,
+               "methods": aggregate(rows, plan.selection)}  # fmt: skip
     write_text(out / "crossval.json", json.dumps(summary, indent=2) + "\n")
     write_text(out / "crossval.csv", _csv(rows))
     write_text(out / "crossval.md", markdown(summary) + "\n")
     return summary
 
 
-def aggregate(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per (data, method): the fold accuracies, their mean and sample std, and the pooled hits with a 95% CI."""
+def aggregate(rows: list[dict[str, Any]], selection: tuple[int, ...] = ()) -> list[dict[str, Any]]:
+    """Per (data, method): the accuracies of the folds no decision looked at, their mean and sample std, their
+    pooled hits with a 95% CI; and apart, the accuracy of each selection fold (fold -> accuracy)."""
     keys = list(dict.fromkeys((r["data"], r["method"]) for r in rows))
     out = []
     for data, method in keys:
-        mine = [r for r in rows if (r["data"], r["method"]) == (data, method)]
+        mine = [r for r in rows if (r["data"], r["method"]) == (data, method) and r["fold"] not in selection]
+        picked = {r["fold"]: r["accuracy"] for r in rows if (r["data"], r["method"]) == (data, method)
+                  and r["fold"] in selection}  # fmt: skip
         accs = [r["accuracy"] for r in mine if r["scored"]]
         correct, scored = sum(r["correct"] for r in mine), sum(r["scored"] for r in mine)
         low, high = wilson_interval(correct, scored)
         out.append({"data": data, "method": method, "folds": accs, "mean": float(np.mean(accs)) if accs else math.nan,
                     "std": float(np.std(accs, ddof=1)) if len(accs) > 1 else math.nan,
-                    "correct": correct, "scored": scored, "ci": [low, high]})  # fmt: skip
+                    "correct": correct, "scored": scored, "ci": [low, high], "selection": picked})  # fmt: skip
     return out
 
 
@@ -235,19 +240,29 @@ def _pct(value: float) -> str:
 
 
 def markdown(summary: dict[str, Any]) -> str:
-    """One table: per data file and method, mean +- std over the folds, the pooled hits and their 95% CI."""
+    """One table: per data file and method, mean +- std over the untouched folds, the pooled hits and their 95%
+    CI; selection folds (those a decision looked at) in a column of their own."""
+    chosen = summary.get("selection_folds") or []
     lines = [
         f"Cross-validation on {summary['split']} (preset {summary['preset']}); every method scored on each test "
         "fold by the same code (rectangle metric, exact IoU > 0.25, 30 degrees, top-1).",
+    ]
+    if chosen:
+        lines.append(
+            f"Fold(s) {', '.join(map(str, chosen))} chose settings (selection figures): shown apart and out of "
+            "the mean, the pooled hits and the interval."
+        )
+    lines += [
         "",
-        "| data | method | mean % | std | folds % | hits | pooled 95% CI |",
-        "|---|---|---|---|---|---|---|",
+        "| data | method | mean % | std | folds % | hits | pooled 95% CI | selection folds % |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for m in summary["methods"]:
         folds = " / ".join(_pct(a) for a in m["folds"])
         ci = f"{_pct(m['ci'][0])}-{_pct(m['ci'][1])}"
+        picked = " / ".join(f"fold{k}: {_pct(a)}" for k, a in (m.get("selection") or {}).items()) or "-"
         lines.append(
             f"| {m['data']} | {m['method']} | {_pct(m['mean'])} | {_pct(m['std'])} | {folds} "
-            f"| {m['correct']}/{m['scored']} | {ci} |"
+            f"| {m['correct']}/{m['scored']} | {ci} | {picked} |"
         )
     return "\n".join(lines)

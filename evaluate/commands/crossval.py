@@ -38,6 +38,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="files of which every sample trains in every fold (e.g. simulated scenes)")  # fmt: skip
     p.add_argument("--compare", action="append", default=[], metavar="NAME=BUNDLE",
                    help="a bundle scored on every test fold without training (e.g. the simulation-only cascade)")  # fmt: skip
+    p.add_argument("--selection-folds", default="", metavar="I,J",
+                   help="folds that chose settings (tuning): trained and scored, shown apart, out of the mean")  # fmt: skip
     p.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
     p.add_argument(
         "-o", "--output", type=Path, required=True, help="output directory (resumed if it holds one)"
@@ -77,14 +79,24 @@ def plan_from(args: argparse.Namespace) -> Plan:
     if args.folds < 2:
         raise GraspDataError(f"--folds must be >= 2, not {args.folds}")
     compare = {name: Path(path) for name, path in _pairs(args.compare, "--compare").items()}
+    try:
+        selection = tuple(int(k) for k in args.selection_folds.split(",") if k.strip())
+    except ValueError:
+        raise GraspDataError(
+            f"--selection-folds {args.selection_folds!r}: expected fold numbers, e.g. 0,2"
+        ) from None
+    if any(not 0 <= k < args.folds for k in selection) or len(selection) >= args.folds:
+        raise GraspDataError(
+            f"--selection-folds {args.selection_folds!r}: folds of 0..{args.folds - 1}, not all"
+        )
     for path in compare.values():
         if not (path / "bundle.json").is_file():
             raise GraspDataError("--compare: not a model bundle (no bundle.json)", path)
     return Plan(
         data=resolve_paths(args.data), kind=args.kind, folds=args.folds, seed=args.seed, nets=nets,
         preset=args.preset, sets=_sets(args.set), init=_pairs(args.init, "--init"),
-        extra=resolve_paths(args.extra_data) if args.extra_data else [], compare=compare, device=args.device,
-        quiet=args.quiet,
+        extra=resolve_paths(args.extra_data) if args.extra_data else [], compare=compare, selection=selection,
+        device=args.device, quiet=args.quiet,
     )  # fmt: skip
 
 

@@ -89,7 +89,19 @@ def protocol(run: CrossvalRun) -> str:
         f"on the other folds with `{PROTOCOL}` and their last weights were scored on the fold itself, so "
         "every sample is scored once, by the fold that holds it. Mean ± std (percentage points, sample std) "
         "over the folds' accuracies; the pooled hits add the folds' samples, with their Wilson 95% interval; "
-        f"rectangle metric, exact IoU > 0.25, 30 deg, top-1. {checked(run)}"
+        f"rectangle metric, exact IoU > 0.25, 30 deg, top-1. {checked(run)}{selection_note(run)}"
+    )
+
+
+def selection_note(run: CrossvalRun) -> str:
+    """Which folds chose settings: their figures are selection figures, outside the mean and the pooled hits."""
+    chosen = run.summary.get("selection_folds") or []
+    if not chosen:
+        return ""
+    folds = ", ".join(f"fold{k}" for k in chosen)
+    return (
+        f" Settings were chosen looking at {folds}: its figures are selection figures, shown in their own "
+        "column and left out of the mean, the std and the pooled hits."
     )
 
 
@@ -118,7 +130,15 @@ def headline(runs: list[CrossvalRun]) -> list[str]:
 
 
 def _table(run: CrossvalRun, rows: list[dict[str, Any]]) -> list[str]:
-    head = ["method", "what", "mean ± std", "per fold", "pooled hits", "pooled 95% CI (Wilson)"]
+    head = [
+        "method",
+        "what",
+        "mean ± std",
+        "per fold",
+        "pooled hits",
+        "pooled 95% CI (Wilson)",
+        "selection folds",
+    ]
     body = [
         [
             m["method"],
@@ -127,6 +147,7 @@ def _table(run: CrossvalRun, rows: list[dict[str, Any]]) -> list[str]:
             " / ".join(fmt.pct(a) for a in m["folds"]) or "-",
             f"{m['correct']} / {m['scored']}",
             fmt.interval(m.get("ci")),
+            " / ".join(f"fold{k}: {fmt.pct(a)}" for k, a in (m.get("selection") or {}).items()) or "-",
         ]
         for m in rows
     ]

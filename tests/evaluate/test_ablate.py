@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from evaluate.ablate import COLUMNS, VARIANTS
+from evaluate.ablate import COLUMNS, DEPTH_HEURISTIC, VARIANTS
 from evaluate.baselines import MaskBaseline
 from evaluate.cli import main
-from evaluate.predict import FIELDS
+from evaluate.predict import FIELDS, folder_name
 from evaluate.predictions import read_predictions
 from evaluate.rectmetric import score
 from graspdata.format import GraspFile
@@ -50,13 +50,13 @@ def full_run(tiny, tmp_path_factory) -> Path:
 
 def _folder(run: Path, method: str) -> Path:
     """Where ablate keeps a row's predictions (RUN/<data stem>/<method slug>)."""
-    return run / "tiny" / "".join(c if c.isalnum() else "-" for c in method).strip("-").lower()
+    return run / "tiny" / folder_name(method)
 
 
 def test_every_variant_peer_and_baseline_is_one_row_on_the_same_samples(full_run, tiny):
     """Each row is its own predictions, scored on the test part: rescored here, exact and legacy IoU alike."""
     rows = _rows(full_run)
-    assert [r["method"] for r in rows] == [*VARIANTS, "grconvnet", *BASELINES]
+    assert [r["method"] for r in rows] == [*VARIANTS, "grconvnet", *BASELINES, DEPTH_HEURISTIC]
     assert {r["data"] for r in rows} == {"tiny.h5"}
     test = part_ids(tiny.data)  # the test part; all have positives
     with GraspFile(tiny.data) as f:
@@ -153,3 +153,13 @@ def test_an_output_folder_holding_files_is_refused(tiny, tmp_path, capsys):
     assert code == 2 and len(err.strip().splitlines()) == 1
     assert str(run) in err and "already holds files" in err
     assert [p.name for p in run.iterdir()] == ["keep.txt"]
+
+
+def test_a_compared_bundle_is_a_row_of_its_own(tiny, tmp_path, capsys):
+    out = tmp_path / "cmp"
+    argv = ["ablate", "--model", str(tiny.bundle), "--data", str(tiny.data), "--split", f"{SPLIT}/test",
+            "--variants", "cascade", "--compare", f"same bundle={tiny.bundle}", "-o", str(out), "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    rows = {r["method"]: r for r in json.loads((out / "ablate.json").read_text())}
+    assert rows["same bundle"]["correct"] == rows["cascade"]["correct"]  # the same weights: the same hits
+    assert main([*argv[:-3], "--compare", "nameless", "-o", str(tmp_path / "x")]) == 2

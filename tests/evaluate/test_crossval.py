@@ -90,3 +90,11 @@ def test_aggregate_gives_the_mean_the_sample_std_and_the_pooled_hits():
     (m,) = aggregate(rows)
     assert m["mean"] == 0.5 and m["std"] == pytest.approx(np.std([0.25, 0.75], ddof=1))
     assert (m["correct"], m["scored"]) == (4, 8) and 0 < m["ci"][0] < 0.5 < m["ci"][1] < 1
+
+
+def test_selection_folds_stay_out_of_the_mean_and_the_pooled_hits():
+    rows = [{"data": "d", "method": "m", "fold": k, "correct": c, "scored": 4, "accuracy": c / 4}
+            for k, c in enumerate((4, 1, 3))]  # fmt: skip
+    (m,) = aggregate(rows, selection=(0,))
+    assert m["folds"] == [0.25, 0.75] and m["mean"] == 0.5 and (m["correct"], m["scored"]) == (4, 8)
+    assert m["selection"] == {0: 1.0}

@@ -39,10 +39,10 @@ ynet:
   lr: 0.001
   weight_decay: 0.0001
   batch_size: 64
-  steps: 300
+  steps: 200
   log_every: 10
-  val_every: 150
-  checkpoint_every: 150
+  val_every: 100
+  checkpoint_every: 100
   workers: 1
 qnet:
   # 128 px crops: Jacquard's large objects (a ladder 700 px long at 1024 px) carry grasps 25 px wide.
@@ -50,10 +50,10 @@ qnet:
   optimizer: adam
   lr: 0.001
   batch_size: 32
-  steps: 400
+  steps: 300
   log_every: 10
-  val_every: 200
-  checkpoint_every: 200
+  val_every: 150
+  checkpoint_every: 150
   workers: 1
 ggcnn2:
   input: depth
@@ -73,8 +73,8 @@ grconvnet:
   optimizer: adam
   lr: 0.001
   batch_size: 8
-  steps: 400
+  steps: 300
   log_every: 10
-  val_every: 200
-  checkpoint_every: 200
+  val_every: 150
+  checkpoint_every: 150
   workers: 1
