@@ -16,25 +16,30 @@ from evaluate.report.runs import CrossvalRun
 from graspdata.format import GraspFile
 
 PROTOCOL = "val_fold=false keep_best=false"  # what evaluate.crossval sets on every fold's training run
-TRAINED, COMPARED, BASELINE = (
+TRAINED, COMPARED, BASELINE, ORACLE = (
     "trained per fold",
     "compared bundle (not trained here)",
     "baseline (no training)",
+    "analysis: the same bundle given the true masks",
 )
+ORACLE_SUFFIX = " (oracle detector)"  # evaluate.crossval's row of a cascade run with the true masks
 
 
 def role(run: CrossvalRun, method: str) -> str:
-    """Whether a method was trained on each fold, is a bundle given for comparison, or a baseline."""
+    """Whether a method was trained on each fold, is a bundle given for comparison, an oracle-detector analysis
+    of one of those, or a baseline."""
     if method in run.summary.get("nets", []):
         return TRAINED
-    return COMPARED if method in run.summary.get("compare", {}) else BASELINE
+    if method in run.summary.get("compare", {}):
+        return COMPARED
+    return ORACLE if method.endswith(ORACLE_SUFFIX) else BASELINE
 
 
 def _colour(run: CrossvalRun, method: str) -> str:
     """The cascade blue, the trained peers red, compared bundles orange, the baselines grey."""
     if method == "cascade":
         return "C0"
-    return {TRAINED: "C3", COMPARED: "C1", BASELINE: "grey"}[role(run, method)]
+    return {TRAINED: "C3", COMPARED: "C1", BASELINE: "grey", ORACLE: "C2"}[role(run, method)]
 
 
 def by_data(run: CrossvalRun) -> dict[str, list[dict[str, Any]]]:

@@ -99,7 +99,7 @@ def test_the_csv_and_the_markdown_hold_the_same_rows(full_run):
 
 def test_each_row_keeps_its_predictions_and_score(full_run, tiny):
     folders = sorted(p.parent.name for p in (full_run / "tiny").glob("*/predictions.h5"))
-    assert len(folders) == len(VARIANTS) + 1 + len(BASELINES)
+    assert len(folders) == len(VARIANTS) + 1 + len(BASELINES) + 1  # the variants, the peer, the baselines
     for folder in (full_run / "tiny").iterdir():
         pred = read_predictions(folder / "predictions.h5")
         assert pred.attrs["split"] == f"{SPLIT}/test" and pred.sample_id == part_ids(tiny.data)
@@ -116,7 +116,7 @@ def test_variants_restrict_the_cascade_rows(tiny, tmp_path, capsys):
     argv = ["--model", tiny.bundle, "--data", tiny.data, "--split", f"{SPLIT}/test", "--variants", "cascade"]
     code, printed, _ = _ablate(capsys, *argv, "-o", run)
     assert code == 0 and f"wrote {run}/ablate.md" in printed
-    assert [r["method"] for r in _rows(run)] == ["cascade", *BASELINES]
+    assert [r["method"] for r in _rows(run)] == ["cascade", *BASELINES, DEPTH_HEURISTIC]
 
 
 def test_a_file_without_instance_masks_has_no_mask_rows_and_a_note(tiny, tmp_path, capsys):
@@ -127,9 +127,10 @@ def test_a_file_without_instance_masks_has_no_mask_rows_and_a_note(tiny, tmp_pat
     assert code == 0
     rows = _rows(run)
     by_file = {name: [r["method"] for r in rows if r["data"] == name] for name in ("tiny.h5", "maskless.h5")}
-    assert by_file["tiny.h5"] == ["cascade", "oracle detector", *BASELINES]
-    assert by_file["maskless.h5"] == ["cascade"] and not NEED_MASKS & set(by_file["maskless.h5"])
-    assert [r["scored"] for r in rows if r["data"] == "maskless.h5"] == [3]  # no --split: every sample
+    assert by_file["tiny.h5"] == ["cascade", "oracle detector", *BASELINES, DEPTH_HEURISTIC]
+    assert by_file["maskless.h5"] == ["cascade", DEPTH_HEURISTIC]  # the depth heuristic needs no masks
+    assert not NEED_MASKS & set(by_file["maskless.h5"])
+    assert [r["scored"] for r in rows if r["data"] == "maskless.h5"] == [3, 3]  # no --split: every sample
     notes = [line for line in (run / "ablate.md").read_text().splitlines() if "no instance masks" in line]
     assert len(notes) == 1 and notes[0].startswith("maskless.h5: ") and "tiny.h5" not in notes[0]
     assert "maskless.h5: no instance masks" in printed
