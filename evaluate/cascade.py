@@ -55,6 +55,8 @@ def hole_filled(depth: np.ndarray) -> np.ndarray:
 
 
 STAGES = ("preprocess", "detector", "qnet", "ynet", "postprocess")
+RING = (5, 25)  # px: the ring around a detection that must show the support (stands_on_support)
+SUPPORT_BAND = 0.015  # m: a pixel this close to the support is support
 Point = tuple[float, float, float, float]  # (u, v, Q, opening px; NaN without an opening channel)
 Mode = tuple[float, float]  # (theta, p): a candidate angle and Y-Net's probability around it
 
@@ -67,6 +69,7 @@ class CascadeOptions:
     order: str = "point-first"  # "object-crop": Y-Net sees the object rectangle's crop (the paper's order)
     score_threshold: float = 0.5  # detections below are dropped
     min_pixels: int = 20  # objects with smaller masks are dropped
+    support_ring: float = 0.2  # a detection is an object when this share of the ring around it is support
     sampling_step: float = 5.0  # degrees between the sampling baseline's candidates
     q_sigma: float = 2.0  # Gaussian smoothing of Q-Net's map before its peak is taken, crop pixels (0: none)
     point_margin: int = 4  # the point keeps this many crop pixels inside the mask (where the mask allows)
@@ -114,6 +117,7 @@ class Cascade:
         check_height_rule(bundle, ("detector", "qnet") if self.detector is not None else ("qnet",))
         self.watch = Stopwatch()
         self.support: Support | None = None  # the last call's support (train.data.height)
+        self.height: np.ndarray = np.zeros((0, 0), np.float32)  # and the height map it gives
         self.candidates: list[list[tuple]] = []  # the last call's ranked candidates per object (`ranked`)
         self.heatmaps: list[
             tuple[np.ndarray, np.ndarray]
@@ -171,7 +175,9 @@ class Cascade:
         """Fit the image's support (which objects, point_candidates and angles then read) and return the
         hole-filled depth (`filled` when the caller has it)."""
         self.support = image_support(depth, K, depth_kind)
-        return hole_filled(depth) if filled is None else filled
+        filled = hole_filled(depth) if filled is None else filled
+        self.height = height_image(self.support, filled)
+        return filled
 
     def objects(
         self,
@@ -193,9 +199,24 @@ class Cascade:
             masks = [(mask & region, score) for mask, score in masks]
         out = []
         for mask, score in masks:
-            if mask.sum() >= o.min_pixels and score >= o.score_threshold:
-                out.append(DetectedObject(mask, min_area_rect(mask), float(score)))
+            if mask.sum() < o.min_pixels or score < o.score_threshold:
+                continue
+            if self.detector is not None and not self.stands_on_support(mask):
+                continue
+            out.append(DetectedObject(mask, min_area_rect(mask), float(score)))
         return out
+
+    def stands_on_support(self, mask: np.ndarray) -> bool:
+        """Whether at least `support_ring` of the ring 5-25 px around a detection lies on the fitted support
+        (within SUPPORT_BAND of it): objects stand on the table, walls and things beyond its edge do not. True
+        without a support."""
+        if self.support is None or self.options.support_ring <= 0:
+            return True
+        m = mask.astype(np.uint8)
+        ring = cv2.dilate(m, _square(RING[1])).astype(bool) & ~cv2.dilate(m, _square(RING[0])).astype(bool)
+        if not ring.any():
+            return True
+        return float(np.mean(np.abs(self.height[ring]) < SUPPORT_BAND)) >= self.options.support_ring
 
     def _detect(self, rgb: np.ndarray, filled: np.ndarray) -> list[tuple[np.ndarray, float]]:
         h, w = rgb.shape[:2]
@@ -366,6 +387,10 @@ class Cascade:
             if best is None:
                 best = g
         return best
+
+
+def _square(radius: int) -> np.ndarray:
+    return np.ones((2 * radius + 1, 2 * radius + 1), np.uint8)
 
 
 def ranked(
