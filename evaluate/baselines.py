@@ -19,7 +19,7 @@ import numpy as np
 
 from evaluate.grasps import PlanarGrasp, complete
 from graspdata.masks import mask_heuristic_grasp, min_area_rect
-from train.data.height import height_image, image_support
+from train.data.height import flattened, height_image, image_support
 
 BASELINES = ("random", "heuristic")
 
@@ -51,16 +51,21 @@ class MaskBaseline:
     def __call__(self, arrays: dict[str, np.ndarray], top: int) -> list[PlanarGrasp]:
         rng = np.random.default_rng([self.seed, self.calls])
         self.calls += 1
-        K = arrays.get("camera_K")
-        focal = float((K[0, 0] + K[1, 1]) / 2) if K is not None and np.isfinite(K).all() else None
+        focal = focal_of(arrays.get("camera_K"))
         mask = arrays["instance_mask"]
-        grasps = [self.grasp(mask == k, arrays["depth"], focal, rng) for k in np.unique(mask) if k > 0]
+        depth = arrays["depth"] if focal else flattened(image_support_of(arrays), arrays["depth"])
+        grasps = [self.grasp(mask == k, depth, focal, rng) for k in np.unique(mask) if k > 0]
         grasps = [g for g in grasps if g is not None]
         if self.name == "random":
             order = rng.permutation(len(grasps))
             for rank, k in enumerate(order):
                 grasps[k].quality = float(len(grasps) - rank)
         return sorted(grasps, key=lambda g: -g.quality)[:top]
+
+
+def image_support_of(arrays: dict):
+    """The support of a sample's captured depth (train.data.height.image_support), None without one."""
+    return image_support(arrays["depth"], arrays.get("camera_K"), str(arrays.get("depth_kind", "camera_z")))
 
 
 def focal_of(K: np.ndarray | None) -> float | None:
@@ -77,10 +82,10 @@ class DepthHeuristic:
         self.min_height, self.min_pixels = min_height, min_pixels
         self.options = {"masks": "none", "min_height": min_height, "min_pixels": min_pixels}
 
-    def components(self, arrays: dict) -> list[np.ndarray]:
+    def components(self, arrays: dict, support=None) -> list[np.ndarray]:
         """The raised components of the image, nearest the image centre first."""
-        depth, filled = arrays["depth"], arrays["depth_filled"]
-        support = image_support(depth, arrays.get("camera_K"), str(arrays.get("depth_kind", "camera_z")))
+        filled = arrays["depth_filled"]
+        support = support if support is not None else image_support_of(arrays)
         raised = (height_image(support, filled) > self.min_height).astype(np.uint8)
         raised = cv2.morphologyEx(raised, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
         count, labels, stats, centres = cv2.connectedComponentsWithStats(raised, connectivity=8)
@@ -91,9 +96,11 @@ class DepthHeuristic:
 
     def __call__(self, arrays: dict, top: int) -> list[PlanarGrasp]:
         focal = focal_of(arrays.get("camera_K"))
+        support = image_support_of(arrays)
+        depth = arrays["depth"] if focal else flattened(support, arrays["depth"])
         grasps = []
-        for rank, mask in enumerate(self.components(arrays)[:top]):
+        for rank, mask in enumerate(self.components(arrays, support)[:top]):
             u, v, theta = mask_heuristic_grasp(mask)
             opening = None if focal else 1.2 * float(min_area_rect(mask)[3]) + 6.0
-            grasps.append(complete(u, v, theta, mask, arrays["depth"], focal, 1.0 / (1 + rank), opening, 0.5))
+            grasps.append(complete(u, v, theta, mask, depth, focal, 1.0 / (1 + rank), opening, 0.5))
         return grasps

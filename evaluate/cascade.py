@@ -42,7 +42,7 @@ from graspdata.sim.planar import planar_to_pose
 from graspdata.support import Support
 from train.bundle import Bundle
 from train.data.detector import detector_image, fit_size
-from train.data.height import HEIGHT_RULE, crop_height, height_image, image_support
+from train.data.height import HEIGHT_RULE, crop_height, flattened, height_image, image_support
 from train.data.qnet import object_crop_side, qnet_input
 from train.data.reader import crop_matrix, rgb_tensor
 from train.data.ynet import crop_side
@@ -359,8 +359,9 @@ class Cascade:
             )
         grasps = []
         self.candidates = [ranked(pts, options) for pts, options in zip(points, angles, strict=True)]
+        finishing = depth if focal else flattened(self.support, depth)  # without K: heights, not the ramp
         for k, (obj, pts, options) in enumerate(zip(objects, points, angles, strict=True)):
-            g = self.choose(obj, pts, options, depth, focal)
+            g = self.choose(obj, pts, options, finishing, focal)
             g.extra.update(object=k, detector_score=obj.score)
             if camera is not None:
                 g.pose, _ = planar_to_pose(camera, g.u, g.v, g.depth, g.theta, g.opening)

@@ -65,6 +65,47 @@ class Plan:
         return f"{self.kind}-{self.folds}fold-seed{self.seed}"
 
 
+def _sample_ids(paths: list[Path | str]) -> dict[str, Path]:
+    """Sample id -> file, over the files (those still at hand)."""
+    out: dict[str, Path] = {}
+    for name in paths:
+        if Path(name).is_file():
+            with GraspFile(name) as f:
+                out.update(dict.fromkeys(f.ids, Path(name)))
+    return out
+
+
+def _bundle_files(bundle: Path) -> list[str]:
+    """Every file any network of a bundle trained on (its runs' data records)."""
+    networks = Bundle(bundle).networks.values()
+    return [n for e in networks for n in e.get("summary", {}).get("data", {}).get("files", [])]
+
+
+def check_sources(plan: Plan) -> None:
+    """Refuse extra data, and --init or --compare bundles, that hold or trained on samples of the data files (by
+    sample id, so a re-conversion counts too): a test fold would be in training, or would have trained the
+    weights scored on it."""
+    own = _sample_ids(plan.data)
+    for path in plan.extra:
+        shared = own.keys() & _sample_ids([path]).keys()
+        if shared:
+            raise GraspDataError(
+                f"--extra-data holds samples of {own[next(iter(shared))]} ({min(shared)})", path
+            )
+    for what, sources in (("--init", plan.init.values()), ("--compare", plan.compare.values())):
+        for source in sources:
+            path = Path(source)
+            if not (path / "bundle.json").is_file():
+                continue
+            shared = own.keys() & _sample_ids(_bundle_files(path)).keys()
+            if shared:
+                raise GraspDataError(
+                    f"{what}: this bundle trained on samples of {own[next(iter(shared))]} ({min(shared)}), which "
+                    "are in the test folds",
+                    path,
+                )
+
+
 def check_split(plan: Plan) -> None:
     """Refuse data files without the plan's split, naming the command that makes it."""
     for path in plan.data:
@@ -186,9 +227,53 @@ def score_fold(plan: Plan, fold: int, root: Path, bundles: dict[str, Path]) -> l
     return rows
 
 
+def plan_record(plan: Plan) -> dict[str, Any]:
+    """Everything that decides a crossval's numbers, as JSON (plan.json)."""
+    return {"split": plan.split, "preset": plan.preset, "nets": list(plan.nets), "sets": plan.sets,
+            "data": [str(p.resolve()) for p in plan.data], "extra_data": [str(p.resolve()) for p in plan.extra],
+            "init": plan.init, "compare": {k: str(v.resolve()) for k, v in plan.compare.items()},
+            "selection_folds": list(plan.selection)}  # fmt: skip
+
+
+def claim(plan: Plan, out: Path) -> None:
+    """Write OUT/plan.json, or refuse to resume a directory made by another plan (other data, folds, preset,
+    sets, init, compared bundles or selection folds would reuse runs and scores of the old one)."""
+    path, record = out / "plan.json", plan_record(plan)
+    if path.is_file():
+        old = json.loads(path.read_text(encoding="utf-8"))
+        changed = sorted(k for k in record if old.get(k) != record[k])
+        if changed:
+            raise GraspDataError(
+                f"holds a crossval of another plan ({', '.join(changed)} differ); choose another -o", out
+            )
+        return
+    if out.exists() and any(out.iterdir()):
+        raise GraspDataError("already holds files that are not a crossval; choose another -o", out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_text(path, json.dumps(record, indent=2) + "\n")
+
+
+def check_names(plan: Plan) -> None:
+    """Refuse compared bundles whose row (or folder) would be another row's."""
+    taken = {
+        *plan.nets,
+        *(f"{n} {ORACLE}" for n in plan.nets),
+        "depth heuristic",
+        "mask heuristic (true masks)",
+    }
+    folders = {folder_name(n) for n in taken}
+    for name in plan.compare:
+        if name in taken or folder_name(name) in folders or name.endswith(ORACLE):
+            raise GraspDataError(f"--compare {name}=...: the name is another row's; choose another")
+        folders.add(folder_name(name))
+
+
 def crossval(plan: Plan, out: Path) -> dict[str, Any]:
     """Train and score every fold into `out`; write crossval.json, .csv and .md; return the summary."""
     check_split(plan)
+    check_names(plan)
+    check_sources(plan)
+    claim(plan, out)
     rows: list[dict[str, Any]] = []
     for fold in range(plan.folds):
         root = out / f"fold{fold}"
@@ -196,7 +281,7 @@ def crossval(plan: Plan, out: Path) -> dict[str, Any]:
             print(f"\n[crossval] fold {fold + 1}/{plan.folds} of {plan.split}", flush=True)
         bundles = train_fold(plan, fold, root)
         rows += score_fold(plan, fold, root, bundles)
-    summary = {"split": plan.split, "preset": plan.preset, "nets": list(plan.nets),
+    summary = {"split": plan.split, "preset": plan.preset, "nets": list(plan.nets), "sets": plan.sets,
                "data": [str(p) for p in plan.data], "extra_data": [str(p) for p in plan.extra],
                "init": plan.init, "compare": {k: str(v) for k, v in plan.compare.items()},
                "selection_folds": list(plan.selection), "folds": rows,

@@ -41,11 +41,13 @@ def make_sample(
     )
 
 
-def make_file(path: Path, n: int = 6, size: tuple[int, int] = (96, 128), **writer_kwargs) -> Path:
-    """A valid unified file of n samples."""
+def make_file(
+    path: Path, n: int = 6, size: tuple[int, int] = (96, 128), first: int = 0, **writer_kwargs
+) -> Path:
+    """A valid unified file of n samples (ids test/{first:04d} on)."""
     writer_kwargs.setdefault("depth_kind", "camera_z")
     with GraspWriter(path, size, sources=[{"kind": "test", "root": "mem"}], **writer_kwargs) as w:
-        for i in range(n):
+        for i in range(first, first + n):
             w.append(make_sample(i, size).complete(writer_kwargs.get("quality_mode", "full")))
     return path
 

@@ -45,6 +45,7 @@ def train(
             extra=config.extra_data,
             val_fold=config.val_fold,
         )
+        check_disjoint(selection, "test")
         if config.val_fold:  # val_fold=false validates on the training part by design (cross-validation)
             check_disjoint(selection)
         files = [fingerprint(f) for f in selection.files]

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from evaluate.crossval import NETS, Plan, crossval
@@ -100,8 +101,21 @@ def plan_from(args: argparse.Namespace) -> Plan:
     )  # fmt: skip
 
 
+def warn_unequal_init(plan: Plan) -> None:
+    """A warning when --init starts some trained methods from pretrained weights and others from scratch."""
+    started = [n for n in plan.nets if n in plan.init]
+    scratch = [n for n in plan.nets if n not in plan.init]
+    if started and scratch:
+        print(
+            f"grasp-eval: warning: --init starts {', '.join(started)} from pretrained weights but "
+            f"{', '.join(scratch)} from scratch: their gap mixes in the pretraining",
+            file=sys.stderr,
+        )
+
+
 def run(args: argparse.Namespace) -> int:
     plan = plan_from(args)
+    warn_unequal_init(plan)
     summary = crossval(plan, args.output)
     if args.json:
         print(json.dumps(summary, indent=2))

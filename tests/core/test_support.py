@@ -97,3 +97,14 @@ def test_deterministic_and_refuses_empty_depth():
     with pytest.raises(NoSupport):
         fit_support(np.full((H, W), np.nan, np.float32))
     assert support_height(depth, K).shape == depth.shape
+
+
+def test_a_resized_plane_support_equals_the_fit_of_the_resized_image():
+    depth, K, _, _ = tilted_scene()
+    small = cv2.resize(depth, (W // 2, H // 2), interpolation=cv2.INTER_NEAREST_EXACT)
+    K2 = K.copy()
+    K2[:2] *= 0.5
+    K2[:2, 2] = (K[:2, 2] + 0.5) * 0.5 - 0.5
+    direct = fit_support(small, K2).height(small)
+    moved = fit_support(depth, K).resized(small.shape).height(small)
+    assert np.abs(direct - moved).max() < 1e-3

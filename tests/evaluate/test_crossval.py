@@ -98,3 +98,30 @@ def test_selection_folds_stay_out_of_the_mean_and_the_pooled_hits():
     (m,) = aggregate(rows, selection=(0,))
     assert m["folds"] == [0.25, 0.75] and m["mean"] == 0.5 and (m["correct"], m["scored"]) == (4, 8)
     assert m["selection"] == {0: 1.0}
+
+
+def test_leaks_and_changed_plans_are_refused_before_any_training(tiny, tmp_path, capsys):
+    from graspdata.splits import SplitSpec, add_splits
+
+    data = tmp_path / "d.h5"
+    data.write_bytes(tiny.data.read_bytes())
+    add_splits(data, [SplitSpec(kind="image", folds=2, seed=0)])
+    base = ["crossval", "--data", str(data), "--kind", "image", "--folds", "2", "--preset", "demo-cpu",
+            "--nets", "cascade", "--quiet"]  # fmt: skip
+    cases = [
+        (["--extra-data", str(tiny.data)], "--extra-data holds samples of"),
+        (
+            [f"--compare=old={tiny.bundle}"],
+            "this bundle trained on samples of",
+        ),  # the tiny bundle saw these ids
+        ([f"--init=cascade={tiny.bundle}"], "this bundle trained on samples of"),
+        ([f"--compare=cascade={tiny.peer}"], "the name is another row's"),
+    ]
+    for extra, message in cases:
+        assert eval_main([*base, *extra, "-o", str(tmp_path / "cv")]) == 2
+        assert message in capsys.readouterr().err
+    assert not (tmp_path / "cv").exists()
+    (tmp_path / "cv").mkdir()
+    (tmp_path / "cv" / "plan.json").write_text(json.dumps({"split": "image-2fold-seed0", "preset": "paper"}))
+    assert eval_main([*base, "-o", str(tmp_path / "cv")]) == 2
+    assert "another plan (" in capsys.readouterr().err

@@ -50,7 +50,7 @@ def test_init_from_the_wrong_thing_is_one_line(tmp_path, tiny_file, capsys, sour
 def test_extra_data_trains_beside_a_fold_and_val_fold_false_trains_every_other_fold(tmp_path):
     real = make_file(tmp_path / "real.h5", n=6)
     add_splits(real, [SplitSpec(kind="image", folds=3, seed=0)])
-    sim = make_file(tmp_path / "sim.h5", n=4)
+    sim = make_file(tmp_path / "sim.h5", n=4, first=100)
     run = train(tmp_path, real, "qnet", "split=image-3fold-seed0/fold0")
     assert (
         json.loads((run / "summary.json").read_text())["data"]["train_items"] == 2
@@ -65,3 +65,33 @@ def test_extra_data_trains_beside_a_fold_and_val_fold_false_trains_every_other_f
     argv = ["qnet", "--preset", "demo-cpu", "--data", str(real), "--split", "image-3fold-seed0/fold0", "--out",
             str(tmp_path / "bad"), "--set", "val_fold=false", *SETS["qnet"]]  # fmt: skip
     assert main(argv) == 2  # keep_best would choose on the training part
+
+
+def test_a_test_part_file_given_as_extra_data_is_refused(tmp_path, capsys):
+    real = make_file(tmp_path / "real.h5", n=6)
+    add_splits(real, [SplitSpec(kind="image", folds=3, seed=0)])
+    argv = ["qnet", "--preset", "demo-cpu", "--data", str(real), "--out", str(tmp_path / "leak"), "--set",
+            "split=image-3fold-seed0/fold0", "val_fold=false", "keep_best=false", f"extra_data=[{real}]",
+            *SETS["qnet"]]  # fmt: skip
+    assert main(argv) == 2
+    assert "test samples are also training samples" in capsys.readouterr().err
+
+
+def test_the_training_stream_draws_its_share_from_the_extra_files(tmp_path):
+    from train.config import build
+    from train.data.sources import select
+    from train.distributed import Dist
+    from train.engine import Trainer
+    from train.tasks.qnet import QNetConfig, QNetTask
+
+    real = make_file(tmp_path / "real.h5", n=6)
+    add_splits(real, [SplitSpec(kind="image", folds=3, seed=0)])
+    sim = make_file(tmp_path / "sim.h5", n=12, first=100)
+    config = build(QNetConfig, {"crop_size": 32, "batch_size": 4, "steps": 10, "extra_share": 0.25,
+                                "val_fold": False, "keep_best": False, "workers": 0})  # fmt: skip
+    selection = select([str(real)], "image-3fold-seed0/fold0", extra=[str(sim)], val_fold=False)
+    trainer = Trainer(QNetTask(config, selection), torch.device("cpu"), Dist())
+    sampler = trainer._loader().batch_sampler
+    rows = trainer.train_set.rows
+    drawn = [rows[k][0] for batch in sampler for k, _ in batch]  # the file of every drawn item
+    assert len(drawn) == 40 and drawn.count(1) == 10  # a quarter from sim.h5 (file 1), though it holds 3/4

@@ -15,6 +15,7 @@ import torch
 from graspdata.support import NoSupport, Support, fit_support
 
 HEIGHT_SCALE = 0.1  # m: the channel is the height divided by this
+FLAT_DEPTH = 1.0  # m: the camera height of `flattened`'s virtual top-down view
 HEIGHT_RULE = "support-v1"  # recorded in bundles; bundles made with another rule are refused
 
 
@@ -35,14 +36,28 @@ def height_image(support: Support | None, filled: np.ndarray) -> np.ndarray:
     return np.nan_to_num(support.height(filled), nan=0.0, posinf=0.0, neginf=0.0)
 
 
+def flattened(support: Support | None, depth: np.ndarray) -> np.ndarray:
+    """The depth a camera looking straight down at the support from FLAT_DEPTH would see: FLAT_DEPTH minus each
+    pixel's height (NaN where the depth is missing). Without K, finishing a grasp and checking its fingers
+    read this instead of the raw depth, whose ramp (Cornell's range from the robot base rises 0.7 m across the
+    board) would otherwise look like an obstacle. The depth itself without a support."""
+    if support is None:
+        return np.asarray(depth, np.float32)
+    if tuple(np.shape(depth)) != support.size:
+        support = support.resized(np.shape(depth))
+    return (FLAT_DEPTH - support.height(depth)).astype(np.float32)
+
+
 def crop_height(support: Support | None, crop: np.ndarray, matrix: np.ndarray) -> np.ndarray:
     """(S, S) float32 height (m) of a hole-filled depth crop that `matrix` (image -> crop) cut from the image."""
     if support is None:
         return np.zeros(crop.shape, np.float32)
     rows, cols = np.indices(crop.shape, dtype=np.float64)
     inverse = cv2.invertAffineTransform(np.asarray(matrix, np.float64))
-    u = inverse[0, 0] * cols + inverse[0, 1] * rows + inverse[0, 2]
-    v = inverse[1, 0] * cols + inverse[1, 1] * rows + inverse[1, 2]
+    h, w = support.size
+    # outside the image the crop repeats the edge's depth (BORDER_REPLICATE): read the support at the edge too
+    u = np.clip(inverse[0, 0] * cols + inverse[0, 1] * rows + inverse[0, 2], 0, w - 1)
+    v = np.clip(inverse[1, 0] * cols + inverse[1, 1] * rows + inverse[1, 2], 0, h - 1)
     return np.nan_to_num(support.height(crop, u, v), nan=0.0, posinf=0.0, neginf=0.0)
 
 

@@ -46,8 +46,9 @@ def _keys(f: GraspFile, rows: np.ndarray) -> list[tuple[str, str, int]]:
     ]
 
 
-def overlaps(selection: Selection) -> list[Overlap]:
-    """Every validation sample of `selection` that is also one of its training samples (module docstring)."""
+def overlaps(selection: Selection, part: str = "val") -> list[Overlap]:
+    """Every sample of the held-out `part` (val or test) of `selection` that is also one of its training samples
+    (module docstring)."""
     contents = [content_id(f.h5) for f in selection.files]
     by_content: dict[tuple[str, int], int] = {}
     by_source: dict[str, int] = {}
@@ -56,7 +57,7 @@ def overlaps(selection: Selection) -> list[Overlap]:
             by_content.setdefault((contents[k], group), k)
             by_source.setdefault(source, k)
     out = []
-    for k, rows in enumerate(selection.parts["val"]):
+    for k, rows in enumerate(selection.parts[part]):
         for sample_id, source, group in _keys(selection.files[k], rows):
             hit, kind = by_content.get((contents[k], group)), "same file"
             if hit is None:
@@ -66,15 +67,19 @@ def overlaps(selection: Selection) -> list[Overlap]:
     return out
 
 
-def check_disjoint(selection: Selection) -> None:
-    """Refuse, in one line naming the files, a selection whose validation samples are also training samples."""
-    found = overlaps(selection)
+def check_disjoint(selection: Selection, part: str = "val") -> None:
+    """Refuse, in one line naming the files, a selection whose `part` (val or test) samples are also training
+    samples (a file given as extra_data beside its own split, say)."""
+    found = overlaps(selection, part)
     if not found:
         return
     first = found[0]
     shown = ", ".join(o.sample_id for o in found[:SHOWN]) + (", ..." if len(found) > SHOWN else "")
+    fix = {"val": "validate on other samples (val_data, val_split, or a split's val part)",
+           "test": "train on other samples (no test-part file as extra_data)"}[part]  # fmt: skip
+    name = {"val": "validation", "test": "test"}[part]
     raise GraspDataError(
-        f"{len(found)} validation samples are also training samples ({first.kind} as in {first.train_file}: "
-        f"{shown}); validate on other samples (val_data, val_split, or a split's val part)",
+        f"{len(found)} {name} samples are also training samples ({first.kind} as in {first.train_file}: "
+        f"{shown}); {fix}",
         first.val_file,
     )

@@ -135,9 +135,11 @@ JAW_RATIO = 0.5  # jaw / opening where no training grasps say otherwise (the pee
 
 
 def jaw_ratio(selection) -> float:
-    """The median jaw / opening of the positive grasps of the training part (the cascade's jaw without K)."""
+    """The median jaw / opening of the positive grasps of the training part (the cascade's jaw without K), over
+    the split's own files: extra_data (thousands of simulated grasps beside a few real images) is left out."""
+    own = len(selection.files) - selection.extra
     ratios = []
-    for f, samples in zip(selection.files, selection.parts["train"], strict=True):
+    for f, samples in zip(selection.files[:own], selection.parts["train"][:own], strict=True):
         offsets, positive = f.h5["grasps/offsets"][:], f.h5["grasps/positive"][:]
         rows = np.concatenate([np.arange(offsets[i], offsets[i + 1]) for i in samples] or [np.zeros(0, int)])
         rows = rows[positive[rows]]
