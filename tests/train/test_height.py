@@ -13,7 +13,7 @@ from train.data.reader import crop_matrix
 
 
 def test_a_crop_reads_the_heights_of_the_image_at_its_own_place():
-    depth, _, _, box = tilted_scene()
+    depth = tilted_scene()[0]
     support = fit_support(depth, None)
     image = height_image(support, depth)
     for matrix in (crop_matrix(110.0, 90.0, 80.0, 64, angle_deg=30.0), crop_matrix(200.0, 150.0, 40.0, 64)):
