@@ -1,6 +1,7 @@
 # Real images on 2 CPU cores: fine-tuning on a few dozen Cornell / Jacquard images (the development samples),
 # usually from a simulation-trained bundle (`--set init=BUNDLE`, or `grasp-eval crossval --init cascade=BUNDLE`).
-# The architectures are demo-cpu's, so its weights fit. What each setting measured: docs/crossval.md.
+# The architectures are demo-cpu's, so its weights fit. The settings were chosen looking at fold 0 of the
+# development samples' image-wise split (docs/crossval.md, "What the development samples decided").
 detector:
   backbone: resnet18_fpn
   input: rgbd
