@@ -44,9 +44,9 @@ class Plan:
     """How much the demo captures, trains and evaluates (`--quick` shrinks it for the end-to-end test)."""
 
     labelled: int = 120  # labelled scenes of train objects (every network)
-    masks_only: int = 200  # occluded and cluttered scenes of train objects, no grasp trials (detector data)
+    masks_only: int = 160  # occluded and cluttered scenes of train objects, no grasp trials (detector data)
     held_out: int = 40  # labelled scenes of test objects: validation and test
-    detector_val: int = 120  # mask-only scenes of test objects: the detector's validation (20 are too few)
+    detector_val: int = 80  # mask-only scenes of test objects: the detector's validation (20 are too few)
     sim_scenes: int = 20  # simulated trials per scene kind
     overrides: tuple[tuple[str, str], ...] = ()  # (network, "key=value ...") set over the preset's
     tunes: tuple[tuple[str, str], ...] = ()  # the same over real-cpu's, for the fine-tuning

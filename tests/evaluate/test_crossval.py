@@ -12,6 +12,7 @@ import yaml
 from evaluate.cli import main as eval_main
 from evaluate.crossval import aggregate
 from graspdata.cli import main as data_main
+from graspdata.errors import GraspDataError
 from graspdata.format import GraspFile
 from train.data.sources import select
 
@@ -125,3 +126,14 @@ def test_leaks_and_changed_plans_are_refused_before_any_training(tiny, tmp_path,
     (tmp_path / "cv" / "plan.json").write_text(json.dumps({"split": "image-2fold-seed0", "preset": "paper"}))
     assert eval_main([*base, "-o", str(tmp_path / "cv")]) == 2
     assert "another plan (" in capsys.readouterr().err
+
+
+def test_two_folds_train_only_without_a_validation_fold(tmp_path):
+    """Crossval's val_fold=false needs no third fold: the other fold trains, this one tests."""
+    from tests.train.test_overlap import _write
+
+    path = _write(tmp_path / "f.h5", [f"x/{k}" for k in range(4)], split={"fold0": [0, 1], "fold1": [2, 3]})
+    with pytest.raises(GraspDataError, match=">= 3 folds"):
+        select([str(path)], "s/fold0")
+    parts = select([str(path)], "s/fold1", val_fold=False).parts
+    assert parts["train"][0].tolist() == [0, 1] and parts["test"][0].tolist() == [2, 3]

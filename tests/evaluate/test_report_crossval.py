@@ -15,7 +15,7 @@ import yaml
 from matplotlib.collections import PathCollection
 from PIL import Image
 
-from evaluate.crossval import Plan, crossval
+from evaluate.crossval import Plan, claim, crossval
 from evaluate.report import crossval as report_crossval
 from evaluate.report import headline, real, write_report
 from evaluate.report.options import Options
@@ -50,7 +50,8 @@ def cv(tiny, tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("report-crossval")
     data = make_real(root / "real.h5")
     add_splits(data, [SplitSpec(kind="image", folds=2, seed=0)])
-    out = root / "cv"
+    out, plan = root / "cv", Plan(data=[data], quiet=True, **PLAN)
+    claim(plan, out)  # the plan first, as grasp-eval crossval writes it, then the finished runs it resumes
     for fold in range(2):
         _finished_fold_runs(out / f"fold{fold}", tiny.bundle)
     before = torch.get_num_threads()
@@ -58,7 +59,7 @@ def cv(tiny, tmp_path_factory) -> Path:
     try:
         with pytest.MonkeyPatch.context() as mp:
             patch_blob_detector(mp)
-            crossval(Plan(data=[data], quiet=True, **PLAN), out)
+            crossval(plan, out)
     finally:
         torch.set_num_threads(before)
     return out

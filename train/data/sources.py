@@ -150,9 +150,10 @@ def _parts(f: GraspFile, name: str, fold: str, val_fold: bool = True) -> dict[st
         train, val = _carve(f, np.sort(parts["train"]))
         return {"train": train, "val": val, "test": np.sort(parts["test"])}
     folds = sorted(parts, key=lambda p: int(p[4:]) if p[4:].isdigit() else -1)
-    if not all(p.startswith("fold") and p[4:].isdigit() for p in folds) or len(folds) < 3:
+    least = 3 if val_fold else 2  # a validation fold of its own needs a third fold
+    if not all(p.startswith("fold") and p[4:].isdigit() for p in folds) or len(folds) < least:
         raise GraspDataError(
-            f"split {name!r} has parts {', '.join(folds)}; training needs train/val/test or >= 3 folds",
+            f"split {name!r} has parts {', '.join(folds)}; training needs train/val/test or >= {least} folds",
             f.path,
         )
     test = fold or folds[0]

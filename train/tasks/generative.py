@@ -14,6 +14,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
+from torch.utils.data import default_collate
 
 from graspdata.geometry import rect_match
 from train.config import RunConfig
@@ -64,6 +65,12 @@ def positives(data: GenerativeCrops, k: int) -> np.ndarray:
     return g.params[g.positive]
 
 
+def _each(batches: typing.Iterable) -> typing.Iterator[dict]:
+    """The batches of a loader whose collate may split a batch into a list of one-item batches."""
+    for group in batches:
+        yield from group if isinstance(group, list) else [group]
+
+
 class GenerativeTask(Task):
     train_metrics = ("loss", "loss_quality", "loss_cos2", "loss_sin2", "loss_width")
     val_metrics = ("val_loss", "rect_acc")
@@ -74,6 +81,12 @@ class GenerativeTask(Task):
         train = GenerativeCrops(reader, samples_of(self.selection, "train"), self.config, augment=True)
         val = GenerativeCrops(reader, samples_of(self.selection, "val"), self.config, augment=False)
         return train, val
+
+    def collate(self, batch: list[dict]) -> dict | list[dict]:
+        """One batch, or one batch per item where validation images differ in size (files of several sizes)."""
+        if len({tuple(item["input"].shape) for item in batch}) == 1:
+            return default_collate(batch)
+        return [default_collate([item]) for item in batch]
 
     def _terms(self, maps, targets: torch.Tensor) -> list[torch.Tensor]:
         fn = F.mse_loss if self.config.loss == "mse" else F.smooth_l1_loss
@@ -88,7 +101,7 @@ class GenerativeTask(Task):
     def validate(self, model, batches, device):
         total, n, hits, scored = 0.0, 0, 0, 0
         data = batches.dataset
-        for batch in batches:
+        for batch in _each(batches):
             maps = model(batch["input"].to(device))
             total += float(sum(self._terms(maps, batch["targets"].to(device)))) * len(batch["input"])
             n += len(batch["input"])
