@@ -22,6 +22,14 @@ from graspdata.masks import mask_heuristic_grasp, min_area_rect
 from train.data.height import flattened, height_image, image_support
 
 BASELINES = ("random", "heuristic")
+STEPS = (
+    0.0,
+    -0.15,
+    0.15,
+    -0.3,
+    0.3,
+)  # candidate points along the long side, in its length, from the heuristic's
+TURNS = (0.0, 20.0, -20.0, 90.0)  # candidate angles about the short side's, degrees
 
 
 def random_grasp(mask: np.ndarray, rng: np.random.Generator) -> tuple[float, float, float]:
@@ -29,6 +37,28 @@ def random_grasp(mask: np.ndarray, rng: np.random.Generator) -> tuple[float, flo
     rows, cols = np.nonzero(mask)
     k = int(rng.integers(len(rows)))
     return float(cols[k]), float(rows[k]), float(rng.uniform(0, np.pi))
+
+
+def heuristic_candidates(mask: np.ndarray) -> list[tuple[float, float, float]]:
+    """(u, v, theta) of 24 candidates as the cascade has (6 points x 4 angles), the mask heuristic's first: its
+    point, four more along the minimum-area rectangle's long side and the mask's most interior pixel, each with
+    the short side's angle, 20 degrees either side of it and the long side's; points snap to the mask."""
+    found = mask_heuristic_grasp(mask)
+    if found is None:
+        return []
+    u0, v0, theta = found
+    length = float(min_area_rect(mask)[4])
+    dist = cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, 3)
+    inner_v, inner_u = np.unravel_index(int(np.argmax(dist)), dist.shape)
+    along = np.array([np.sin(theta), np.cos(theta)])  # the long side: perpendicular to the closing axis
+    points = [np.array([u0, v0]) + t * length * along for t in STEPS] + [np.array([inner_u, inner_v], float)]
+    rows, cols = np.nonzero(mask)
+    snapped = [int(np.argmin((cols - u) ** 2 + (rows - v) ** 2)) for u, v in points]
+    return [
+        (float(cols[k]), float(rows[k]), float((theta + np.deg2rad(turn)) % np.pi))
+        for k in snapped
+        for turn in TURNS
+    ]
 
 
 class MaskBaseline:

@@ -28,8 +28,10 @@ OUTPUTS = {"capture", "data", "runs", "bundles", "eval", "report"}
 REAL = ("real-cornell.h5", "real-jacquard.h5")  # ../shared/realdata converted
 HELD = "image-2fold-seed0"  # held-out scenes: fold0 validates (checkpoint choice), fold1 tests
 REAL_SPLIT = (
-    "image-5fold-seed0"  # the real samples: fold0 tests, the other four fine-tune (nothing validates)
+    "image-5fold-seed0"  # the real samples: fold1 tests, the other four fine-tune (nothing validates)
 )
+REAL_TEST = f"{REAL_SPLIT}/fold1"  # fold0 chose the real-image recipe (docs/crossval.md): a selection fold
+SIM_SEED = 1000  # test scenes' seeds from here: 0-5 tuned the protocol and the labels (docs/sim-eval.md)
 RANDOMIZE = (
     "--randomize",
     "all",
@@ -94,8 +96,9 @@ def capture(d: Demo) -> None:
             ("masks", p.masks_only, "train", "occluded,cluttered", (*RANDOMIZE, "--candidates", "0")),
             ("held-out", p.held_out, "test", "mixed", ("--jitter",)),
             ("detector-val", p.detector_val, "test", "mixed", ("--jitter", "--candidates", "0")))  # fmt: skip
-    for k, (name, scenes, objects, kinds, extra) in enumerate(jobs):
-        d.run("graspdata", "capture", "--kind", kinds, "--scenes", str(scenes), "--seed", str(p.seed + k),
+    for k, (name, scenes, objects, kinds, extra) in enumerate(jobs):  # test objects' scenes: untouched seeds
+        seed = p.seed + k + (SIM_SEED if objects == "test" else 0)
+        d.run("graspdata", "capture", "--kind", kinds, "--scenes", str(scenes), "--seed", str(seed),
               "--objects", objects, "-o", d.path("capture", name), "--quiet", *extra)  # fmt: skip
 
 
@@ -154,21 +157,21 @@ def bundle(d: Demo, suffix: str) -> None:
 
 
 def finetune(d: Demo) -> None:
-    """Each network from its simulation run on simulation plus the real training folds (real fold0 tests)."""
+    """Each network from its simulation run on simulation plus the real training folds (real fold1 tests)."""
     real = real_files(d)
     if not real:
         for name in ("cascade", d.plan.peer):
             shutil.copytree(d.out / "bundles" / f"{name}-sim", d.out / "bundles" / name)
         return
     d.heading(
-        "fine-tune every network on simulation + the real training folds (real-cpu; real fold0 held out)"
+        "fine-tune every network on simulation + the real training folds (real-cpu; real fold1 held out)"
     )
     tunes = dict(d.plan.tunes)
     for net in ("detector", "ynet", "qnet", d.plan.peer):
         sim = [d.path("data", "train.h5")] + ([d.path("data", "masks.h5")] if net == "detector" else [])
         keys = [f"init={d.path('runs', net + '-sim')}", f"extra_data=[{','.join(sim)}]", "extra_share=0.5",
                 "val_fold=false", "keep_best=false"]  # fmt: skip
-        d.run("train", net, "--preset", "real-cpu", "--data", *real, "--split", f"{REAL_SPLIT}/fold0", "--out",
+        d.run("train", net, "--preset", "real-cpu", "--data", *real, "--split", REAL_TEST, "--out",
               d.path("runs", net), "--set", *keys, *tunes.get(net, "").split())  # fmt: skip
     bundle(d, "")
 
@@ -186,11 +189,15 @@ def evaluate(d: Demo) -> None:
         sims = [f"--compare=cascade trained on simulation only={d.path('bundles', 'cascade-sim')}",
                 f"--compare={d.plan.peer} trained on simulation only={d.path('bundles', d.plan.peer + '-sim')}"]  # fmt: skip
         d.run("evaluate", "ablate", "--model", cascade, "--peer", peer, "--data", *real, "--split",
-              f"{REAL_SPLIT}/fold0", "--variants", "cascade", "oracle detector", *sims, "-o",
+              REAL_TEST, "--variants", "cascade", "oracle detector", *sims, "-o",
               d.path("eval", "ablate-real"), "--quiet")  # fmt: skip
-    d.heading("simulated grasping trials of test objects: the four scene kinds, with the baselines")
+    d.heading(
+        "simulated grasping trials of test objects, placed by the calibrated camera and by the true one"
+    )
+    seed = str(SIM_SEED + d.plan.seed)
+    d.run("evaluate", "calibrate", "--noise", "0.5", "--seed", seed, "-o", d.path("eval", "calibration.json"))
     d.run("evaluate", "sim", "--model", cascade, "--peer", peer, "--kind", "all", "--scenes", str(d.plan.sim_scenes),
-          "--seed", str(d.plan.seed), "-o", d.path("eval", "sim"))  # fmt: skip
+          "--seed", seed, "--calibration", d.path("eval", "calibration.json"), "-o", d.path("eval", "sim"))  # fmt: skip
     d.heading("speed per stage, against the peer and the sampling baseline")
     d.run(
         "evaluate",

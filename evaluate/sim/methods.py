@@ -4,7 +4,9 @@ The cascade, its Q-Net ablation (`centre`) and its first-candidate ablation (`un
 only RGB-D, K and the camera pose; a peer sees RGB-D and K. The cascade, `centre` and the peers try their best
 candidate whose fingers can descend (evaluate.grasps.fingers_clear, a depth-image check).
 The random and heuristic baselines get the TRUE instance mask (a strong version of them) and finish their
-grasp point and angle through evaluate.grasps.complete, the rule every method shares. The oracle proposes the
+grasp point and angle through evaluate.grasps.complete, the rule every method shares. `heuristic-checked` is the
+mask heuristic given the cascade's treatment: 24 candidates per object and the finger check (so each part's
+value shows without the confound of the other). The oracle proposes the
 simulation-verified label candidates (graspdata.sim.labels) on the true masks from the clean depth, as the
 capture labels scenes; it is executed exhaustively (success if any candidate succeeds).
 
@@ -24,7 +26,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from evaluate.baselines import random_grasp
+from evaluate.baselines import heuristic_candidates, random_grasp
 from evaluate.cascade import Cascade, CascadeOptions, DetectedObject, hole_filled
 from evaluate.grasps import PlanarGrasp, clear_first, complete
 from evaluate.peers import Peer
@@ -36,7 +38,7 @@ from graspdata.sim.labels import LabelConfig, candidates
 from graspdata.sim.planar import pose_to_planar
 from train.bundle import Bundle
 
-BASELINES = ("random", "heuristic", "oracle")
+BASELINES = ("random", "heuristic", "heuristic-checked", "oracle")
 ORACLE_TARGET = "cascade-oracle-target"  # the cascade with the target's true mask as its selection
 MODEL_METHODS = ("cascade", ORACLE_TARGET, "centre", "unchecked")
 METHODS = (*MODEL_METHODS, *BASELINES)
@@ -155,6 +157,16 @@ def heuristic_grasps(obs: Observation, rng: np.random.Generator) -> list[PlanarG
     return out
 
 
+def checked_heuristic_grasps(obs: Observation, rng: np.random.Generator) -> list[PlanarGrasp]:
+    """Per object, the first of the heuristic's 24 candidates whose fingers can descend (the cascade's check)."""
+    out = []
+    for mask, removal in objects_to_grasp(obs):
+        grasps = [complete(u, v, t, mask, obs.depth, obs.focal) for u, v, t in heuristic_candidates(mask)]
+        if grasps:
+            out.append(_marked(clear_first(grasps, obs.depth, obs.focal)[0], removal))
+    return out
+
+
 def oracle_grasps(obs: Observation, rng: np.random.Generator) -> Iterator[PlanarGrasp]:
     """The label candidates (LabelConfig's count per object) on the true masks, from the clean depth; made
     object by object as they are consumed (the oracle stops at its first success)."""
@@ -222,6 +234,7 @@ def peer_method(name: str, peer: Peer) -> Method:
 BASELINE_METHODS: dict[str, Method] = {
     "random": Method("random", random_grasps),
     "heuristic": Method("heuristic", heuristic_grasps),
+    "heuristic-checked": Method("heuristic-checked", checked_heuristic_grasps),
     "oracle": Method("oracle", oracle_grasps, exhaustive=True, stream="oracle"),
 }
 
@@ -254,7 +267,7 @@ def load_methods(
     score_threshold: float = 0.5,
 ) -> list[Method]:
     """The methods of a run, in report order: cascade, cascade-oracle-target, centre, unchecked, the peers,
-    random, heuristic, oracle."""
+    random, heuristic, heuristic-checked, oracle."""
     out = []
     if model is not None and any(m in methods for m in MODEL_METHODS):
         bundle = check_bundle(model, "cascade", "--model")

@@ -38,7 +38,7 @@ class Settings:
     """Everything that decides a run's scenes and outcomes (what run.json records)."""
 
     seed: int = 0
-    methods: tuple[str, ...] = ("random", "heuristic", "oracle")
+    methods: tuple[str, ...] = ("random", "heuristic", "heuristic-checked", "oracle")
     model: str | None = None
     peers: tuple[str, ...] = ()
     calibration: str | None = None

@@ -38,9 +38,12 @@ def test_a_shrunken_demo_runs_end_to_end_and_its_report_holds_this_runs_numbers(
     for method in ("cascade", "random", "heuristic"):
         entries = [sim[kind][method] for kind in ("single", "multiple", "occluded", "cluttered")]
         assert all(e["attempts"] > 0 for e in entries), method
+        assert all(e["calibrated"]["attempts"] > 0 for e in entries), method  # placed as a robot would, too
         cells = [fmt.rate(e["rate"], e["ci"], e["successes"], e["attempts"]) for e in entries]
         cells.append(f"{fmt.pct(entries[-1]['cleared'])} cleared")
         assert len(_rows_with(lines, label(method), cells)) == 1, (method, cells)  # its Table III row
+    run = json.loads((out / "eval" / "sim" / "run.json").read_text())
+    assert run["seed"] >= 1000 and run["calibration"]  # an untouched seed, and the calibrated camera
     ablation = json.loads((out / "eval" / "ablate" / "ablate.json").read_text())
     assert {row["method"] for row in ablation} >= {"cascade", "oracle detector", "grconvnet"}
     for row in ablation:

@@ -201,7 +201,7 @@ def test_the_cascade_its_ablation_and_a_peer_run_beside_the_baselines(tiny_bundl
     assert code == 0
     methods = json.loads(printed)["occluded"]
     assert list(methods) == ["cascade", "cascade-oracle-target", "centre", "unchecked", "ggcnn2", "random",
-                             "heuristic", "oracle"]  # fmt: skip
+                             "heuristic", "heuristic-checked", "oracle"]  # fmt: skip
     assert all(m["attempts"] == 1 and m["calibrated"]["attempts"] == 1 for m in methods.values())
     trials, _ = _lines(tmp_path / "run")
     assert {r["camera"] for r in trials} == {"true", "calibrated"}

@@ -8,8 +8,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import pytest
 
+from evaluate.baselines import heuristic_candidates
 from evaluate.cascade import DetectedObject
-from evaluate.grasps import PlanarGrasp
+from evaluate.grasps import PlanarGrasp, fingers_clear
 from evaluate.sim.methods import (
     ORACLE_TARGET,
     PEER_PEAKS,
@@ -17,7 +18,9 @@ from evaluate.sim.methods import (
     Method,
     best_overlap,
     cascade_method,
+    checked_heuristic_grasps,
     covering,
+    heuristic_grasps,
     objects_to_grasp,
     oracle_target_method,
     peer_method,
@@ -35,6 +38,7 @@ from evaluate.sim.trials import (
     judge,
     retrieval_round,
 )
+from graspdata.masks import mask_heuristic_grasp
 from graspdata.sim.camera import Camera, CameraConfig
 from graspdata.sim.gripper import Outcome
 
@@ -368,3 +372,37 @@ def test_a_calibrated_placement_moves_the_camera_by_the_error():
     placed = Placement("calibrated", error).camera(true)
     assert np.allclose(placed.pose, true.pose @ error) and np.allclose(placed.K, true.K)
     assert Placement("true").camera(true) is true
+
+
+def _bar_beside_a_pillar() -> Observation:
+    """A bar (object 1, rows 55-64, cols 40-119) with a tall pillar (object 2) over its middle's upper edge."""
+    mask = np.zeros((120, 160), np.uint16)
+    depth = np.full(mask.shape, 0.70, np.float32)
+    mask[55:65, 40:120], depth[55:65, 40:120] = 1, 0.66
+    mask[38:54, 72:88], depth[38:54, 72:88] = 2, 0.50
+    camera = Camera.from_config(CameraConfig(width=160, height=120))
+    return Observation(np.zeros((120, 160, 3), np.uint8), depth, depth, mask, camera, 1, (60, 60), 0)
+
+
+def test_the_heuristic_candidates_start_with_the_heuristic_and_lie_on_the_mask():
+    bar = _bar_beside_a_pillar().mask == 1
+    found = heuristic_candidates(bar)
+    u0, v0, theta = mask_heuristic_grasp(bar)
+    assert len(found) == 24 and found[0] == (u0, v0, theta)
+    assert all(bar[round(v), round(u)] for u, v, _ in found)
+    turns = {round(np.rad2deg((t - theta) % np.pi)) % 180 for _, _, t in found}
+    assert turns == {0, 20, 160, 90}
+    assert sorted({u for u, _, _ in found[:20]}) == [
+        55.0,
+        67.0,
+        79.0,
+        91.0,
+        103.0,
+    ]  # +-15, +-30% of the length
+
+
+def test_the_checked_heuristic_moves_to_a_candidate_whose_fingers_clear_the_pillar():
+    obs = _bar_beside_a_pillar()
+    plain, checked = heuristic_grasps(obs, None)[0], checked_heuristic_grasps(obs, None)[0]
+    assert (plain.u, plain.theta) == (79.0, checked.theta) and not fingers_clear(plain, obs.depth, obs.focal)
+    assert fingers_clear(checked, obs.depth, obs.focal) and checked.u != plain.u
