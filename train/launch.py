@@ -106,6 +106,12 @@ def _check_files(started: list[dict[str, Any]] | None, files: list[dict[str, Any
     the run started (a run recorded before fingerprints is not checked)."""
     if started is None:
         return
+    if len(started) != len(files):
+        raise GraspDataError(
+            f"started on {len(started)} data files, resumed on {len(files)}; resume on the same files or start a "
+            "new run",
+            files[0]["path"] if files else None,
+        )
     for before, now in zip(started, files, strict=True):
         if (before["size"], before["content_id"]) != (now["size"], now["content_id"]):
             where = "" if before["path"] == now["path"] else f" as {before['path']}"

@@ -11,6 +11,7 @@ import pytest
 import torch
 import yaml
 
+from graspdata.errors import GraspDataError
 from graspdata.splits import SplitSpec, add_splits
 from train import checkpoint
 from train.cli import main
@@ -219,3 +220,12 @@ def test_resume_refuses_data_files_other_than_the_runs_own(tmp_path, tiny_file, 
     err = capsys.readouterr().err
     assert f"error: {data}: not the data this run started with" in err and err.count("\n") == 1
     assert checkpoint.load(run / "checkpoints" / "last.pt")["step"] == 12
+
+
+def test_resume_refuses_another_number_of_data_files():
+    from train.launch import _check_files
+
+    one = {"path": "a.h5", "size": 1, "content_id": "0" * 64}
+    _check_files([one], [dict(one)])
+    with pytest.raises(GraspDataError, match="started on 1 data files, resumed on 2"):
+        _check_files([one], [dict(one), {**one, "path": "b.h5"}])
