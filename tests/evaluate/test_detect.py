@@ -70,6 +70,7 @@ def test_intrinsics_give_metric_openings_and_a_peer_runs_too(tiny, frame, blob_d
         ("missing.tiff", [], "no such depth image"),
         ("small.npy", [], "depth is 20x30, the RGB 96x128"),
         ("mm.npy", [], "not metres"),
+        ("eight.png", [], "8-bit depth holds no metric depth"),
         ("depth.npy", ["--K", "1,2,3"], "expected fx,fy,cx,cy"),
     ],
 )
@@ -77,6 +78,7 @@ def test_bad_input_is_one_line_and_exit_2(tiny, frame, capsys, depth, extra, mes
     folder, _ = frame
     np.save(folder / "small.npy", np.full((20, 30), 0.7, np.float32))
     np.save(folder / "mm.npy", np.full((96, 128), 700.0, np.float32))
+    cv2.imwrite(str(folder / "eight.png"), np.full((96, 128), 180, np.uint8))
     assert _detect(tiny.bundle, folder, depth, "bad", *extra) == 2
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1
