@@ -8,6 +8,7 @@ Layout and keys: docs/train.md ("Bundles").
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import shutil
@@ -59,6 +60,19 @@ class Bundle:
         missing = [n for n in needed if n not in self.networks]
         if missing:
             raise GraspDataError(f"the cascade bundle lacks {', '.join(missing)}", index)
+
+    def content_id(self) -> str:
+        """sha256 (hex) of bundle.json and every network's weights file, in the index's order."""
+        digest = hashlib.sha256((self.path / INDEX).read_bytes())
+        for entry in self.networks.values():
+            weights = self.path / entry["weights"]
+            try:
+                with weights.open("rb") as f:
+                    for block in iter(lambda: f.read(1 << 20), b""):
+                        digest.update(block)
+            except OSError as exc:
+                raise GraspDataError(f"cannot read weights ({exc.strerror or exc})", weights) from None
+        return digest.hexdigest()
 
     def entry(self, name: str) -> dict[str, Any]:
         if name not in self.networks:

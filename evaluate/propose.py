@@ -1,0 +1,81 @@
+"""Proposals for the annotator: a bundle's ranked grasps on samples of a unified file, as JSON lines.
+
+The protocol (docs/annotate.md, "Model-assisted labelling"): the first line written is a header naming the
+model by its content id; then every request line (a sample index) is answered by one record line, in order.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable
+from typing import Any, TextIO
+
+import numpy as np
+
+from evaluate.models import Predictor
+from evaluate.predict import sample_arrays
+from graspdata.format import GraspFile
+
+PROTOCOL = 1
+CANDIDATES = 3  # raw candidates kept per detected object (their disagreement is part of the uncertainty)
+
+
+def header(model_id: str, model: str, data: GraspFile, top: int) -> dict[str, Any]:
+    """The first line: what answers the requests."""
+    return {"protocol": PROTOCOL, "model": model_id, "bundle": model, "data": str(data.path),
+            "samples": len(data), "top": top}  # fmt: skip
+
+
+def _candidates(predictor: Predictor) -> list[list[list[float]]] | None:
+    """The cascade's best raw candidates per detected object: (score, u, v, theta, opening); None for a peer."""
+    cascade = getattr(predictor, "cascade", None)
+    if cascade is None:
+        return None
+    return [[[float(c[0]), float(c[1]), float(c[2]), float(c[4]), float(c[5])] for c in per[:CANDIDATES]]
+            for per in cascade.candidates]  # fmt: skip
+
+
+def propose(predictor: Predictor, data: GraspFile, i: int, top: int, model_id: str) -> dict[str, Any]:
+    """The record of sample i: ranked grasps (cx, cy, theta, opening, jaw, score), their finger check, and
+    what the detector found (None where the method has no detector)."""
+    grasps = predictor(sample_arrays(data, i), top)
+    candidates = _candidates(predictor)
+    rows = [[*(float(v) for v in g.params), float(np.float32(g.quality))] for g in grasps]
+    return {
+        "sample": i,
+        "id": data.ids[i],
+        "model": model_id,
+        "grasps": rows,
+        "clear": [bool(g.extra.get("clear", True)) for g in grasps],
+        "objects": None if candidates is None else len(candidates),
+        "candidates": candidates,
+    }
+
+
+def _answer(predictor: Predictor, data: GraspFile, line: str, top: int, model_id: str) -> dict | None:
+    text = line.strip()
+    if not text:
+        return None
+    try:
+        i = int(text)
+    except ValueError:
+        return {"error": f"not a sample index: {text[:40]!r}"}
+    if not 0 <= i < len(data):
+        return {"sample": i, "error": f"no sample {i} (the file has {len(data)})"}
+    return propose(predictor, data, i, top, model_id)
+
+
+def serve(
+    predictor: Predictor, data: GraspFile, requests: Iterable[str], out: TextIO, first: dict, top: int
+) -> int:
+    """Write the header, then one record per request line until the requests end; the records written."""
+    out.write(json.dumps(first) + "\n")
+    out.flush()
+    written = 0
+    for line in requests:
+        record = _answer(predictor, data, line, top, first["model"])
+        if record is not None:
+            out.write(json.dumps(record) + "\n")
+            out.flush()
+            written += 1
+    return written

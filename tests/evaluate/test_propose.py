@@ -1,0 +1,56 @@
+"""`grasp-eval propose`: the header names the bundle's content id, each request line gets one record line."""
+
+from __future__ import annotations
+
+import io
+import json
+import shutil
+
+from evaluate.cli import main
+from train.bundle import Bundle
+
+
+def run_propose(monkeypatch, capsys, tiny, requests: str, *options: str) -> list[dict]:
+    monkeypatch.setattr("sys.stdin", io.StringIO(requests))
+    argv = ["propose", "--model", str(tiny.bundle), "--data", str(tiny.data), "--top", "3", *options]
+    assert main(argv) == 0
+    return [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+
+
+def test_header_then_one_record_per_request_in_order(monkeypatch, capsys, tiny, one_thread):
+    lines = run_propose(monkeypatch, capsys, tiny, "3\n\n0\nx\n99\n", "--detector", "oracle")
+    first, *records = lines
+    model = Bundle(tiny.bundle).content_id()
+    assert first["model"] == model and len(model) == 64 and first["samples"] == 8 and first["top"] == 3
+    assert [r.get("sample") for r in records] == [3, 0, None, 99]
+    good = records[:2]
+    for r in good:
+        assert r["model"] == model and r["objects"] == 1  # the oracle: the factory's one object
+        assert 1 <= len(r["grasps"]) <= 3 and all(len(g) == 6 for g in r["grasps"])
+        assert len(r["clear"]) == len(r["grasps"]) and len(r["candidates"]) == 1
+    assert good[0]["id"] == "test/0003"
+    assert "not a sample index" in records[2]["error"] and "no sample 99" in records[3]["error"]
+
+
+def test_the_same_sample_gives_the_same_record(monkeypatch, capsys, tiny, one_thread):
+    a = run_propose(monkeypatch, capsys, tiny, "2\n", "--detector", "oracle")[1]
+    b = run_propose(monkeypatch, capsys, tiny, "2\n", "--detector", "oracle")[1]
+    assert a == b
+
+
+def test_content_id_follows_the_weights(tiny, tmp_path):
+    copy = tmp_path / "copy"
+    shutil.copytree(tiny.bundle, copy)
+    assert Bundle(copy).content_id() == Bundle(tiny.bundle).content_id()
+    weights = copy / "qnet.safetensors"
+    data = bytearray(weights.read_bytes())
+    data[-1] ^= 1
+    weights.write_bytes(bytes(data))
+    assert Bundle(copy).content_id() != Bundle(tiny.bundle).content_id()
+
+
+def test_a_missing_bundle_is_one_line(monkeypatch, capsys, tmp_path, tiny):
+    monkeypatch.setattr("sys.stdin", io.StringIO("0\n"))
+    assert main(["propose", "--model", str(tmp_path), "--data", str(tiny.data)]) == 2
+    err = capsys.readouterr().err
+    assert "not a model bundle" in err and len(err.strip().splitlines()) == 1
