@@ -10,6 +10,7 @@ import h5py
 import numpy as np
 
 from graspdata.format import CORE_ATTRS, GraspFile, mask_method
+from graspdata.provenance import file_origins
 
 NOTE_PREFIX = "note: "  # /log lines that record a fact (e.g. a camera fit's error), not a problem
 
@@ -46,6 +47,7 @@ def file_info(path: str | Path) -> dict[str, Any]:
             "bytes_per_sample": round(size / n) if n else 0,
             "stored_bytes_per_sample": _storage(h5, n),
             "extra_attrs": {k: v for k, v in attrs.items() if k not in CORE_ATTRS},
+            "label_origins": file_origins(h5),
         }
 
 
@@ -74,6 +76,18 @@ def format_info(info: dict[str, Any]) -> str:
         lines.append(f"  source {source.get('kind')}: {source.get('root')}  {source.get('options', {})}")
     for name, parts in info["splits"].items():
         lines.append(f"  split {name}: " + ", ".join(f"{p} {c}" for p, c in parts.items()))
+    origins = info.get("label_origins")
+    if origins is not None:
+        lines.append(_origins_line(origins))
     for key, value in info["extra_attrs"].items():
         lines.append(f"  {key}: {value}")
     return "\n".join(lines)
+
+
+def _origins_line(o: dict[str, Any]) -> str:
+    """Labels made in the annotator, by origin (graspdata.provenance)."""
+    models = ", ".join(m[:12] for m in o["models"]) or "none"
+    return (
+        f"  labels made in the annotator: {o['accepted']} accepted proposals, {o['edited']} edited proposals, "
+        f"{o['by_hand']} by hand; {o['rejected']} proposals marked negative (models {models})"
+    )
