@@ -18,6 +18,7 @@ import numpy as np
 import viser
 
 from annotate.model import EditError
+from annotate.proposer import ProposalService
 from annotate.scene import ImageFrame
 from annotate.session import Session
 from annotate.store import SaveReport
@@ -71,11 +72,17 @@ class Annotator:
     """Serves a session to any number of browsers at http://host:port."""
 
     def __init__(
-        self, session: Session, host: str = "127.0.0.1", port: int = 8080, autosave: float | None = 60.0
+        self,
+        session: Session,
+        host: str = "127.0.0.1",
+        port: int = 8080,
+        autosave: float | None = 60.0,
+        proposer: ProposalService | None = None,
     ):
         if len(session.model) == 0:
             raise GraspDataError("the file holds no samples; nothing to annotate", session.store.path)
         self.session = session
+        self.proposer = proposer
         self.autosave = autosave
         self.frame = ImageFrame(session.store.size)
         self.default_jaw = typical_jaw(session)
@@ -91,6 +98,8 @@ class Annotator:
         self.server.on_client_disconnect(lambda client: self.submit(lambda: self._disconnect(client)))
         session.model.on_change(lambda i: self.submit(lambda: self._changed(i)))
         session.on_save(lambda report, error: self.submit(lambda: self._saved(report, error)))
+        if proposer is not None:
+            proposer.on_ready(lambda i: self.submit(lambda: self._proposed(i)))
         session.start(autosave)
 
     @property
@@ -120,6 +129,12 @@ class Annotator:
         for view in list(self.views.values()):
             view.changed(i)
 
+    def _proposed(self, i: int) -> None:
+        """Sample i's proposals arrived: redraw the browsers showing it."""
+        for view in list(self.views.values()):
+            if view.index == i:
+                view.refresh()
+
     def _saved(self, report: SaveReport | None, error: str | None) -> None:
         if report is not None:
             self.last_save_at = datetime.now().strftime("%H:%M:%S")
@@ -136,6 +151,8 @@ class Annotator:
         self.queue.stop()  # finish the queued work while the browsers are still connected
         with contextlib.redirect_stdout(io.StringIO()):
             self.server.stop()
+        if self.proposer is not None:
+            self.proposer.close()
         return self.session.close(save)
 
 

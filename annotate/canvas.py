@@ -13,11 +13,12 @@ import viser
 
 from annotate import scene
 from annotate.model import Grasp, SampleState, params_of
+from annotate.proposals import Proposal
 from annotate.scene import ImageFrame
 from annotate.widgets import Viewer
 from graspdata.labels import label_maps
 
-THICKNESS = {"edges": 3.0, "fingers": 6.0, "axis": 2.0}
+THICKNESS = {"edges": 3.0, "fingers": 6.0, "axis": 2.0, "proposals": 2.5}
 FOV = math.radians(25)
 MIN_OPENING = 2.0  # px: a shorter drag draws nothing
 
@@ -42,6 +43,7 @@ class Canvas:
         self.gizmo: viser.TransformControlsHandle | None = None
         self.gizmo_uid: int | None = None
         self.fitted = (0.0, 0.0)  # (aspect, camera z) of the last top view
+        self.score_labels = 0  # how many proposal score labels are shown
         w, h = frame.extent
         blank = np.zeros((*frame.size, 3), np.uint8)
         self.image = self.client.scene.add_image(
@@ -109,6 +111,20 @@ class Canvas:
             self._lines("/centre", {"axis": (marker, colours)}, position=self.frame.origin)
         else:
             self.client.scene.remove_by_name("/centre_axis")
+
+    def draw_proposals(self, shown: list[Proposal], current: int | None) -> None:
+        """A model's open proposals, dashed, each with its rank and score; the one the keys act on in white."""
+        colours = [scene.PROPOSED_NEXT if p.rank == current else scene.PROPOSED for p in shown]
+        params = np.asarray([p.params for p in shown], np.float64).reshape(-1, 5)
+        self._lines("/proposals", {"proposals": scene.dashed(params, colours)}, position=self.frame.origin)
+        for k, p in enumerate(shown):
+            self.client.scene.add_label(
+                f"/proposal_score_{k}", f"#{p.rank} {p.score:.2f}", position=self.frame.world(p.params[0], p.params[1], 3 * scene.LIFT),
+                font_screen_scale=0.8, anchor="bottom-center",
+            )  # fmt: skip
+        for k in range(len(shown), self.score_labels):
+            self.client.scene.remove_by_name(f"/proposal_score_{k}")
+        self.score_labels = len(shown)
 
     def _lines(self, prefix: str, layers: dict, **pose: Any) -> None:
         for name, (points, colours) in layers.items():

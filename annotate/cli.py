@@ -8,9 +8,15 @@ import signal
 import socket
 import sys
 import threading
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 from graspdata import __version__
 from graspdata.errors import GraspDataError
+
+if TYPE_CHECKING:
+    from annotate.proposer import ProposalService
+    from annotate.session import Session
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -25,6 +31,16 @@ def build_parser() -> argparse.ArgumentParser:
         "--autosave", type=float, default=60.0, metavar="SECONDS",
         help="save unsaved edits every SECONDS (default 60; 0 = only on Save and on exit)",
     )  # fmt: skip
+    parser.add_argument(
+        "--model", type=Path, metavar="BUNDLE",
+        help="show this bundle's ranked grasps as proposals (computed in the background, cached beside FILE)",
+    )  # fmt: skip
+    parser.add_argument("--top", type=int, default=5, help="proposals per sample with --model (default 5)")
+    parser.add_argument(
+        "--no-proposal-cache",
+        action="store_true",
+        help="keep proposals in memory only (no FILE.h5.proposals.jsonl)",
+    )
     parser.add_argument("--version", action="version", version=f"graspkit {__version__}")
     return parser
 
@@ -66,7 +82,8 @@ def serve(args: argparse.Namespace) -> int:
 
     check_port(args.host, args.port)
     session = Session(args.file, readonly=args.readonly)
-    annotator = Annotator(session, args.host, args.port, autosave=args.autosave or None)
+    proposer = start_proposer(args, session) if args.model is not None else None
+    annotator = Annotator(session, args.host, args.port, autosave=args.autosave or None, proposer=proposer)
     if args.port and annotator.port != args.port:
         annotator.close(save=False)
         raise GraspDataError(f"port {args.port} on {args.host} is in use; choose another with --port")
@@ -76,9 +93,28 @@ def serve(args: argparse.Namespace) -> int:
         )
         if session.store.notice:
             print(f"grasp-annotate: {session.store.notice}")
+        if proposer is not None:
+            print(f"grasp-annotate: proposals of model {proposer.model[:12]} ({args.model}), "
+                  f"{proposer.pending()} samples to compute")  # fmt: skip
         sys.stdout.flush()
         threading.Event().wait()
     report = annotator.close()
     if report is not None:
         print(f"grasp-annotate: saved {report.samples} edited samples on exit", flush=True)
     return 0
+
+
+def start_proposer(args: argparse.Namespace, session: Session) -> ProposalService:
+    """The background proposer of --model (annotate.proposer); a one-line error when the model does not load."""
+    from annotate.proposer import ProposalService
+
+    if args.top < 1:
+        raise GraspDataError(f"--top must be at least 1, not {args.top}")
+    if not args.model.is_dir():
+        raise GraspDataError("no such bundle directory (make one with grasp-train bundle)", args.model)
+    cache = not (args.no_proposal_cache or session.readonly)
+    try:
+        return ProposalService(args.model, session.store.path, session.model.ids, args.top, cache)
+    except GraspDataError:
+        session.close(save=False)
+        raise

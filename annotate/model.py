@@ -19,6 +19,7 @@ from typing import Protocol
 import numpy as np
 
 from graspdata.geometry import normalize_angle
+from graspdata.provenance import VERBS, proposal_prefix
 
 _uids = itertools.count(1)
 PARAM_NAMES = ("cx", "cy", "theta", "opening", "jaw")  # the order of Grasp.params
@@ -149,6 +150,29 @@ class Create(Command):
         g = self.grasp
         sign = "positive" if g.positive else "negative"
         return f"create {sign} grasp {len(state.grasps)} at ({_fmt(g.cx, g.cy)}) theta {math.degrees(g.theta):.1f} deg opening {g.opening:.1f} jaw {g.jaw:.1f}"
+
+
+@dataclass(frozen=True)
+class FromProposal(Command):
+    """A label made from a model's proposal, stored as a hand-made one; the log names the proposal and model."""
+
+    grasp: Grasp
+    verb: str  # accept (positive), reject (negative) or edit (positive, opened for editing)
+    rank: int  # 1 = the model's best
+    model: str  # the bundle's content id
+
+    @classmethod
+    def make(cls, params: Iterable[float], verb: str, rank: int, model: str) -> FromProposal:
+        if verb not in VERBS:
+            raise EditError(f"a proposal is accepted, rejected or edited, not {verb!r}")
+        cx, cy, theta, opening, jaw = list(params)[:5]
+        return cls(Grasp.make(cx, cy, theta, opening, jaw, positive=verb != "reject"), verb, rank, model)
+
+    def apply(self, state: SampleState) -> SampleState:
+        return Create(self.grasp).apply(state)
+
+    def describe(self, state: SampleState) -> str:
+        return proposal_prefix(self.verb, self.rank, self.model) + Create(self.grasp).describe(state)
 
 
 @dataclass(frozen=True)
@@ -483,6 +507,11 @@ class Annotations:
     def _notify(self, i: int) -> None:
         for callback in self._listeners:
             callback(i)
+
+    def unsaved_actions(self, i: int) -> list[str]:
+        """The actions logged for sample i since the last save."""
+        with self._lock:
+            return [e.action for e in self._log if e.sample == i]
 
     def matching(self, name: str) -> np.ndarray:
         """Indices of the samples a filter (one of FILTERS) selects."""

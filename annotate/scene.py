@@ -20,6 +20,8 @@ POSITIVE = (0, 190, 0)
 NEGATIVE = (230, 0, 0)
 AXIS = (0, 230, 255)
 SELECTED = (255, 0, 200)
+PROPOSED = (255, 170, 0)  # a model's proposal (dashed)
+PROPOSED_NEXT = (255, 255, 255)  # the proposal the keys act on
 QUALITY = np.array([255, 220, 0], np.float32)
 LIFT = -1e-3  # how far drawings sit in front of the image (toward the camera)
 
@@ -104,6 +106,25 @@ def outline(grasps, colours=None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         rgb = np.asarray([colour or col for col in colours for _ in range(seg.shape[1])], np.uint8)
         out[name] = (points.astype(np.float32), np.repeat(rgb.reshape(-1, 1, 3), 2, axis=1))
     return out
+
+
+def dashed(params: np.ndarray, colours, dash: float = 6.0) -> tuple[np.ndarray, np.ndarray]:
+    """Dashed outlines of rectangles (M, 5): segments (K, 2, 3) in pixel units and colours (K, 2, 3)."""
+    points, rgb = [], []
+    for c, colour in zip(
+        params_to_corners(np.asarray(params, np.float64).reshape(-1, 5)), colours, strict=True
+    ):
+        for a, b in zip(c, np.roll(c, -1, axis=0), strict=True):
+            n = max(1, int(np.hypot(*(b - a)) // (2 * dash)))
+            t = np.linspace(0.0, 1.0, 2 * n + 1)[:-1].reshape(-1, 2)  # dash, gap, dash, gap, ...
+            ends = a + (b - a) * t[..., None]  # (n, 2, 2): each dash's two ends
+            points.append(ends)
+            rgb += [colour] * len(ends)
+    if not points:
+        return np.zeros((0, 2, 3), np.float32), np.zeros((0, 2, 3), np.uint8)
+    flat = np.concatenate(points)
+    seg = np.concatenate([flat, np.zeros((*flat.shape[:2], 1))], axis=-1).astype(np.float32)
+    return seg, np.repeat(np.asarray(rgb, np.uint8).reshape(-1, 1, 3), 2, axis=1)
 
 
 def local_outline(g: Grasp) -> dict[str, tuple[np.ndarray, np.ndarray]]:

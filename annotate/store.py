@@ -101,6 +101,7 @@ class Store:
         self._reviewed = ann["reviewed"][:].astype(bool) if "reviewed" in ann else np.zeros(n, bool)
         self._flagged = ann["flagged"][:].astype(bool) if "flagged" in ann else np.zeros(n, bool)
         self._notes = _strings(ann["note"]) if "note" in ann else [""] * n
+        self._saved_actions: dict[int, list[str]] | None = None
 
     def __len__(self) -> int:
         return len(self.ids)
@@ -149,6 +150,16 @@ class Store:
                 text["time"], text["client"], samples, text["sample_id"], text["action"], strict=True
             )
         ]
+
+    def actions(self, i: int) -> list[str]:
+        """The logged actions of sample i as saved (read once per save)."""
+        with self._lock:
+            if self._saved_actions is None:
+                by_sample: dict[int, list[str]] = {}
+                for e in self.log():
+                    by_sample.setdefault(e.sample, []).append(e.action)
+                self._saved_actions = by_sample
+            return self._saved_actions.get(i, [])
 
     # ----------------------------------------------------------------------------------------- saving
 

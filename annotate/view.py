@@ -17,8 +17,10 @@ from annotate.model import Command, Edit, EditError
 from annotate.panels.browse import BrowsePanel
 from annotate.panels.file import FilePanel
 from annotate.panels.history import HistoryPanel
+from annotate.panels.proposals import ProposalPanel
 from annotate.panels.rectangle import RectanglePanel
 from annotate.panels.review import ReviewPanel
+from annotate.proposer import ProposalService
 from annotate.scene import ImageFrame
 from annotate.session import Session
 from annotate.store import SaveReport
@@ -34,6 +36,7 @@ class Host(Protocol):
     id_index: dict[str, int]
     autosave: float | None
     last_save_at: str
+    proposer: ProposalService | None  # with --model
 
     def submit(self, task: Callable[[], None]) -> None: ...
 
@@ -57,7 +60,9 @@ class ClientView:
         self.canvas = Canvas(self, app.frame, gestures)
         gui = client.gui
         self.header = gui.add_markdown("")
-        self.browse = BrowsePanel(self, gui, app.id_index)
+        order = app.proposer.cache.uncertainties if app.proposer is not None else None
+        self.browse = BrowsePanel(self, gui, app.id_index, order)
+        self.proposals = ProposalPanel(self, gui, app.proposer) if app.proposer is not None else None
         self.canvas.add_view_folder(gui)
         self.rectangle = RectanglePanel(self, gui, app.frame.size, app.default_jaw)
         self.history = HistoryPanel(self, gui, self.author)
@@ -86,6 +91,14 @@ class ClientView:
             ("Redo (Shift)", "Z", "cmd/ctrl+shift", self.history.redo),
             ("Save", "enter", "cmd/ctrl", self.file.save),
         )
+        if self.proposals is not None:
+            proposals = self.proposals
+            hotkeys += (
+                ("Accept proposal", "G", None, lambda: proposals.act("accept")),
+                ("Mark proposal negative", "B", None, lambda: proposals.act("reject")),
+                ("Edit proposal", "O", None, lambda: proposals.act("edit")),
+                ("Next proposal", "H", None, proposals.next),
+            )
         for label, key, modifier, action in hotkeys:
             command = self.client.gui.add_command(label, hotkey=key, modifier=modifier)
             self.bind(command.on_trigger, lambda e, act=action: act())
@@ -138,6 +151,9 @@ class ClientView:
         """Go to sample i."""
         self.index = int(i)
         self.selected = self.centre = None
+        if self.proposals is not None:
+            self.proposals.current = None
+            self.app.proposer.want(self.index)
         self.browse.sync()
         self.canvas.render()
         self.refresh()
@@ -145,12 +161,18 @@ class ClientView:
     def step(self, direction: int) -> None:
         self.browse.step(direction)
 
+    def pick_proposal(self, pixel: tuple[float, float], smaller_than: float) -> bool:
+        """Choose the proposal under the pointer if smaller than `smaller_than` px^2 (False: none, or no --model)."""
+        return self.proposals is not None and self.proposals.pick(pixel, smaller_than)
+
     def refresh(self) -> None:
         """Redraw the current sample and everything the panel says about it."""
         state = self.model.state(self.index)
         if self.selected is not None and all(g.uid != self.selected for g in state.grasps):
             self.selected = None
         self.canvas.draw(state)
+        if self.proposals is not None:
+            self.canvas.draw_proposals(self.proposals.sync(state), self.proposals.current)
         self.rectangle.sync(state)
         self.review.sync(state)
         self.sync_summary()

@@ -81,3 +81,6 @@ class Viewer(Protocol):
 
     def step(self, direction: int) -> None:
         """Next (+1) or previous (-1) sample under the filter."""
+
+    def pick_proposal(self, pixel: tuple[float, float], smaller_than: float) -> bool:
+        """Choose the model's proposal under the pointer if it is smaller (in area); False when none is."""

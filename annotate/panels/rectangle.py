@@ -105,7 +105,10 @@ class RectanglePanel:
         view = self.view
         state = view.model.state(view.index)
         k = scene.pick(state.grasps, *pixel)
-        if k is None:
+        area = math.inf if k is None else state.grasps[k].opening * state.grasps[k].jaw
+        if view.pick_proposal(pixel, area):  # the smallest rectangle under the pointer wins, proposals too
+            view.selected = view.centre = None
+        elif k is None:
             view.selected, view.centre = None, pixel
         else:
             view.selected, view.centre = state.grasps[k].uid, None

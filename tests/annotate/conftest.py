@@ -109,3 +109,11 @@ def serve(tmp_path):
     yield start
     for app in started:
         app.close(save=False)
+
+
+@pytest.fixture(scope="session")
+def tiny(tmp_path_factory):
+    """The evaluation tests' tiny data file and cascade bundle (tests/evaluate/tinybundles.py), once a session."""
+    from tests.evaluate.tinybundles import make_tiny
+
+    return make_tiny(tmp_path_factory.mktemp("tiny-bundles"))

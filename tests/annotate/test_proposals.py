@@ -1,0 +1,143 @@
+"""Proposals without a model: uncertainty and the review order, the cache file, labels made from proposals and
+their accounting in the edit log."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import h5py
+import numpy as np
+import pytest
+
+from annotate.model import Create, EditError, FromProposal, Grasp
+from annotate.panels.browse import by_uncertainty
+from annotate.proposals import MAX_UNCERTAINTY, Proposals, uncertainty
+from annotate.proposer import ProposalCache, cache_path
+from annotate.session import Session
+from annotate.store import Store
+from graspdata.info import file_info, format_info
+from graspdata.provenance import handled, label_origins
+
+MODEL = "ab" * 32
+
+
+def record(i: int, scores, clear=None, candidates=None, model: str = MODEL) -> dict:
+    grasps = [[40.0 + 5 * k, 30.0, 0.5, 20.0, 8.0, s] for k, s in enumerate(scores)]
+    return {"sample": i, "id": f"test/{i:03d}", "model": model, "grasps": grasps,
+            "clear": clear or [True] * len(scores), "objects": 1, "candidates": candidates or []}  # fmt: skip
+
+
+def test_uncertainty_terms():
+    sure = Proposals.from_record(record(0, [0.9]))
+    assert uncertainty(sure) == pytest.approx(0.1)
+    nothing = Proposals.from_record(record(1, []))
+    assert uncertainty(nothing) == MAX_UNCERTAINTY
+    collides = Proposals.from_record(record(2, [0.9, 0.8], clear=[False, True]))
+    assert uncertainty(collides) == pytest.approx(0.1 + 0.5)
+    # Two candidates of one object, nearly as strong, 90 degrees apart: full disagreement times 0.8 / 1.0.
+    torn = [[1.0, 50, 50, 0.0, 20], [0.8, 50, 50, math.pi / 2, 20]]
+    assert uncertainty(Proposals.from_record(record(3, [0.9], candidates=[torn]))) == pytest.approx(0.1 + 0.8)
+    # The same grasp twice is no disagreement.
+    same = [[1.0, 50, 50, 0.0, 20], [0.9, 51, 50, 0.01, 20]]
+    assert uncertainty(Proposals.from_record(record(4, [0.9], candidates=[same]))) < 0.2
+
+
+def test_review_order_puts_the_most_uncertain_first_and_the_uncomputed_last():
+    unreviewed = np.array([0, 2, 3, 5, 7])
+    known = {0: 0.2, 3: 1.5, 5: 0.2, 6: 9.0}  # 6 is reviewed: not in the order
+    assert by_uncertainty(unreviewed, known).tolist() == [3, 0, 5, 2, 7]
+
+
+def test_malformed_records_are_refused():
+    with pytest.raises(ValueError, match="malformed"):
+        Proposals.from_record({"id": "x", "model": MODEL, "grasps": [[1, 2, 3]]})
+
+
+def test_cache_file_keeps_proposals_per_model_and_sample_id(tmp_path):
+    path = cache_path(tmp_path / "set.h5")
+    assert path.name == "set.h5.proposals.jsonl"
+    ids = ["test/000", "test/001", "test/002"]
+    cache = ProposalCache(MODEL, ids, path)
+    cache.put(1, Proposals.from_record(record(1, [0.7, 0.6])))
+    cache.put(2, Proposals.from_record(record(2, [0.4], model=MODEL)))
+    with path.open("a") as f:
+        f.write(json.dumps(record(0, [0.9], model="cd" * 32)) + "\n")  # another model's
+        f.write('{"sample": 0, "id": "test/000", "mod')  # a torn last line
+    again = ProposalCache(MODEL, ["test/002", "test/001", "test/000"], path)  # the samples reordered
+    assert again.get(0).grasps[0].score == pytest.approx(0.4)  # found by sample id, not index
+    assert again.get(1).grasps[0].score == pytest.approx(0.7)
+    assert 2 not in again  # only another model's proposals, and a torn line
+    assert set(again.uncertainties()) == {0, 1}
+    memory = ProposalCache(MODEL, ids, None)
+    memory.put(0, Proposals.from_record(record(0, [0.5])))
+    assert memory.get(0) is not None and not (tmp_path / "none").exists()
+
+
+def test_log_accounting_is_net_of_undo_and_redo():
+    actions = [
+        f"accept proposal 1 of model {MODEL}: create positive grasp 3 at (1.0, 2.0) theta 3.0 deg",
+        f"reject proposal 2 of model {MODEL}: create negative grasp 4 at (1.0, 2.0) theta 3.0 deg",
+        f"edit proposal 3 of model {MODEL}: create positive grasp 5 at (1.0, 2.0) theta 3.0 deg",
+        "move grasp 5 to (3.0, 4.0)",
+        "create positive grasp 6 at (1.0, 2.0) theta 3.0 deg opening 20.0 jaw 8.0",
+        f"undo: reject proposal 2 of model {MODEL}: create negative grasp 4 at (1.0, 2.0) theta 3.0 deg",
+        "create negative grasp 6 at (1.0, 2.0) theta 3.0 deg opening 20.0 jaw 8.0",
+        "undo: create negative grasp 6 at (1.0, 2.0) theta 3.0 deg opening 20.0 jaw 8.0",
+        "redo: create negative grasp 6 at (1.0, 2.0) theta 3.0 deg opening 20.0 jaw 8.0",
+        "mark reviewed",
+    ]
+    counts = label_origins(actions)
+    assert counts == {"accepted": 1, "edited": 1, "rejected": 0, "by_hand": 2, "models": [MODEL]}
+    assert handled(actions) == {(MODEL, 1), (MODEL, 3)}
+
+
+def test_an_accepted_proposal_is_stored_as_a_typed_rectangle_and_counted(grasp_file, tmp_path):
+    params = (41.25, 33.5, 2.9670596, 44.463482, 12.049603)
+    session = Session(grasp_file)
+    model = session.model
+    model.apply(0, FromProposal.make(params, "accept", 1, MODEL), "k", "alice")
+    model.apply(1, Create(Grasp.make(*params)), "k", "alice")
+    model.apply(1, FromProposal.make(params, "reject", 2, MODEL), "k", "alice")
+    assert model.state(1).grasps[-1].positive is False and model.state(1).grasps[-1].score == 0.0
+    assert handled(model.unsaved_actions(1)) == {(MODEL, 2)}
+    session.save()
+    session.close(save=False)
+    with h5py.File(grasp_file) as f:
+        offsets = f["grasps/offsets"][:]
+        rows = {name: f[f"grasps/{name}"][:] for name in ("params", "corners", "positive", "instance", "score",
+                                                          "angle_bin")}  # fmt: skip
+    accepted, typed = offsets[1] - 1, offsets[2] - 2
+    for name, values in rows.items():
+        assert values[accepted].tobytes() == values[typed].tobytes(), name
+    log = Store(grasp_file).log()
+    assert log[0].action.startswith(f"accept proposal 1 of model {MODEL}: create positive grasp")
+    info = file_info(grasp_file)
+    assert info["label_origins"] == {
+        "accepted": 1,
+        "edited": 0,
+        "rejected": 1,
+        "by_hand": 1,
+        "models": [MODEL],
+    }
+    assert "1 accepted proposals, 0 edited proposals, 1 by hand" in format_info(info)
+
+
+def test_files_without_an_edit_log_report_no_origins(grasp_file):
+    assert file_info(grasp_file)["label_origins"] is None
+    assert "labels made in the annotator" not in format_info(file_info(grasp_file))
+
+
+def test_a_proposal_verb_must_be_known():
+    with pytest.raises(EditError):
+        FromProposal.make((1, 2, 3, 4, 5), "approve", 1, MODEL)
+
+
+def test_a_bad_model_is_one_line_and_exit_2(grasp_file, tmp_path, capsys):
+    from annotate.cli import main
+
+    assert main([str(grasp_file), "--port", "0", "--model", str(tmp_path / "missing")]) == 2
+    assert "no such bundle directory" in capsys.readouterr().err
+    assert main([str(grasp_file), "--port", "0", "--model", str(tmp_path)]) == 2  # a folder, not a bundle
+    err = capsys.readouterr().err.strip()
+    assert "the proposer did not start" in err and "not a model bundle" in err and len(err.splitlines()) == 1
