@@ -179,3 +179,20 @@ def add_splits(
 def _store(h5: h5py.File, specs: Sequence[SplitSpec], computed: dict[str, dict[str, np.ndarray]]) -> None:
     for spec in specs:
         write_split(h5, spec.label, computed[spec.label], spec.attrs())
+
+
+REVIEWED = "reviewed"  # the split of reviewed (train) and not yet reviewed (test) samples
+
+
+def add_reviewed_split(path: str | Path) -> dict[str, np.ndarray]:
+    """Store /splits/reviewed: `train` the samples marked reviewed in the annotator, `test` the others."""
+    with GraspFile(path) as f:
+        if "annotations/reviewed" not in f.h5:
+            raise GraspDataError(
+                "no review marks (/annotations/reviewed); review samples in grasp-annotate", path
+            )
+        reviewed = f.h5["annotations/reviewed"][:].astype(bool)
+    parts = {"train": np.flatnonzero(reviewed), "test": np.flatnonzero(~reviewed)}
+    with rewritten(path) as h5:
+        write_split(h5, REVIEWED, parts, {"kind": REVIEWED})
+    return parts

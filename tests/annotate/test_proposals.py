@@ -141,3 +141,22 @@ def test_a_bad_model_is_one_line_and_exit_2(grasp_file, tmp_path, capsys):
     assert main([str(grasp_file), "--port", "0", "--model", str(tmp_path)]) == 2  # a folder, not a bundle
     err = capsys.readouterr().err.strip()
     assert "the proposer did not start" in err and "not a model bundle" in err and len(err.splitlines()) == 1
+
+
+def test_the_reviewed_samples_become_a_split_for_training(grasp_file, capsys):
+    from annotate.model import Review
+    from graspdata.cli import main
+    from graspdata.format import GraspFile
+    from graspdata.validate import validate_file
+
+    assert main(["split", str(grasp_file), "--reviewed"]) == 2  # not reviewed in the annotator yet
+    assert "no review marks" in capsys.readouterr().err
+    session = Session(grasp_file)
+    for i in (1, 3):
+        session.model.apply(i, Review(reviewed=True))
+    session.close()
+    assert main(["split", str(grasp_file), "--reviewed"]) == 0
+    with GraspFile(grasp_file) as f:
+        parts = f.splits()["reviewed"]
+    assert parts["train"].tolist() == [1, 3] and parts["test"].tolist() == [0, 2, 4]
+    assert validate_file(grasp_file) == []
