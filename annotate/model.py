@@ -52,9 +52,16 @@ class Grasp:
 
     @classmethod
     def make(
-        cls, cx: float, cy: float, theta: float, opening: float, jaw: float, positive: bool = True
+        cls,
+        cx: float,
+        cy: float,
+        theta: float,
+        opening: float,
+        jaw: float,
+        positive: bool = True,
+        instance: int = -1,
     ) -> Grasp:
-        """A new rectangle with normalised values."""
+        """A new rectangle with normalised values (`instance`: the object it belongs to, -1 unknown)."""
         values = (cx, cy, theta, opening, jaw)
         if not all(math.isfinite(v) for v in values):
             raise EditError(f"rectangle values must be finite, not {values}")
@@ -65,6 +72,7 @@ class Grasp:
             abs(float(opening)),
             abs(float(jaw)),
             bool(positive),
+            int(instance),
             score=float(positive),
         )
 
@@ -162,11 +170,14 @@ class FromProposal(Command):
     model: str  # the bundle's content id
 
     @classmethod
-    def make(cls, params: Iterable[float], verb: str, rank: int, model: str) -> FromProposal:
+    def make(
+        cls, params: Iterable[float], verb: str, rank: int, model: str, instance: int = -1
+    ) -> FromProposal:
         if verb not in VERBS:
             raise EditError(f"a proposal is accepted, rejected or edited, not {verb!r}")
         cx, cy, theta, opening, jaw = list(params)[:5]
-        return cls(Grasp.make(cx, cy, theta, opening, jaw, positive=verb != "reject"), verb, rank, model)
+        grasp = Grasp.make(cx, cy, theta, opening, jaw, positive=verb != "reject", instance=instance)
+        return cls(grasp, verb, rank, model)
 
     def apply(self, state: SampleState) -> SampleState:
         return Create(self.grasp).apply(state)

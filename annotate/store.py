@@ -136,6 +136,16 @@ class Store:
         with self._lock:
             return self.file.read(i, (name,))[name]
 
+    def instance_at(self, i: int, u: float, v: float) -> int:
+        """The object under pixel (u, v) of sample i in /samples/instance_mask; -1 for none or no masks."""
+        h, w = self.size
+        row, col = round(v), round(u)
+        if "instance_mask" not in self.file.h5["samples"] or not (0 <= row < h and 0 <= col < w):
+            return -1
+        with self._lock:
+            value = int(self.file.h5["samples/instance_mask"][i, row, col])
+        return value if value > 0 else -1
+
     def log(self) -> list[LogEntry]:
         """The edit log stored in the file."""
         with self._lock:

@@ -67,12 +67,13 @@ class ProposalPanel:
 
     def act(self, verb: str) -> None:
         """Make the chosen proposal a label (accept: positive; reject: negative; edit: positive, selected)."""
-        p = self._chosen()
-        self.view.edit(FromProposal.make(p.params, verb, p.rank, self.service.model))
+        p, view = self._chosen(), self.view
+        instance = view.store.instance_at(view.index, p.params[0], p.params[1])  # as for a drawn rectangle
+        view.edit(FromProposal.make(p.params, verb, p.rank, self.service.model, instance))
         if verb != "edit":
-            self.view.selected = None
+            view.selected = None
         self.current = None
-        self.view.refresh()
+        view.refresh()
 
     def next(self) -> None:
         shown = [p.rank for p in self.open()]

@@ -114,8 +114,14 @@ class RectanglePanel:
             view.selected, view.centre = state.grasps[k].uid, None
         view.refresh()
 
+    def new_rectangle(self, cx: float, cy: float, theta: float, opening: float, jaw: float) -> Create:
+        """A new rectangle of the sign for new ones, on the object under its centre."""
+        view = self.view
+        instance = view.store.instance_at(view.index, cx, cy)
+        return Create(Grasp.make(cx, cy, theta, opening, jaw, self.new_positive, instance))
+
     def drawn(self, grasp: Grasp) -> None:
-        self.view.edit(Create(Grasp.make(*grasp.params, positive=self.new_positive)))
+        self.view.edit(self.new_rectangle(*grasp.params))
 
     def released(self, uid: int, cx: float, cy: float, theta: float) -> None:
         """The gizmo let go at (cx, cy, theta): one edit that moves and/or turns the rectangle."""
@@ -162,8 +168,7 @@ class RectanglePanel:
     def add(self) -> None:
         """A rectangle from the typed values (centre from the last click on an empty spot)."""
         v = {name: float(field.value) for name, field in self.fields.items()}
-        self.view.edit(Create(Grasp.make(v["cx"], v["cy"], math.radians(v["theta"]), v["opening"], v["jaw"],
-                                         positive=self.new_positive)))  # fmt: skip
+        self.view.edit(self.new_rectangle(v["cx"], v["cy"], math.radians(v["theta"]), v["opening"], v["jaw"]))
 
     def duplicate(self) -> None:
         self.view.edit(Duplicate(self._selection()))

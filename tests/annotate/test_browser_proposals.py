@@ -13,7 +13,7 @@ import pytest
 from playwright.sync_api import expect
 
 from annotate import scene
-from annotate.model import Create, Grasp
+from annotate.model import Grasp
 from annotate.proposer import ProposalService, cache_path
 from graspdata.validate import validate_file
 from tests.annotate.test_browser import open_view, screen_of
@@ -72,21 +72,25 @@ def test_accept_a_proposal_with_one_key_save_and_compare_bytes(browser, serve, t
     accepted = model.state(0).grasps[-1]
     assert accepted.positive and accepted.params == Grasp.make(*best.params).params
 
-    # The same values made by hand on sample 1, through the command the Add button and a drag issue.
-    m = len(model.state(1).grasps)
-    app.submit(lambda: model.apply(1, Create(Grasp.make(*best.params)), "hand", "hand"))
-    assert app.wait_for(lambda: len(model.state(1).grasps) == m + 1, 15)
+    assert accepted.instance == 1  # the object under its centre, as for a drawn rectangle
+
+    # The same values made by hand, through the path the Add button and a drag take.
+    app.submit(lambda: view.edit(view.rectangle.new_rectangle(*best.params)))
+    assert app.wait_for(lambda: len(model.state(0).grasps) == n + 2, 15)
     page.keyboard.press("Control+Enter")
     assert app.session.wait_saved(1, 30)
     with h5py.File(path) as f:
         offsets = f["grasps/offsets"][:]
         actions = [a.decode() for a in f["annotations/log/action"][:]]
-    assert rows(path, offsets[1] - 1) == rows(path, offsets[2] - 1)
+    assert rows(path, offsets[1] - 2) == rows(path, offsets[1] - 1)
     assert actions[0].startswith(f"accept proposal 1 of model {model_id}: create positive grasp {n} at")
+    assert actions[1].startswith(f"create positive grasp {n + 1} at")
     assert validate_file(path) == []
     assert cache_path(path).is_file()  # computed proposals survive a restart
 
-    page.keyboard.press("Control+z")  # undone: the proposal is open again
+    view.selected = None
+    page.keyboard.press("Control+z")  # both undone: the proposal is open again
+    page.keyboard.press("Control+z")
     assert app.wait_for(lambda: len(model.state(0).grasps) == n, 15)
     expect(page.get_by_text("1 of 1 open", exact=False)).to_be_visible()
 
