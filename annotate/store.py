@@ -101,6 +101,7 @@ class Store:
         self._reviewed = ann["reviewed"][:].astype(bool) if "reviewed" in ann else np.zeros(n, bool)
         self._flagged = ann["flagged"][:].astype(bool) if "flagged" in ann else np.zeros(n, bool)
         self._notes = _strings(ann["note"]) if "note" in ann else [""] * n
+        self._saved_actions: dict[int, list[str]] | None = None
 
     def __len__(self) -> int:
         return len(self.ids)
@@ -135,6 +136,16 @@ class Store:
         with self._lock:
             return self.file.read(i, (name,))[name]
 
+    def instance_at(self, i: int, u: float, v: float) -> int:
+        """The object under pixel (u, v) of sample i in /samples/instance_mask; -1 for none or no masks."""
+        h, w = self.size
+        row, col = round(v), round(u)
+        if "instance_mask" not in self.file.h5["samples"] or not (0 <= row < h and 0 <= col < w):
+            return -1
+        with self._lock:
+            value = int(self.file.h5["samples/instance_mask"][i, row, col])
+        return value if value > 0 else -1
+
     def log(self) -> list[LogEntry]:
         """The edit log stored in the file."""
         with self._lock:
@@ -149,6 +160,16 @@ class Store:
                 text["time"], text["client"], samples, text["sample_id"], text["action"], strict=True
             )
         ]
+
+    def actions(self, i: int) -> list[str]:
+        """The logged actions of sample i as saved (read once per save)."""
+        with self._lock:
+            if self._saved_actions is None:
+                by_sample: dict[int, list[str]] = {}
+                for e in self.log():
+                    by_sample.setdefault(e.sample, []).append(e.action)
+                self._saved_actions = by_sample
+            return self._saved_actions.get(i, [])
 
     # ----------------------------------------------------------------------------------------- saving
 
