@@ -72,10 +72,11 @@ def ablate(
     device: str = "cpu",
     progress: bool = True,
     compare: dict[str, Path] | None = None,
+    note: str = "",
 ) -> list[dict[str, Any]]:
     """Every variant, peer, compared bundle (row name -> bundle, e.g. a simulation-only cascade) and baseline on
     every data file (the part `split` of each, which every file must have; every sample without it); writes
-    ablate.md / .csv / .json into `out`."""
+    ablate.md / .csv / .json into `out`, and `note` (what the figures are) into note.txt and under the table."""
     # (row name, the bundle its predictions name as their model, how to make the predictor)
     methods: list[tuple[str | None, Path | None, Any]] = [
         (name, model, lambda o=VARIANTS[name]: load_predictor(model, o, device))
@@ -103,7 +104,7 @@ def ablate(
             with GraspFile(data) as f:
                 predict(predictor, source, f, folder / "predictions.h5", split, 5, progress, timings)
             rows.append(_row(data, name, folder, split, timings))
-    _write(out, rows, maskless)
+    _write(out, rows, maskless, note)
     return rows
 
 
@@ -122,14 +123,16 @@ def _check_split(data: Path, split: str) -> None:
         raise GraspDataError(f"no split part {split} (the file has: {have})", data)
 
 
-def _write(out: Path, rows: list[dict[str, Any]], maskless: list[str]) -> None:
+def _write(out: Path, rows: list[dict[str, Any]], maskless: list[str], note: str = "") -> None:
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, COLUMNS, lineterminator="\n")
     writer.writeheader()
     writer.writerows(rows)
     write_text(out / "ablate.csv", buffer.getvalue())
     write_text(out / "ablate.json", json.dumps(rows, indent=2) + "\n")
-    write_text(out / "ablate.md", markdown(rows, maskless) + "\n")
+    write_text(out / "ablate.md", markdown(rows, maskless) + (f"\n\n{note}" if note else "") + "\n")
+    if note:
+        write_text(out / "note.txt", note + "\n")
 
 
 def _pct(value: float | None) -> str:

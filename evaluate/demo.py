@@ -30,7 +30,11 @@ HELD = "image-2fold-seed0"  # held-out scenes: fold0 validates (checkpoint choic
 REAL_SPLIT = (
     "image-5fold-seed0"  # the real samples: fold1 tests, the other four fine-tune (nothing validates)
 )
-REAL_TEST = f"{REAL_SPLIT}/fold1"  # fold0 chose the real-image recipe (docs/crossval.md): a selection fold
+REAL_TEST = f"{REAL_SPLIT}/fold1"  # fold0 chose the recipe; all shaped rules: development figures
+DEVELOPMENT = (
+    "Development figures: these real samples shaped the support model, the segmentation, support_ring and the "
+    "depth heuristic (docs/crossval.md); only folds of the full datasets give real-image results."
+)
 SIM_SEED = 1000  # test scenes' seeds from here: 0-5 tuned the protocol and the labels (docs/sim-eval.md)
 RANDOMIZE = (
     "--randomize",
@@ -189,7 +193,7 @@ def evaluate(d: Demo) -> None:
         sims = [f"--compare=cascade trained on simulation only={d.path('bundles', 'cascade-sim')}",
                 f"--compare={d.plan.peer} trained on simulation only={d.path('bundles', d.plan.peer + '-sim')}"]  # fmt: skip
         d.run("evaluate", "ablate", "--model", cascade, "--peer", peer, "--data", *real, "--split",
-              REAL_TEST, "--variants", "cascade", "oracle detector", *sims, "-o",
+              REAL_TEST, "--variants", "cascade", "oracle detector", *sims, "--note", DEVELOPMENT, "-o",
               d.path("eval", "ablate-real"), "--quiet")  # fmt: skip
     d.heading(
         "simulated grasping trials of test objects, placed by the calibrated camera and by the true one"

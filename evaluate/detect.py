@@ -77,7 +77,9 @@ def read_depth(path: Path, scale: float = 0.001) -> np.ndarray:
     if raw.ndim != 2 or not np.issubdtype(raw.dtype, np.number):
         raise GraspDataError(f"depth must be one channel of numbers, not {raw.dtype} {raw.shape}", path)
     if raw.dtype == np.uint8:  # 256 levels: a visualisation of depth, not a measurement of it
-        raise GraspDataError("8-bit depth holds no metric depth; give a 16-bit PNG, a float TIFF or .npy", path)
+        raise GraspDataError(
+            "8-bit depth holds no metric depth; give a 16-bit PNG, a float TIFF or .npy", path
+        )
     depth = raw.astype(np.float32) * (np.float32(scale) if np.issubdtype(raw.dtype, np.integer) else 1)
     depth[~np.isfinite(depth) | (depth <= 0)] = np.nan
     if not np.isfinite(depth).any():

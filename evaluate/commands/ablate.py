@@ -26,6 +26,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--compare", action="append", default=[], metavar="NAME=BUNDLE",
         help="another bundle scored alongside under this row name (e.g. cascade-sim-only=models/sim)",
     )  # fmt: skip
+    parser.add_argument(
+        "--note", default="", metavar="TEXT",
+        help="what the figures are, printed under the table (e.g. development figures: the samples chose rules)",
+    )  # fmt: skip
     parser.add_argument("--device", default="cpu")
     parser.add_argument("-o", "--output", type=Path, required=True, help="run directory to create")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -47,8 +51,8 @@ def run(args: argparse.Namespace) -> int:
         raise GraspDataError("already holds files; choose another -o", args.output)
     ablate(
         args.model, args.data, args.output, split=args.split, peers=args.peer, variants=args.variants,
-        device=args.device, progress=not args.quiet, compare=_compare(args.compare),
+        device=args.device, progress=not args.quiet, compare=_compare(args.compare), note=args.note,
     )  # fmt: skip
     print((args.output / "ablate.md").read_text(encoding="utf-8"), end="")
-    print(f"\nwrote {args.output}/ablate.md, ablate.csv, ablate.json")
+    print(f"\nwrote {args.output}/ablate.md, ablate.csv, ablate.json{', note.txt' if args.note else ''}")
     return 0

@@ -128,6 +128,7 @@ def section(runs: list[AblateRun], figures: plot.Figures, options: Options) -> l
             f"### {run.name}",
             "",
             *_table(run.rows),
+            *(["", f"**{run.note}**"] if run.note else []),
             "",
             fmt.figure(path, f"ablation accuracies, {run.name}"),
             *_real(run, figures, options),

@@ -67,6 +67,7 @@ class RectRun(Run):
 @dataclass
 class AblateRun(Run):
     rows: list[dict[str, Any]] = field(default_factory=list)
+    note: str = ""  # what the figures are (grasp-eval ablate --note)
 
     kind = "ablate"
 
@@ -163,7 +164,8 @@ def _ablate(path: Path) -> AblateRun:
     rows = _json(path / "ablate.json")
     if not isinstance(rows, list) or not rows or not all(isinstance(r, dict) and "method" in r for r in rows):
         raise GraspDataError("not an ablation table (a list of rows with a method)", path / "ablate.json")
-    return AblateRun(path, rows=rows)
+    note = path / "note.txt"
+    return AblateRun(path, rows=rows, note=note.read_text(encoding="utf-8").strip() if note.is_file() else "")
 
 
 CROSSVAL_KEYS = {"data", "method", "folds", "mean", "std", "correct", "scored", "ci"}

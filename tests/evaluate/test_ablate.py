@@ -16,6 +16,7 @@ from evaluate.cli import main
 from evaluate.predict import FIELDS, folder_name
 from evaluate.predictions import read_predictions
 from evaluate.rectmetric import score
+from evaluate.report.runs import load_run
 from graspdata.format import GraspFile
 from tests.evaluate.tinybundles import SPLIT, part_ids, patch_blob_detector
 from tests.factories import make_file
@@ -111,12 +112,14 @@ def test_each_row_keeps_its_predictions_and_score(full_run, tiny):
     assert peer.attrs["model"] == str(tiny.peer) and peer.attrs["model_name"] == "grconvnet"
 
 
-def test_variants_restrict_the_cascade_rows(tiny, tmp_path, capsys):
+def test_variants_restrict_the_cascade_rows_and_a_note_says_what_the_figures_are(tiny, tmp_path, capsys):
     run = tmp_path / "run"
     argv = ["--model", tiny.bundle, "--data", tiny.data, "--split", f"{SPLIT}/test", "--variants", "cascade"]
-    code, printed, _ = _ablate(capsys, *argv, "-o", run)
+    code, printed, _ = _ablate(capsys, *argv, "--note", "Development figures.", "-o", run)
     assert code == 0 and f"wrote {run}/ablate.md" in printed
     assert [r["method"] for r in _rows(run)] == ["cascade", *BASELINES, DEPTH_HEURISTIC]
+    assert (run / "ablate.md").read_text().endswith("\n\nDevelopment figures.\n")
+    assert load_run(run).note == "Development figures."  # the report prints it under the table
 
 
 def test_a_file_without_instance_masks_has_no_mask_rows_and_a_note(tiny, tmp_path, capsys):
