@@ -160,8 +160,13 @@ def train_fold(plan: Plan, fold: int, root: Path) -> dict[str, Path]:
             run = root / "runs" / net
             if _finished(run):
                 continue
+            if (run / "checkpoints" / "last.pt").is_file():  # interrupted: on from its last checkpoint
+                _run("train", [net, "--resume", str(run)], plan.quiet)
+                continue
             if run.exists():
-                raise GraspDataError("holds an unfinished run; remove it to train this fold again", run)
+                raise GraspDataError(
+                    "holds a run without a checkpoint; remove it to train this fold again", run
+                )
             data = [str(p) for p in plan.data]
             args = [net, "--preset", plan.preset, "--data", *data, "--split", split, "--out", str(run)]
             _run("train", [*args, "--device", plan.device, "--set", *_sets_for(plan, net)], plan.quiet)

@@ -137,3 +137,23 @@ def test_two_folds_train_only_without_a_validation_fold(tmp_path):
         select([str(path)], "s/fold0")
     parts = select([str(path)], "s/fold1", val_fold=False).parts
     assert parts["train"][0].tolist() == [0, 1] and parts["test"][0].tolist() == [2, 3]
+
+
+def test_an_interrupted_fold_run_resumes_from_its_checkpoint_and_one_without_is_refused(
+    tmp_path, monkeypatch
+):
+    from evaluate import crossval
+
+    calls = []
+    monkeypatch.setattr(crossval, "_run", lambda module, args, quiet: calls.append(args))
+    plan = crossval.Plan(
+        [tmp_path / "x.h5"], kind="image", folds=5, seed=0, nets=("grconvnet",), preset="real-cpu"
+    )
+    run = tmp_path / "fold1" / "runs" / "grconvnet"
+    (run / "checkpoints").mkdir(parents=True)
+    (run / "checkpoints" / "last.pt").write_bytes(b"")
+    crossval.train_fold(plan, 1, tmp_path / "fold1")
+    assert calls[0] == ["grconvnet", "--resume", str(run)] and calls[1][0] == "bundle"
+    (run / "checkpoints" / "last.pt").unlink()
+    with pytest.raises(GraspDataError, match="without a checkpoint"):
+        crossval.train_fold(plan, 1, tmp_path / "fold1")
