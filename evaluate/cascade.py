@@ -111,6 +111,10 @@ class Cascade:
         self.options = options or CascadeOptions()
         self.bundle = bundle
         self.detector = bundle.model("detector", self.device) if self.options.detector == "model" else None
+        if self.detector is not None:  # below the threshold a detection is dropped anyway: skip its mask
+            self.detector.roi_heads.score_thresh = max(
+                self.detector.roi_heads.score_thresh, self.options.score_threshold
+            )
         self.ynet, self.qnet = bundle.model("ynet", self.device), bundle.model("qnet", self.device)
         self.det_conv, self.y_conv = bundle.conventions("detector"), bundle.conventions("ynet")
         self.q_conv = bundle.conventions("qnet")

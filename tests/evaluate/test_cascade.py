@@ -279,3 +279,9 @@ def test_from_bundle_loads_the_same_cascade_and_refuses_a_peer(tiny, scene):
     assert Cascade.from_bundle(tiny.bundle).options == CascadeOptions()
     with pytest.raises(GraspDataError, match="no detector network"):
         Cascade.from_bundle(tiny.peer)
+
+
+def test_the_detector_skips_the_masks_of_detections_below_the_score_threshold(tiny):
+    """Mask R-CNN's own threshold is raised to the cascade's, so no mask is made for a detection it drops."""
+    assert _cascade(tiny, score_threshold=0.7).detector.roi_heads.score_thresh == 0.7
+    assert _cascade(tiny, score_threshold=0.0).detector.roi_heads.score_thresh == 0.05  # torchvision's own
