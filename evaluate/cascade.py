@@ -115,7 +115,7 @@ class Cascade:
             self.detector.roi_heads.score_thresh = max(
                 self.detector.roi_heads.score_thresh, self.options.score_threshold
             )
-        self.ynet, self.qnet = bundle.model("ynet", self.device), bundle.model("qnet", self.device)
+        self.ynet, self.qnet = (bundle.model(n, self.device, channels_last=True) for n in ("ynet", "qnet"))
         self.det_conv, self.y_conv = bundle.conventions("detector"), bundle.conventions("ynet")
         self.q_conv = bundle.conventions("qnet")
         check_height_rule(bundle, ("detector", "qnet") if self.detector is not None else ("qnet",))

@@ -33,7 +33,7 @@ class Peer:
             raise ValueError(f"{bundle.path} is a {bundle.kind} bundle, not a peer's")
         self.name = bundle.generative
         self.device = torch.device(device)
-        self.net = bundle.model(self.name, self.device)
+        self.net = bundle.model(self.name, self.device, channels_last=True)
         self.conv = bundle.conventions(self.name)
         if self.conv["input"] != "rgb":
             check_height_rule(bundle, (self.name,))

@@ -285,3 +285,21 @@ def test_the_detector_skips_the_masks_of_detections_below_the_score_threshold(ti
     """Mask R-CNN's own threshold is raised to the cascade's, so no mask is made for a detection it drops."""
     assert _cascade(tiny, score_threshold=0.7).detector.roi_heads.score_thresh == 0.7
     assert _cascade(tiny, score_threshold=0.0).detector.roi_heads.score_thresh == 0.05  # torchvision's own
+
+
+def _outputs(net, x: torch.Tensor) -> list[torch.Tensor]:
+    with torch.no_grad():
+        out = net(x)
+    return list(out) if isinstance(out, tuple | list) else [out]
+
+
+def test_channels_last_inference_gives_the_same_outputs(tiny):
+    """Y-Net, Q-Net and the peer run channels-last at inference (faster on CPU): the same numbers as before."""
+    for path, name, shape in ((tiny.bundle, "ynet", (5, 3, 32, 32)), (tiny.bundle, "qnet", (2, 1, 32, 32)),
+                              (tiny.peer, "grconvnet", (1, 4, 64, 64))):  # fmt: skip
+        bundle = Bundle(path)
+        plain, fast = bundle.model(name), bundle.model(name, channels_last=True)
+        assert next(fast.parameters()).is_contiguous(memory_format=torch.channels_last)
+        x = torch.randn(shape, generator=torch.Generator().manual_seed(0))
+        for p, q in zip(_outputs(plain, x), _outputs(fast, x), strict=True):
+            assert torch.allclose(p, q, atol=1e-5)
