@@ -140,9 +140,11 @@ class Store:
         """The object under pixel (u, v) of sample i in /samples/instance_mask; -1 for none or no masks."""
         h, w = self.size
         row, col = round(v), round(u)
-        if "instance_mask" not in self.file.h5["samples"] or not (0 <= row < h and 0 <= col < w):
+        if not (0 <= row < h and 0 <= col < w):
             return -1
-        with self._lock:
+        with self._lock:  # the saver reopens the file: every read of it under the lock
+            if "instance_mask" not in self.file.h5["samples"]:
+                return -1
             value = int(self.file.h5["samples/instance_mask"][i, row, col])
         return value if value > 0 else -1
 

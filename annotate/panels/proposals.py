@@ -35,7 +35,7 @@ class ProposalPanel:
         if found is None:
             return []
         actions = [*view.store.actions(view.index), *view.model.unsaved_actions(view.index)]
-        done = handled(actions)
+        done = handled(actions, len(view.model.state(view.index).grasps))
         return [p for p in found.grasps if (found.model, p.rank) not in done]
 
     def sync(self, state: SampleState) -> list[Proposal]:

@@ -10,7 +10,7 @@ import h5py
 import numpy as np
 import pytest
 
-from annotate.model import Create, EditError, FromProposal, Grasp
+from annotate.model import Create, Delete, Duplicate, EditError, FromProposal, Grasp, Move
 from annotate.panels.browse import by_uncertainty
 from annotate.proposals import MAX_UNCERTAINTY, Proposals, uncertainty
 from annotate.proposer import ProposalCache, cache_path
@@ -87,9 +87,38 @@ def test_log_accounting_is_net_of_undo_and_redo():
         "redo: create negative grasp 6 at (1.0, 2.0) theta 3.0 deg opening 20.0 jaw 8.0",
         "mark reviewed",
     ]
-    counts = label_origins(actions)
+    counts = label_origins({0: actions}, {0: 7})  # 3 labels from the file, 4 made here
     assert counts == {"accepted": 1, "edited": 1, "rejected": 0, "by_hand": 2, "models": [MODEL]}
-    assert handled(actions) == {(MODEL, 1), (MODEL, 3)}
+    assert handled(actions, 7) == {(MODEL, 1), (MODEL, 3)}
+
+
+def test_origins_follow_the_labels_through_delete_duplicate_move_and_undo(grasp_file):
+    params = (41.25, 33.5, 2.9670596, 44.463482, 12.049603)
+    session = Session(grasp_file)
+    model = session.model
+
+    def made(i: int, verb: str, rank: int) -> int:
+        model.apply(i, FromProposal.make(params, verb, rank, MODEL))
+        return model.state(i).grasps[-1].uid
+
+    first = made(0, "accept", 1)  # the referee's replay: accept, duplicate, delete the original
+    model.apply(0, Duplicate(first))
+    model.apply(0, Delete(first))
+    assert handled(model.unsaved_actions(0), len(model.state(0).grasps)) == set()  # proposal 1 is open again
+    moved = made(1, "accept", 2)  # accepted with G, then moved: edited
+    model.apply(1, Move(moved, 50.0, 40.0))
+    made(2, "edit", 3)  # opened with O, left as it was: the proposal's values, accepted
+    kept = made(3, "accept", 1)  # deleted, then the delete undone: accepted again
+    model.apply(3, Delete(kept))
+    model.undo()
+    model.apply(4, Create(Grasp.make(*params)))  # by hand, undone and redone
+    model.undo()
+    model.redo()
+    assert handled(model.unsaved_actions(3), len(model.state(3).grasps)) == {(MODEL, 1)}
+    session.save()
+    session.close(save=False)
+    origins = file_info(grasp_file)["label_origins"]
+    assert origins == {"accepted": 2, "edited": 1, "rejected": 0, "by_hand": 2, "models": [MODEL]}
 
 
 def test_an_accepted_proposal_is_stored_as_a_typed_rectangle_and_counted(grasp_file, tmp_path):
@@ -100,7 +129,7 @@ def test_an_accepted_proposal_is_stored_as_a_typed_rectangle_and_counted(grasp_f
     model.apply(1, Create(Grasp.make(*params)), "k", "alice")
     model.apply(1, FromProposal.make(params, "reject", 2, MODEL), "k", "alice")
     assert model.state(1).grasps[-1].positive is False and model.state(1).grasps[-1].score == 0.0
-    assert handled(model.unsaved_actions(1)) == {(MODEL, 2)}
+    assert handled(model.unsaved_actions(1), len(model.state(1).grasps)) == {(MODEL, 2)}
     session.save()
     session.close(save=False)
     with h5py.File(grasp_file) as f:
