@@ -151,7 +151,9 @@ def handled(actions: Iterable[str], now: int | None = None) -> set[tuple[str, in
     return {(g.model, g.rank) for g in replay(actions, now) if g.kind in VERBS}
 
 
-def label_origins(per_sample: dict[int, list[str]], counts: dict[int, int] | None = None) -> dict[str, object]:
+def label_origins(
+    per_sample: dict[int, list[str]], counts: dict[int, int] | None = None
+) -> dict[str, object]:
     """Labels that exist now, by origin, over samples' actions (`counts`: each sample's labels now)."""
     totals: Counter[str] = Counter()
     models: set[str] = set()
