@@ -5,8 +5,8 @@ Uncertainty (docs/annotate.md, "Model-assisted labelling") is the sum of three t
 - disagreement: for each detected object, the ratio of its second raw candidate's score to its first's times
   how different the two grasps are (the larger of the angle difference / 90 deg and the centre distance / the
   first's opening, capped at 1); the largest over the objects;
-- unclear: the share of the proposals whose fingers collide (the cascade's finger check: a detection
-  without a clear grasp).
+- unclear: the share of the detected objects' grasps (the first `objects` proposals; the rest are
+  alternatives) whose fingers collide (the cascade's finger check: a detection without a clear grasp).
 A sample without any proposal (nothing detected, or detections without a grasp) scores the maximum, 3.
 Samples not computed yet have no uncertainty (the review order puts them last).
 """
@@ -91,5 +91,6 @@ def uncertainty(p: Proposals) -> float:
     if not p.grasps:
         return MAX_UNCERTAINTY
     low = 1.0 - min(1.0, max(0.0, p.grasps[0].score))
-    unclear = sum(not g.clear for g in p.grasps) / len(p.grasps)
+    chosen = p.grasps[: p.objects] if p.objects else p.grasps  # each object's grasp; the rest: alternatives
+    unclear = sum(not g.clear for g in chosen) / len(chosen)
     return low + disagreement(p) + unclear

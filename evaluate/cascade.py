@@ -119,6 +119,7 @@ class Cascade:
         self.support: Support | None = None  # the last call's support (train.data.height)
         self.height: np.ndarray = np.zeros((0, 0), np.float32)  # and the height map it gives
         self.candidates: list[list[tuple]] = []  # the last call's ranked candidates per object (`ranked`)
+        self._finishing: tuple = ([], None, None)  # the last call's objects, finishing depth and focal length
         self.heatmaps: list[
             tuple[np.ndarray, np.ndarray]
         ] = []  # the last call's Q-Net maps and crop matrices
@@ -360,6 +361,7 @@ class Cascade:
         grasps = []
         self.candidates = [ranked(pts, options) for pts, options in zip(points, angles, strict=True)]
         finishing = depth if focal else flattened(self.support, depth)  # without K: heights, not the ramp
+        self._finishing = (objects, finishing, focal)
         for k, (obj, pts, options) in enumerate(zip(objects, points, angles, strict=True)):
             g = self.choose(obj, pts, options, finishing, focal)
             g.extra.update(object=k, detector_score=obj.score)
@@ -388,6 +390,34 @@ class Cascade:
             if best is None:
                 best = g
         return best
+
+    def alternatives(
+        self, chosen: list[PlanarGrasp], count: int, centre_px: float = 4.0, angle_deg: float = 15.0
+    ) -> list[PlanarGrasp]:
+        """Up to `count` more grasps of the last call's objects: their other candidates, best Q x p first,
+        each distinct from every grasp kept (centre `centre_px` or angle `angle_deg` apart); Q is the score."""
+        objects, depth, focal = self._finishing
+        jaw_ratio = float(self.q_conv.get("jaw_ratio", JAW_RATIO))
+        pool = sorted(((c, k) for k, per in enumerate(self.candidates) for c in per), key=lambda t: -t[0][0])
+        kept, out = list(chosen), []
+        for (score, u, v, q, theta, opening), k in pool:
+            if len(out) >= count:
+                break
+            obj = objects[k]
+            g = complete(u, v, theta, obj.mask, depth, focal, quality=q, opening=opening, jaw_ratio=jaw_ratio)
+            if any(_similar(g, other, centre_px, angle_deg) for other in kept):
+                continue
+            g.extra.update(clear=fingers_clear(g, depth, focal), object=k, detector_score=obj.score,
+                           candidate_score=score)  # fmt: skip
+            kept.append(g)
+            out.append(g)
+        return out
+
+
+def _similar(a: PlanarGrasp, b: PlanarGrasp, centre_px: float, angle_deg: float) -> bool:
+    """Whether two grasps are the same proposal: centres closer than centre_px and angles closer than angle_deg."""
+    angle = abs(np.degrees(np.remainder(a.theta - b.theta + np.pi / 2, np.pi) - np.pi / 2))
+    return bool(np.hypot(a.u - b.u, a.v - b.v) < centre_px and angle < angle_deg)
 
 
 def _square(radius: int) -> np.ndarray:

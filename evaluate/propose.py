@@ -35,10 +35,20 @@ def _candidates(predictor: Predictor) -> list[list[list[float]]] | None:
             for per in cascade.candidates]  # fmt: skip
 
 
+def ranked_grasps(predictor: Predictor, arrays: dict[str, np.ndarray], top: int) -> list:
+    """Up to `top` distinct grasps: each detected object's chosen grasp, then (for a cascade) the objects' other
+    candidates, best Q x p first (Cascade.alternatives)."""
+    grasps = predictor(arrays, top)
+    cascade = getattr(predictor, "cascade", None)
+    if cascade is None or len(grasps) >= top:
+        return grasps
+    return grasps + cascade.alternatives(grasps, top - len(grasps))
+
+
 def propose(predictor: Predictor, data: GraspFile, i: int, top: int, model_id: str) -> dict[str, Any]:
     """The record of sample i: ranked grasps (cx, cy, theta, opening, jaw, score), their finger check, and
     what the detector found (None where the method has no detector)."""
-    grasps = predictor(sample_arrays(data, i), top)
+    grasps = ranked_grasps(predictor, sample_arrays(data, i), top)
     candidates = _candidates(predictor)
     rows = [[*(float(v) for v in g.params), float(np.float32(g.quality))] for g in grasps]
     return {

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import json
+import math
 import shutil
 
 from evaluate.cli import main
@@ -26,10 +27,17 @@ def test_header_then_one_record_per_request_in_order(monkeypatch, capsys, tiny, 
     good = records[:2]
     for r in good:
         assert r["model"] == model and r["objects"] == 1  # the oracle: the factory's one object
-        assert 1 <= len(r["grasps"]) <= 3 and all(len(g) == 6 for g in r["grasps"])
+        assert len(r["grasps"]) == 3 and all(len(g) == 6 for g in r["grasps"])  # one object, three grasps
+        assert all(_distinct(a, b) for k, a in enumerate(r["grasps"]) for b in r["grasps"][:k])
         assert len(r["clear"]) == len(r["grasps"]) and len(r["candidates"]) == 1
     assert good[0]["id"] == "test/0003"
     assert "not a sample index" in records[2]["error"] and "no sample 99" in records[3]["error"]
+
+
+def _distinct(a: list[float], b: list[float]) -> bool:
+    """Centres 4 px or angles 15 degrees apart (evaluate.cascade.Cascade.alternatives)."""
+    angle = abs(math.degrees(math.remainder(a[2] - b[2], math.pi)))
+    return math.hypot(a[0] - b[0], a[1] - b[1]) >= 4 or angle >= 15
 
 
 def test_the_same_sample_gives_the_same_record(monkeypatch, capsys, tiny, one_thread):
