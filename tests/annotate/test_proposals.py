@@ -33,8 +33,10 @@ def test_uncertainty_terms():
     assert uncertainty(sure) == pytest.approx(0.1)
     nothing = Proposals.from_record(record(1, []))
     assert uncertainty(nothing) == MAX_UNCERTAINTY
-    collides = Proposals.from_record(record(2, [0.9, 0.8], clear=[False, True]))
+    collides = Proposals.from_record(record(2, [0.9, 0.8], clear=[False, True]) | {"objects": 2})
     assert uncertainty(collides) == pytest.approx(0.1 + 0.5)
+    alternative = Proposals.from_record(record(2, [0.9, 0.8], clear=[True, False]))  # one object's alternative
+    assert uncertainty(alternative) == pytest.approx(0.1)
     # Two candidates of one object, nearly as strong, 90 degrees apart: full disagreement times 0.8 / 1.0.
     torn = [[1.0, 50, 50, 0.0, 20], [0.8, 50, 50, math.pi / 2, 20]]
     assert uncertainty(Proposals.from_record(record(3, [0.9], candidates=[torn]))) == pytest.approx(0.1 + 0.8)
