@@ -192,6 +192,11 @@ def add_reviewed_split(path: str | Path) -> dict[str, np.ndarray]:
                 "no review marks (/annotations/reviewed); review samples in grasp-annotate", path
             )
         reviewed = f.h5["annotations/reviewed"][:].astype(bool)
+    if not reviewed.any() or reviewed.all():
+        raise GraspDataError(
+            f"{'no' if not reviewed.any() else 'every'} sample is reviewed: a reviewed split needs both parts",
+            path,
+        )
     parts = {"train": np.flatnonzero(reviewed), "test": np.flatnonzero(~reviewed)}
     with rewritten(path) as h5:
         write_split(h5, REVIEWED, parts, {"kind": REVIEWED})

@@ -29,13 +29,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     how.add_argument(
         "--reviewed", action="store_true", help="split 'reviewed': train = reviewed samples, test = the rest"
     )
-    parser.add_argument("--seed", type=int, default=0, help="permutation seed (default 0)")
+    parser.add_argument("--seed", type=int, help="permutation seed (default 0)")
     parser.add_argument("--name", help="split name (default e.g. image-5fold-seed0)")
     parser.set_defaults(func=_run)
 
 
 def _run(args: argparse.Namespace) -> int:
     if args.reviewed:
+        given = [f"--{k}" for k in ("kind", "seed", "name") if getattr(args, k) is not None]
+        if given:
+            raise GraspDataError(f"--reviewed takes no {', '.join(given)}: its parts are the review marks")
         parts = add_reviewed_split(args.file)
         print(
             f"{args.file}: wrote /splits/reviewed: train {len(parts['train'])}, test {len(parts['test'])} samples"
@@ -44,7 +47,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.kind is None:
         raise GraspDataError("--kind image or --kind object is needed with --folds or --fractions")
     try:
-        spec = SplitSpec(args.kind, args.seed, args.folds, args.fractions, args.name)
+        spec = SplitSpec(args.kind, args.seed or 0, args.folds, args.fractions, args.name)
     except ValueError as exc:
         raise GraspDataError(str(exc)) from None
     parts = add_splits(args.file, [spec])[spec.label]

@@ -35,7 +35,9 @@ def test_uncertainty_terms():
     assert uncertainty(nothing) == MAX_UNCERTAINTY
     collides = Proposals.from_record(record(2, [0.9, 0.8], clear=[False, True]) | {"objects": 2})
     assert uncertainty(collides) == pytest.approx(0.1 + 0.5)
-    alternative = Proposals.from_record(record(2, [0.9, 0.8], clear=[True, False]))  # one object's alternative
+    alternative = Proposals.from_record(
+        record(2, [0.9, 0.8], clear=[True, False])
+    )  # one object's alternative
     assert uncertainty(alternative) == pytest.approx(0.1)
     # Two candidates of one object, nearly as strong, 90 degrees apart: full disagreement times 0.8 / 1.0.
     torn = [[1.0, 50, 50, 0.0, 20], [0.8, 50, 50, math.pi / 2, 20]]
@@ -191,3 +193,23 @@ def test_the_reviewed_samples_become_a_split_for_training(grasp_file, capsys):
         parts = f.splits()["reviewed"]
     assert parts["train"].tolist() == [1, 3] and parts["test"].tolist() == [0, 2, 4]
     assert validate_file(grasp_file) == []
+    for options in (["--seed", "1"], ["--kind", "object"], ["--name", "mine"]):
+        assert main(["split", str(grasp_file), "--reviewed", *options]) == 2  # refused, not ignored
+        err = capsys.readouterr().err.strip()
+        assert f"--reviewed takes no {options[0]}" in err and len(err.splitlines()) == 1
+    with pytest.raises(SystemExit) as exit_:
+        main(["split", str(grasp_file), "--reviewed", "--folds", "3"])
+    assert exit_.value.code == 2
+    capsys.readouterr()
+    session = Session(grasp_file)
+    for i in range(5):
+        session.model.apply(i, Review(reviewed=True))
+    session.close()
+    assert main(["split", str(grasp_file), "--reviewed"]) == 2  # every sample reviewed: no test part
+    assert "every sample is reviewed" in capsys.readouterr().err
+    session = Session(grasp_file)
+    for i in range(5):
+        session.model.apply(i, Review(reviewed=False))
+    session.close()
+    assert main(["split", str(grasp_file), "--reviewed"]) == 2
+    assert "no sample is reviewed" in capsys.readouterr().err
