@@ -1,28 +1,35 @@
 """The model-assisted labelling loop, measured in one scripted Chromium session (docs/annotate.md).
 
-    python bench/label_loop.py --data data/jacquard-dev.h5 --model BUNDLE [--finetune-steps 30] [--out DIR]
+    python bench/label_loop.py --data data/jacquard-dev.h5 --model BUNDLE [--finetune-steps 30]
+        [--order scratch-first|assisted-first] [--holdout object-4fold-seed0/fold0] [--out DIR]
 
 Every sample of a copy of DATA, its labels removed, is brought to reviewed with one correct positive (the
-rectangle metric against DATA's labels) twice in the same browser: from scratch (a drag from finger to finger
-at a ground-truth rectangle, its jaw typed when the drawn one is not correct, then R), and with the model's
-proposals (G on the first correct proposal, after H to reach it; drawn as from scratch when none is correct;
-then R). Every key, click, drag and typed field counts as one action. The model computes its proposals in the
-background before the timed session starts (the time it takes is printed apart). With --finetune-steps the
-loop goes on: the three networks fine-tuned from the bundle (demo-cpu preset, `init`, that many steps each) on
-two thirds of the assisted labels, and the bundle and the fine-tuned cascade scored by grasp-eval on the other
-third, against DATA's own labels.
+rectangle metric against DATA's labels) twice in the same browser, in the order --order says: from scratch (a
+drag from finger to finger at a ground-truth rectangle, its jaw typed when the drawn one is not correct, then R),
+and with the model's proposals (G on the first correct proposal, after H to reach it; drawn as from scratch
+when none is correct; then R). Every key, click, drag and typed field counts as one action. Both sessions are
+timed from the annotator's start; the assisted one starts the proposer then, on a cold cache (no
+FILE.h5.proposals.jsonl), so its seconds include the model's loading and every wait for a proposal (printed
+apart too). With --finetune-steps the loop goes on: the samples of the --holdout part (an object-wise fold:
+objects the fine-tuning never sees) are unmarked, `graspdata split --reviewed` makes the rest the training
+part, the three networks are fine-tuned from the bundle (demo-cpu preset, `init`, that many steps each), and
+the bundle, the fine-tuned cascade and the fine-tuned detector and Y-Net with the bundle's Q-Net are scored by
+grasp-eval on the held-out objects against DATA's own labels.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import shutil
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
+import h5py
 import numpy as np
 from playwright.sync_api import sync_playwright
 
@@ -31,15 +38,16 @@ sys.path.insert(0, str(ROOT))
 
 from annotate.app import Annotator  # noqa: E402
 from annotate.model import SampleState, Snapshot  # noqa: E402
-from annotate.proposer import ProposalService  # noqa: E402
+from annotate.proposer import ProposalService, cache_path  # noqa: E402
 from annotate.session import Session  # noqa: E402
 from annotate.store import Store  # noqa: E402
+from evaluate.predictions import read_predictions  # noqa: E402
 from evaluate.rectmetric import Truth, correct, read_truth  # noqa: E402
 from graspdata.format import GraspFile  # noqa: E402
 from tests.annotate.conftest import CHROMIUM_ARGS  # noqa: E402
 from tests.annotate.test_browser import drag, open_view  # noqa: E402
 
-SPLIT = "finetune"  # two thirds train (val carved from it), one third test, image-wise, seed 0
+HOLDOUT = "object-4fold-seed0/fold0"  # objects the fine-tuning never sees
 
 
 def unlabelled_copy(src: Path, dst: Path) -> Path:
@@ -97,6 +105,7 @@ def accept_proposal(page, app, service: ProposalService, truth: Truth, i: int, c
         return False
     model = app.session.model
     view = next(iter(app.views.values()))
+    assert app.wait_for(lambda: view.proposals.current is not None, 15), f"sample {i}: no proposal shown"
     for _ in range(ranks[0] - 1):
         before = view.proposals.current
         page.keyboard.press("h")
@@ -109,33 +118,52 @@ def accept_proposal(page, app, service: ProposalService, truth: Truth, i: int, c
     return True
 
 
-def session(browser, path: Path, truth: Truth, service: ProposalService | None) -> tuple[Counter, float, int]:
-    """(actions, seconds, samples helped by a proposal) to bring every sample to reviewed."""
+@dataclass
+class Result:
+    """One session: its actions, seconds from the annotator's start, samples helped, seconds spent waiting."""
+
+    count: Counter
+    seconds: float
+    helped: int = 0
+    waited: float = 0.0
+
+
+def session(
+    browser, path: Path, truth: Truth, model: Path | None, top: int
+) -> tuple[Result, ProposalService | None]:
+    """Bring every sample to reviewed, timed from the annotator's start (with `model`: the proposer's too)."""
+    start = time.perf_counter()
+    service = (
+        ProposalService(model, path, Store(path).ids, top) if model else None
+    )  # cold cache: computes all
     app = Annotator(Session(path), port=0, autosave=None, proposer=service)
+    result = Result(Counter(), 0.0)
     try:
         page, view = open_view(app, browser)
         page.locator(".mantine-Notification-closeButton").first.click()  # the software-WebGL notice
         page.mouse.click(5, 5)
-        count, helped = Counter(), 0
-        model = app.session.model
-        start = time.perf_counter()
-        for i in range(len(model)):
+        labels = app.session.model
+        for i in range(len(labels)):
             assert app.wait_for(lambda i=i: view.index == i, 15)
-            if service is not None and accept_proposal(page, app, service, truth, i, count):
-                helped += 1
+            if service is not None:
+                waiting = time.perf_counter()
+                assert app.wait_for(lambda i=i: service.get(i) is not None, 600), f"sample {i}: no proposals"
+                result.waited += time.perf_counter() - waiting
+            if service is not None and accept_proposal(page, app, service, truth, i, result.count):
+                result.helped += 1
             else:
-                draw_by_hand(page, view, app, truth, i, count)
+                draw_by_hand(page, view, app, truth, i, result.count)
             page.keyboard.press("r")
-            count()
-            assert app.wait_for(lambda i=i: model.state(i).reviewed, 15)
+            result.count()
+            assert app.wait_for(lambda i=i: labels.state(i).reviewed, 15)
         page.keyboard.press("Control+Enter")
-        count()
+        result.count()
         assert app.session.wait_saved(1, 60)
-        seconds = time.perf_counter() - start
+        result.seconds = time.perf_counter() - start
         page.close()
     finally:
         app.close(save=False)
-    return count, seconds, helped
+    return result, service
 
 
 def check(path: Path, truth: Truth) -> None:
@@ -154,35 +182,65 @@ def run(argv: list[str]) -> Path:
     return Path(argv[argv.index("-o") + 1]) if "-o" in argv else Path()
 
 
-def accuracy(model: Path, data: Path, out: Path) -> str:
-    """grasp-eval predict and score (top-1) on the test part of SPLIT."""
-    grasp_eval = [sys.executable, "-m", "evaluate"]
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """The 95% Wilson interval of a proportion k / n."""
+    if n == 0:
+        return 0.0, 1.0
+    p, d = k / n, 1 + z * z / n
+    centre, half = (p + z * z / (2 * n)) / d, z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def accuracy(model: Path, data: Path, out: Path, part: str) -> str:
+    """Top-1 rectangle accuracy of grasp-eval predict on `part` (k/n, percent, 95% interval)."""
     pred = out / f"{model.name}.h5"
-    run([*grasp_eval, "predict", "--model", str(model), "--data", str(data), "--split", f"{SPLIT}/test",
+    run([sys.executable, "-m", "evaluate", "predict", "--model", str(model), "--data", str(data), "--split", part,
          "--quiet", "-o", str(pred)])  # fmt: skip
-    score = subprocess.run([*grasp_eval, "score", str(pred), "--data", str(data)], check=True,
-                           capture_output=True, text=True).stdout  # fmt: skip
-    return next(line for line in score.splitlines() if line.strip().startswith("all"))
+    found = read_predictions(pred)
+    ids, rows = found.sample_id, [found.grasps(k)[0][:1] for k in range(len(found))]
+    with GraspFile(data) as f:
+        truth, index = read_truth(f), [f.index_of(sid) for sid in ids]
+    hits = sum(bool(len(r)) and is_correct(truth, i, r[0]) for i, r in zip(index, rows, strict=True))
+    low, high = wilson(hits, len(ids))
+    return f"{hits}/{len(ids)} ({100 * hits / max(len(ids), 1):.1f}%, 95% interval {100 * low:.0f}-{100 * high:.0f}%)"
 
 
-def finetune(labelled: Path, truth_file: Path, bundle: Path, steps: int, out: Path) -> None:
-    """The cascade fine-tuned from the bundle on SPLIT's train part of the assisted labels; both scored on its test."""
-    split = [sys.executable, "-m", "graspdata", "split", "--kind", "image", "--fractions", "0.67,0.33",
-             "--name", SPLIT]  # fmt: skip
-    for path in (labelled, truth_file):
-        run([*split[:4], str(path), *split[4:]])
+def with_qnet(tuned: Path, bundle: Path, out: Path) -> Path:
+    """The fine-tuned bundle with the original bundle's Q-Net (weights and index entry)."""
+    shutil.copytree(tuned, out, dirs_exist_ok=True)
+    index = json.loads((out / "bundle.json").read_text())
+    original = json.loads((bundle / "bundle.json").read_text())["networks"]["qnet"]
+    index["networks"]["qnet"] = original
+    shutil.copy(bundle / original["weights"], out / original["weights"])
+    (out / "bundle.json").write_text(json.dumps(index, indent=1))
+    return out
+
+
+def finetune(labelled: Path, truth_file: Path, bundle: Path, steps: int, holdout: str, out: Path) -> None:
+    """Fine-tune from the bundle on the reviewed samples outside `holdout`; score on the held-out objects."""
+    split, part = holdout.split("/")
+    with GraspFile(labelled) as f:
+        held = f.splits()[split][part]
+    with h5py.File(labelled, "r+") as h5:  # as if only the other objects' samples were reviewed
+        reviewed = h5["annotations/reviewed"][:]
+        reviewed[held] = False
+        h5["annotations/reviewed"][:] = reviewed
+    run([sys.executable, "-m", "graspdata", "split", str(labelled), "--reviewed"])
     short = [f"steps={steps}", f"val_every={steps}", f"checkpoint_every={steps}", "val_limit=200", "workers=0",
              "threads=1", f"init={bundle}"]  # fmt: skip
     runs = {}
     for net in ("detector", "ynet", "qnet"):
         runs[net] = out / "runs" / net
         run([sys.executable, "-m", "train", net, "--preset", "demo-cpu", "--data", str(labelled), "--split",
-             SPLIT, "--out", str(runs[net]), "--set", *short])  # fmt: skip
+             "reviewed", "--out", str(runs[net]), "--set", *short])  # fmt: skip
     tuned = run([sys.executable, "-m", "train", "bundle", *(f"--{n}={r}" for n, r in runs.items()),
                  "-o", str(out / "finetuned")])  # fmt: skip
-    print(f"\nrectangle accuracy (top-1) on {SPLIT}/test of {truth_file.name}, against its own labels:")
-    print(f"  {'bundle ' + bundle.name:<28} {accuracy(bundle, truth_file, out)}")
-    print(f"  {'fine-tuned':<28} {accuracy(tuned, truth_file, out)}")
+    mixed = with_qnet(tuned, bundle, out / "finetuned-bundle-qnet")
+    print(f"\nrectangle accuracy (top-1) on {holdout} of {truth_file.name} ({len(held)} samples of objects "
+          f"not trained on), against its own labels:")  # fmt: skip
+    for name, path in {f"bundle {bundle.name}": bundle, "fine-tuned (all three)": tuned,
+                       "fine-tuned detector+Y-Net, bundle Q-Net": mixed}.items():  # fmt: skip
+        print(f"  {name:<42} {accuracy(path, truth_file, out, holdout)}")
 
 
 def main(args: argparse.Namespace) -> None:
@@ -192,37 +250,36 @@ def main(args: argparse.Namespace) -> None:
         truth, n = read_truth(f), len(f)
     scratch = unlabelled_copy(args.data, out / "scratch.h5")
     assisted = unlabelled_copy(args.data, out / "assisted.h5")
-    start = time.perf_counter()
-    with GraspFile(assisted) as f:
-        ids = f.ids
-    service = ProposalService(args.model, assisted, ids, args.top)
-    for i in range(n):
-        service.want(i)
-    while service.pending() or any(service.get(i) is None for i in range(n)):
-        time.sleep(0.2)
-    print(f"proposals of {n} samples computed in the background in {time.perf_counter() - start:.1f} s")
+    cache_path(assisted).unlink(missing_ok=True)  # a cold cache: the session pays for every proposal
+    plan = {"from scratch": (scratch, None), "with proposals": (assisted, args.model)}
+    order = list(plan) if args.order == "scratch-first" else list(plan)[::-1]
+    results: dict[str, Result] = {}
     with sync_playwright() as playwright:
         browser = playwright.chromium.launch(executable_path=shutil.which("chromium"), args=CHROMIUM_ARGS)
-        a_scratch, s_scratch, _ = session(browser, scratch, truth, None)
-        a_model, s_model, helped = session(browser, assisted, truth, service)
+        model_id = ""
+        for name in order:
+            path, model = plan[name]
+            results[name], service = session(browser, path, truth, model, args.top)
+            model_id = service.model if service is not None else model_id
         browser.close()
     for path in (scratch, assisted):
         check(path, truth)
-    print(f"{n} samples of {args.data.name}, model {args.model} ({service.model[:12]})")
-    for name, (c, seconds) in {
-        "from scratch": (a_scratch, s_scratch),
-        "with proposals": (a_model, s_model),
-    }.items():
-        print(
-            f"{name + ':':<16} {c.actions:4d} actions ({c.drags} drags, {c.others} keys and clicks)  {seconds:6.1f} s"
-        )
-    print(f"{helped} of {n} samples took a proposal")
-    print(f"ratio (with / from scratch): actions {a_model.actions / a_scratch.actions:.2f}, "
-          f"drags {a_model.drags / a_scratch.drags:.2f}, seconds {s_model / s_scratch:.2f}")  # fmt: skip
+    a, m = results["from scratch"], results["with proposals"]
+    print(f"{n} samples of {args.data.name}, model {args.model} ({model_id[:12]}); order: {', '.join(order)}")
+    for name, r in results.items():
+        print(f"{name + ':':<16} {r.count.actions:4d} actions ({r.count.drags} drags, {r.count.others} keys and "
+              f"clicks)  {r.seconds:6.1f} s from the annotator's start")  # fmt: skip
+    print(
+        f"with proposals: {m.waited:.1f} s of it waiting for proposals (cold cache, proposer started with it)"
+    )
+    print(f"{m.helped} of {n} samples took a proposal")
+    print(f"ratio (with / from scratch): actions {m.count.actions / a.count.actions:.2f}, "
+          f"drags {m.count.drags / a.count.drags:.2f}, seconds {m.seconds / a.seconds:.2f}")  # fmt: skip
     print(subprocess.run([sys.executable, "-m", "graspdata", "info", str(assisted)], capture_output=True,
                          text=True).stdout.splitlines()[-1])  # fmt: skip
     if args.finetune_steps:
-        finetune(assisted, shutil.copy(args.data, out / "truth.h5"), args.model, args.finetune_steps, out)
+        truth_file = shutil.copy(args.data, out / "truth.h5")
+        finetune(assisted, Path(truth_file), args.model, args.finetune_steps, args.holdout, out)
 
 
 def parse(argv: list[str] | None = None) -> argparse.Namespace:
@@ -232,6 +289,11 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--top", type=int, default=5, help="proposals per sample")
     parser.add_argument(
         "--finetune-steps", type=int, default=0, help="fine-tune each network this many steps (0: no)"
+    )
+    parser.add_argument("--order", choices=("scratch-first", "assisted-first"), default="scratch-first",
+                        help="which session runs first (the second finds Chromium warm)")  # fmt: skip
+    parser.add_argument(
+        "--holdout", default=HOLDOUT, help=f"split/part of unseen objects (default {HOLDOUT})"
     )
     parser.add_argument("--out", type=Path, default=Path("/tmp/label-loop"), help="working folder")
     return parser.parse_args(argv)
