@@ -112,9 +112,10 @@ def start_proposer(args: argparse.Namespace, session: Session) -> ProposalServic
         raise GraspDataError(f"--top must be at least 1, not {args.top}")
     if not args.model.is_dir():
         raise GraspDataError("no such bundle directory (make one with grasp-train bundle)", args.model)
-    cache = not (args.no_proposal_cache or session.readonly)
+    store = session.store
     try:
-        return ProposalService(args.model, session.store.path, session.model.ids, args.top, cache)
+        return ProposalService(args.model, store.path, session.model.ids, args.top, not args.no_proposal_cache,
+                               digest=store.digest, readonly=session.readonly)  # fmt: skip
     except GraspDataError:
         session.close(save=False)
         raise

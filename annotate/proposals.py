@@ -39,6 +39,8 @@ class Proposals:
     grasps: tuple[Proposal, ...]
     objects: int | None = None  # detected objects (None: the method has no detector)
     candidates: tuple = ()  # per object: its best raw candidates (score, u, v, theta, opening)
+    key: str = ""  # what made them: model, --top, options, producer, image size (evaluate.propose.cache_key)
+    content: str = ""  # the sample's content digest they were made on (graspdata.digest)
 
     @classmethod
     def from_record(cls, record: dict[str, Any]) -> Proposals:
@@ -53,7 +55,8 @@ class Proposals:
             candidates = tuple(
                 tuple(tuple(float(v) for v in c) for c in per) for per in record.get("candidates") or ()
             )
-            return cls(str(record["id"]), str(record["model"]), grasps, record.get("objects"), candidates)
+            return cls(str(record["id"]), str(record["model"]), grasps, record.get("objects"), candidates,
+                       str(record.get("key", "")), str(record.get("content", "")))  # fmt: skip
         except (KeyError, TypeError, ValueError, IndexError) as exc:
             raise ValueError(f"malformed proposal record ({type(exc).__name__}: {exc})") from None
 
@@ -67,6 +70,8 @@ class Proposals:
             "clear": [p.clear for p in self.grasps],
             "objects": self.objects,
             "candidates": [list(map(list, per)) for per in self.candidates],
+            "key": self.key,
+            "content": self.content,
         }
 
 

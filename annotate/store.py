@@ -20,6 +20,7 @@ import numpy as np
 
 from annotate.model import Grasp, LogEntry, SampleState, Snapshot, Summary, params_of
 from graspdata.atomic import fsync
+from graspdata.digest import sample_digest
 from graspdata.errors import FormatError, GraspDataError
 from graspdata.format import GRASP_FIELDS, STR, GraspFile, temporary_path
 from graspdata.geometry import params_to_corners
@@ -147,6 +148,11 @@ class Store:
                 return -1
             value = int(self.file.h5["samples/instance_mask"][i, row, col])
         return value if value > 0 else -1
+
+    def digest(self, i: int) -> str:
+        """Sample i's content digest (graspdata.digest): what cached proposals must have been made on."""
+        with self._lock:
+            return sample_digest(self.file.h5, i)
 
     def log(self) -> list[LogEntry]:
         """The edit log stored in the file."""

@@ -49,6 +49,8 @@ class ProposalPanel:
 
     def _status(self, found, shown: list[Proposal]) -> str:
         model = f"model `{self.service.model[:12]}`"
+        if found is None and (why := self.service.error(self.view.index)):
+            return f"{model}: no proposals: {why}"
         if found is None:
             return f"{model}: computing ... ({self.service.pending()} samples to go)"
         if not found.grasps:

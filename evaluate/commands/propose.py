@@ -40,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
             data,
             sys.stdin,
             sys.stdout,
-            header(model_id, str(args.model), data, args.top),
+            header(model_id, str(args.model), data, args.top, predictor.options),
             args.top,
         )
     return 0

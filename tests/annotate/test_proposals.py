@@ -5,6 +5,9 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
+import time
 
 import h5py
 import numpy as np
@@ -13,19 +16,24 @@ import pytest
 from annotate.model import Create, Delete, Duplicate, EditError, FromProposal, Grasp, Move
 from annotate.panels.browse import by_uncertainty
 from annotate.proposals import MAX_UNCERTAINTY, Proposals, uncertainty
-from annotate.proposer import ProposalCache, cache_path
+from annotate.proposer import ProposalCache, ProposalService, cache_path
 from annotate.session import Session
 from annotate.store import Store
+from graspdata.errors import GraspDataError
 from graspdata.info import file_info, format_info
 from graspdata.provenance import handled, label_origins
 
 MODEL = "ab" * 32
+KEY = "12" * 32
 
 
-def record(i: int, scores, clear=None, candidates=None, model: str = MODEL) -> dict:
+def record(
+    i: int, scores, clear=None, candidates=None, model: str = MODEL, key: str = KEY, content=""
+) -> dict:
     grasps = [[40.0 + 5 * k, 30.0, 0.5, 20.0, 8.0, s] for k, s in enumerate(scores)]
     return {"sample": i, "id": f"test/{i:03d}", "model": model, "grasps": grasps,
-            "clear": clear or [True] * len(scores), "objects": 1, "candidates": candidates or []}  # fmt: skip
+            "clear": clear or [True] * len(scores), "objects": 1, "candidates": candidates or [], "key": key,
+            "content": content}  # fmt: skip
 
 
 def test_uncertainty_terms():
@@ -62,18 +70,18 @@ def test_cache_file_keeps_proposals_per_model_and_sample_id(tmp_path):
     path = cache_path(tmp_path / "set.h5")
     assert path.name == "set.h5.proposals.jsonl"
     ids = ["test/000", "test/001", "test/002"]
-    cache = ProposalCache(MODEL, ids, path)
+    cache = ProposalCache(KEY, ids, path)
     cache.put(1, Proposals.from_record(record(1, [0.7, 0.6])))
-    cache.put(2, Proposals.from_record(record(2, [0.4], model=MODEL)))
+    cache.put(2, Proposals.from_record(record(2, [0.4])))
     with path.open("a") as f:
-        f.write(json.dumps(record(0, [0.9], model="cd" * 32)) + "\n")  # another model's
+        f.write(json.dumps(record(0, [0.9], key="cd" * 32)) + "\n")  # another model's or options'
         f.write('{"sample": 0, "id": "test/000", "mod')  # a torn last line
-    again = ProposalCache(MODEL, ["test/002", "test/001", "test/000"], path)  # the samples reordered
+    again = ProposalCache(KEY, ["test/002", "test/001", "test/000"], path)  # the samples reordered
     assert again.get(0).grasps[0].score == pytest.approx(0.4)  # found by sample id, not index
     assert again.get(1).grasps[0].score == pytest.approx(0.7)
     assert 2 not in again  # only another model's proposals, and a torn line
     assert set(again.uncertainties()) == {0, 1}
-    memory = ProposalCache(MODEL, ids, None)
+    memory = ProposalCache(KEY, ids, None)
     memory.put(0, Proposals.from_record(record(0, [0.5])))
     assert memory.get(0) is not None and not (tmp_path / "none").exists()
 
@@ -213,3 +221,106 @@ def test_the_reviewed_samples_become_a_split_for_training(grasp_file, capsys):
     session.close()
     assert main(["split", str(grasp_file), "--reviewed"]) == 2
     assert "no sample is reviewed" in capsys.readouterr().err
+
+
+def test_cached_proposals_of_a_reconverted_file_are_stale(make_file, tmp_path):
+    path = make_file(tmp_path / "set.h5")
+    store = Store(path)
+    ids, made_on = store.ids, [store.digest(i) for i in range(len(store))]
+    store.close()
+    cache = ProposalCache(KEY, ids, cache_path(path))
+    for i in range(2):
+        cache.put(i, Proposals.from_record(record(i, [0.8], content=made_on[i]) | {"id": ids[i]}))
+    store = Store(path)
+    assert ProposalCache(KEY, ids, cache_path(path), store.digest).get(0) is not None  # the same file
+    store.close()
+    make_file(path, size=(40, 56))  # converted again: the same ids, another size and content
+    store = Store(path)
+    assert store.ids == ids and store.digest(0) != made_on[0]
+    again = ProposalCache(KEY, ids, cache_path(path), store.digest)
+    assert again.get(0) is None and 1 not in again and again.uncertainties() == {}
+    store.close()
+
+
+def test_readonly_reads_the_cache_and_never_appends(tmp_path):
+    path = cache_path(tmp_path / "set.h5")
+    ProposalCache(KEY, ["test/000", "test/001"], path).put(0, Proposals.from_record(record(0, [0.8])))
+    before = path.read_bytes()
+    readonly = ProposalCache(KEY, ["test/000", "test/001"], path, append=False)
+    assert readonly.get(0) is not None
+    readonly.put(1, Proposals.from_record(record(1, [0.5])))
+    assert readonly.get(1) is not None and path.read_bytes() == before
+
+
+def fake_proposer(body: str) -> list[str]:
+    """A proposer process: its header, then `body` (Python, reading requests from stdin)."""
+    head = json.dumps({"model": MODEL, "key": KEY})
+    return [sys.executable, "-c", f"import json, sys\nprint({head!r}, flush=True)\n{body}"]
+
+
+def service(grasp_file, body: str) -> ProposalService:
+    ids = Store(grasp_file).ids
+    return ProposalService(grasp_file, grasp_file, ids, cache=False, command=fake_proposer(body))
+
+
+def test_a_dead_proposer_is_reported_not_computing_forever(grasp_file):
+    body = "sys.stdin.readline()\nprint('Traceback ...', file=sys.stderr)\nprint('RuntimeError: boom', file=sys.stderr)\nsys.exit(3)"
+    proposer = service(grasp_file, body)
+    told: list[int] = []
+    proposer.on_ready(told.append)
+    proposer.want(0)
+    deadline = time.monotonic() + 20
+    while proposer.stopped is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert proposer.stopped == "proposer stopped: exit 3, RuntimeError: boom"
+    assert proposer.error(0) == proposer.stopped and proposer.pending() == 0 and 0 in told
+    proposer.close()
+
+
+def test_errors_and_replies_for_another_sample_are_recorded_and_dropped(grasp_file):
+    ids = Store(grasp_file).ids
+    good = record(2, [0.8]) | {"id": ids[2]}
+    body = (
+        "for line in sys.stdin:\n"
+        "    i = int(line)\n"
+        f"    ids = {ids!r}\n"
+        "    reply = {'sample': i, 'id': ids[i], 'error': 'ValueError: no depth'} if i == 0 else "
+        f"{{'sample': 0, 'id': ids[0]}} if i == 1 else {good!r}\n"
+        "    print(json.dumps(reply), flush=True)"
+    )
+    proposer = service(grasp_file, body)
+    for i in (2, 1, 0):
+        proposer.want(i)
+    deadline = time.monotonic() + 20
+    while len(proposer.errors) < 2 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert proposer.errors[0] == "ValueError: no depth"
+    assert "a reply for sample 0" in proposer.errors[1] and proposer.get(1) is None
+    assert proposer.get(2) is not None and proposer.error(2) is None
+    proposer.close()
+
+
+def test_a_proposer_that_fails_to_start_is_one_line_with_its_last_stderr_line(grasp_file):
+    command = [
+        sys.executable,
+        "-c",
+        "import sys; print('loading', file=sys.stderr); sys.exit('fatal: no GPU')",
+    ]
+    with pytest.raises(GraspDataError) as error:
+        ProposalService(grasp_file, grasp_file, Store(grasp_file).ids, cache=False, command=command)
+    assert "the proposer did not start (fatal: no GPU)" in str(error.value)
+    assert len(str(error.value).splitlines()) == 1
+
+
+def test_a_failure_after_the_start_kills_the_proposer(grasp_file, monkeypatch):
+    started: list[subprocess.Popen] = []
+    real = subprocess.Popen
+    monkeypatch.setattr(subprocess, "Popen", lambda *a, **k: started.append(real(*a, **k)) or started[-1])
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("cache unreadable")
+
+    monkeypatch.setattr("annotate.proposer.ProposalCache", broken)
+    with pytest.raises(GraspDataError, match="RuntimeError: cache unreadable"):
+        service(grasp_file, "sys.stdin.read()")
+    assert started[0].poll() is not None  # killed and reaped

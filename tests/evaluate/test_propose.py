@@ -8,6 +8,8 @@ import math
 import shutil
 
 from evaluate.cli import main
+from evaluate.propose import cache_key, header, serve
+from graspdata.format import GraspFile
 from train.bundle import Bundle
 
 
@@ -62,3 +64,34 @@ def test_a_missing_bundle_is_one_line(monkeypatch, capsys, tmp_path, tiny):
     assert main(["propose", "--model", str(tmp_path), "--data", str(tiny.data)]) == 2
     err = capsys.readouterr().err
     assert "not a model bundle" in err and len(err.strip().splitlines()) == 1
+
+
+def test_the_key_names_everything_that_changes_the_proposals(monkeypatch, capsys, tiny, one_thread):
+    first, record = run_propose(monkeypatch, capsys, tiny, "1\n", "--detector", "oracle")
+    assert record["key"] == first["key"] and len(record["content"]) == 16
+    assert first["options"]["detector"] == "oracle" and first["image_size"] and first["producer"]
+    keys = {cache_key(first["model"], 3, first["options"], (64, 64))}
+    keys |= {cache_key(first["model"], 4, first["options"], (64, 64))}
+    keys |= {cache_key(first["model"], 3, {**first["options"], "detector": "model"}, (64, 64))}
+    keys |= {cache_key(first["model"], 3, first["options"], (32, 64)), cache_key("cd" * 32, 3, {}, (64, 64))}
+    assert len(keys) == 5
+
+
+def test_one_sample_failing_is_its_answer_and_the_next_is_served(tiny):
+    calls = []
+
+    class Flaky:
+        def __call__(self, arrays, top):
+            calls.append(top)
+            if len(calls) == 1:
+                raise RuntimeError("CUDA out of memory\nmore")
+            return []
+
+    out = io.StringIO()
+    with GraspFile(tiny.data) as data:
+        first = header("ab" * 32, "bundle", data, 3, {})
+        assert serve(Flaky(), data, ["4\n", "5\n"], out, first, 3) == 2
+        ids = data.ids
+    _, failed, served = (json.loads(line) for line in out.getvalue().splitlines())
+    assert failed == {"sample": 4, "id": ids[4], "error": "RuntimeError: CUDA out of memory"}
+    assert served["sample"] == 5 and served["grasps"] == [] and served["key"] == first["key"]
