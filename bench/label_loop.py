@@ -13,8 +13,8 @@ FILE.h5.proposals.jsonl), so its seconds include the model's loading and every w
 apart too). With --finetune-steps the loop goes on: the samples of the --holdout part (an object-wise fold:
 objects the fine-tuning never sees) are unmarked, `graspdata split --reviewed` makes the rest the training
 part, the three networks are fine-tuned from the bundle (demo-cpu preset, `init`, that many steps each), and
-the bundle, the fine-tuned cascade and the fine-tuned detector and Y-Net with the bundle's Q-Net are scored by
-grasp-eval on the held-out objects against DATA's own labels.
+the bundle, the fine-tuned cascade and the bundle with one fine-tuned network each are scored by grasp-eval
+on the held-out objects against DATA's own labels.
 """
 
 from __future__ import annotations
@@ -205,13 +205,14 @@ def accuracy(model: Path, data: Path, out: Path, part: str) -> str:
     return f"{hits}/{len(ids)} ({100 * hits / max(len(ids), 1):.1f}%, 95% interval {100 * low:.0f}-{100 * high:.0f}%)"
 
 
-def with_qnet(tuned: Path, bundle: Path, out: Path) -> Path:
-    """The fine-tuned bundle with the original bundle's Q-Net (weights and index entry)."""
-    shutil.copytree(tuned, out, dirs_exist_ok=True)
+def swapped(base: Path, donor: Path, nets: tuple[str, ...], out: Path) -> Path:
+    """Bundle `base` with the networks `nets` (weights and index entries) of bundle `donor`."""
+    shutil.copytree(base, out, dirs_exist_ok=True)
     index = json.loads((out / "bundle.json").read_text())
-    original = json.loads((bundle / "bundle.json").read_text())["networks"]["qnet"]
-    index["networks"]["qnet"] = original
-    shutil.copy(bundle / original["weights"], out / original["weights"])
+    given = json.loads((donor / "bundle.json").read_text())["networks"]
+    for net in nets:
+        index["networks"][net] = given[net]
+        shutil.copy(donor / given[net]["weights"], out / given[net]["weights"])
     (out / "bundle.json").write_text(json.dumps(index, indent=1))
     return out
 
@@ -235,12 +236,15 @@ def finetune(labelled: Path, truth_file: Path, bundle: Path, steps: int, holdout
              "reviewed", "--out", str(runs[net]), "--set", *short])  # fmt: skip
     tuned = run([sys.executable, "-m", "train", "bundle", *(f"--{n}={r}" for n, r in runs.items()),
                  "-o", str(out / "finetuned")])  # fmt: skip
-    mixed = with_qnet(tuned, bundle, out / "finetuned-bundle-qnet")
+    variants = {f"bundle {bundle.name}": bundle, "fine-tuned (all three)": tuned}
+    for net in ("detector", "ynet", "qnet"):  # which fine-tuned network changes the result
+        variants[f"bundle, fine-tuned {net} only"] = swapped(
+            bundle, tuned, (net,), out / f"bundle-tuned-{net}"
+        )
     print(f"\nrectangle accuracy (top-1) on {holdout} of {truth_file.name} ({len(held)} samples of objects "
           f"not trained on), against its own labels:")  # fmt: skip
-    for name, path in {f"bundle {bundle.name}": bundle, "fine-tuned (all three)": tuned,
-                       "fine-tuned detector+Y-Net, bundle Q-Net": mixed}.items():  # fmt: skip
-        print(f"  {name:<42} {accuracy(path, truth_file, out, holdout)}")
+    for name, path in variants.items():
+        print(f"  {name:<36} {accuracy(path, truth_file, out, holdout)}")
 
 
 def main(args: argparse.Namespace) -> None:
