@@ -20,6 +20,7 @@ import numpy as np
 
 from annotate.model import Grasp, LogEntry, SampleState, Snapshot, Summary, params_of
 from graspdata.atomic import fsync
+from graspdata.digest import sample_digest
 from graspdata.errors import FormatError, GraspDataError
 from graspdata.format import GRASP_FIELDS, STR, GraspFile, temporary_path
 from graspdata.geometry import params_to_corners
@@ -140,11 +141,18 @@ class Store:
         """The object under pixel (u, v) of sample i in /samples/instance_mask; -1 for none or no masks."""
         h, w = self.size
         row, col = round(v), round(u)
-        if "instance_mask" not in self.file.h5["samples"] or not (0 <= row < h and 0 <= col < w):
+        if not (0 <= row < h and 0 <= col < w):
             return -1
-        with self._lock:
+        with self._lock:  # the saver reopens the file: every read of it under the lock
+            if "instance_mask" not in self.file.h5["samples"]:
+                return -1
             value = int(self.file.h5["samples/instance_mask"][i, row, col])
         return value if value > 0 else -1
+
+    def digest(self, i: int) -> str:
+        """Sample i's content digest (graspdata.digest): what cached proposals must have been made on."""
+        with self._lock:
+            return sample_digest(self.file.h5, i)
 
     def log(self) -> list[LogEntry]:
         """The edit log stored in the file."""

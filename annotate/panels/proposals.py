@@ -35,7 +35,7 @@ class ProposalPanel:
         if found is None:
             return []
         actions = [*view.store.actions(view.index), *view.model.unsaved_actions(view.index)]
-        done = handled(actions)
+        done = handled(actions, len(view.model.state(view.index).grasps))
         return [p for p in found.grasps if (found.model, p.rank) not in done]
 
     def sync(self, state: SampleState) -> list[Proposal]:
@@ -49,6 +49,8 @@ class ProposalPanel:
 
     def _status(self, found, shown: list[Proposal]) -> str:
         model = f"model `{self.service.model[:12]}`"
+        if found is None and (why := self.service.error(self.view.index)):
+            return f"{model}: no proposals: {why}"
         if found is None:
             return f"{model}: computing ... ({self.service.pending()} samples to go)"
         if not found.grasps:
