@@ -50,6 +50,8 @@ ynet:
   checkpoint_every: 100
   val_limit: 1500
   workers: 1
+  # channels-last: a training step 1.4-1.6x faster on an AVX2-only CPU (Q-Net 1.3-1.6x, GR-ConvNet 1.3x)
+  channels_last: true
 qnet:
   # 128 px crops: large objects (Jacquard's ladder) carry grasps a few percent of their length wide.
   crop_size: 128
@@ -61,6 +63,7 @@ qnet:
   val_every: 75
   checkpoint_every: 75
   workers: 1
+  channels_last: true
 ggcnn2:
   input: depth
   crop_size: 224
@@ -72,6 +75,7 @@ ggcnn2:
   val_every: 100
   checkpoint_every: 100
   workers: 1
+  channels_last: true
 grconvnet:
   input: rgbd
   crop_size: 224
@@ -85,3 +89,4 @@ grconvnet:
   checkpoint_every: 50
   val_limit: 20
   workers: 1
+  channels_last: true
