@@ -1,7 +1,8 @@
 """The model-assisted labelling loop, measured in one scripted Chromium session (docs/annotate.md).
 
     python bench/label_loop.py --data data/jacquard-dev.h5 --model BUNDLE [--finetune-steps 30]
-        [--order scratch-first|assisted-first] [--holdout object-4fold-seed0/fold0] [--out DIR]
+        [--preset demo-cpu|real-cpu] [--order scratch-first|assisted-first] [--holdout object-4fold-seed0/fold0]
+        [--out DIR]
 
 Every sample of a copy of DATA, its labels removed, is brought to reviewed with one correct positive (the
 rectangle metric against DATA's labels) twice in the same browser, in the order --order says: from scratch (a
@@ -12,7 +13,7 @@ timed from the annotator's start; the assisted one starts the proposer then, on 
 FILE.h5.proposals.jsonl), so its seconds include the model's loading and every wait for a proposal (printed
 apart too). With --finetune-steps the loop goes on: the samples of the --holdout part (an object-wise fold:
 objects the fine-tuning never sees) are unmarked, `graspdata split --reviewed` makes the rest the training
-part, the three networks are fine-tuned from the bundle (demo-cpu preset, `init`, that many steps each), and
+part, the three networks are fine-tuned from the bundle (--preset, `init`, that many steps each), and
 the bundle, the fine-tuned cascade and the bundle with one fine-tuned network each are scored by grasp-eval
 on the held-out objects against DATA's own labels.
 """
@@ -217,7 +218,15 @@ def swapped(base: Path, donor: Path, nets: tuple[str, ...], out: Path) -> Path:
     return out
 
 
-def finetune(labelled: Path, truth_file: Path, bundle: Path, steps: int, holdout: str, out: Path) -> None:
+def finetune(
+    labelled: Path,
+    truth_file: Path,
+    bundle: Path,
+    steps: int,
+    holdout: str,
+    out: Path,
+    preset: str = "demo-cpu",
+) -> None:
     """Fine-tune from the bundle on the reviewed samples outside `holdout`; score on the held-out objects."""
     split, part = holdout.split("/")
     with GraspFile(labelled) as f:
@@ -232,7 +241,7 @@ def finetune(labelled: Path, truth_file: Path, bundle: Path, steps: int, holdout
     runs = {}
     for net in ("detector", "ynet", "qnet"):
         runs[net] = out / "runs" / net
-        run([sys.executable, "-m", "train", net, "--preset", "demo-cpu", "--data", str(labelled), "--split",
+        run([sys.executable, "-m", "train", net, "--preset", preset, "--data", str(labelled), "--split",
              "reviewed", "--out", str(runs[net]), "--set", *short])  # fmt: skip
     tuned = run([sys.executable, "-m", "train", "bundle", *(f"--{n}={r}" for n, r in runs.items()),
                  "-o", str(out / "finetuned")])  # fmt: skip
@@ -283,7 +292,7 @@ def main(args: argparse.Namespace) -> None:
                          text=True).stdout.splitlines()[-1])  # fmt: skip
     if args.finetune_steps:
         truth_file = shutil.copy(args.data, out / "truth.h5")
-        finetune(assisted, Path(truth_file), args.model, args.finetune_steps, args.holdout, out)
+        finetune(assisted, Path(truth_file), args.model, args.finetune_steps, args.holdout, out, args.preset)
 
 
 def parse(argv: list[str] | None = None) -> argparse.Namespace:
@@ -294,6 +303,7 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument(
         "--finetune-steps", type=int, default=0, help="fine-tune each network this many steps (0: no)"
     )
+    parser.add_argument("--preset", default="demo-cpu", help="the fine-tuning's preset (default demo-cpu)")
     parser.add_argument("--order", choices=("scratch-first", "assisted-first"), default="scratch-first",
                         help="which session runs first (the second finds Chromium warm)")  # fmt: skip
     parser.add_argument(
