@@ -226,6 +226,7 @@ def finetune(
     holdout: str,
     out: Path,
     preset: str = "demo-cpu",
+    sets: tuple[str, ...] = (),
 ) -> None:
     """Fine-tune from the bundle on the reviewed samples outside `holdout`; score on the held-out objects."""
     split, part = holdout.split("/")
@@ -237,7 +238,7 @@ def finetune(
         h5["annotations/reviewed"][:] = reviewed
     run([sys.executable, "-m", "graspdata", "split", str(labelled), "--reviewed"])
     short = [f"steps={steps}", f"val_every={steps}", f"checkpoint_every={steps}", "val_limit=200", "workers=0",
-             "threads=1", f"init={bundle}"]  # fmt: skip
+             "threads=1", f"init={bundle}", *sets]  # fmt: skip
     runs = {}
     for net in ("detector", "ynet", "qnet"):
         runs[net] = out / "runs" / net
@@ -292,7 +293,8 @@ def main(args: argparse.Namespace) -> None:
                          text=True).stdout.splitlines()[-1])  # fmt: skip
     if args.finetune_steps:
         truth_file = shutil.copy(args.data, out / "truth.h5")
-        finetune(assisted, Path(truth_file), args.model, args.finetune_steps, args.holdout, out, args.preset)
+        finetune(assisted, Path(truth_file), args.model, args.finetune_steps, args.holdout, out, args.preset,
+                 tuple(args.set))  # fmt: skip
 
 
 def parse(argv: list[str] | None = None) -> argparse.Namespace:
@@ -304,6 +306,8 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
         "--finetune-steps", type=int, default=0, help="fine-tune each network this many steps (0: no)"
     )
     parser.add_argument("--preset", default="demo-cpu", help="the fine-tuning's preset (default demo-cpu)")
+    parser.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
+                        help="keys for every fine-tuning run, e.g. extra_data=[sim.h5] extra_share=0.5")  # fmt: skip
     parser.add_argument("--order", choices=("scratch-first", "assisted-first"), default="scratch-first",
                         help="which session runs first (the second finds Chromium warm)")  # fmt: skip
     parser.add_argument(
