@@ -218,7 +218,9 @@ class Cascade:
         if self.support is None or self.options.support_ring <= 0:
             return True
         m = mask.astype(np.uint8)
-        x, y, w, h = cv2.boundingRect(m)  # the ring lies within RING[1] of the mask's box: work on that window
+        x, y, w, h = cv2.boundingRect(
+            m
+        )  # the ring lies within RING[1] of the mask's box: work on that window
         window = np.s_[max(y - RING[1], 0) : y + h + RING[1], max(x - RING[1], 0) : x + w + RING[1]]
         m = m[window]
         ring = cv2.dilate(m, _square(RING[1])).astype(bool) & ~cv2.dilate(m, _square(RING[0])).astype(bool)
