@@ -132,11 +132,16 @@ def test_an_accepted_proposal_is_stored_as_the_rectangle_a_drag_draws(browser, s
     assert validate_file(path) == []
 
 
-def test_o_opens_the_label_for_editing_and_a_move_makes_it_edited(browser, serve, tiny, tmp_path):
+def _assisted(browser, serve, tiny, tmp_path):
+    """A copy of the tiny file served with the tiny bundle's proposer, and a browser's view of it."""
     path = shutil.copy(tiny.data, tmp_path / "set.h5")
     service = proposer(tiny, path)
     app = serve(path, proposer=service)
-    page, view = open_view(app, browser)
+    return (path, service, app, *open_view(app, browser))
+
+
+def test_o_opens_the_label_for_editing_and_a_move_makes_it_edited(browser, serve, tiny, tmp_path):
+    path, service, app, page, view = _assisted(browser, serve, tiny, tmp_path)
     model = app.session.model
     assert app.wait_for(lambda: service.get(0) is not None and view.proposals.current == 1, 60)
     page.mouse.click(*screen_of(page, view, 2, 2))
@@ -156,10 +161,7 @@ def test_o_opens_the_label_for_editing_and_a_move_makes_it_edited(browser, serve
 
 
 def test_click_a_proposal_mark_it_negative_and_browse_by_uncertainty(browser, serve, tiny, tmp_path):
-    path = shutil.copy(tiny.data, tmp_path / "set.h5")
-    service = proposer(tiny, path)
-    app = serve(path, proposer=service)
-    page, view = open_view(app, browser)
+    _, service, app, page, view = _assisted(browser, serve, tiny, tmp_path)
     model = app.session.model
     assert app.wait_for(lambda: service.pending() == 0 and all(service.get(i) for i in range(8)), 120)
     worst = max(range(8), key=lambda i: (service.cache.uncertainties()[i], -i))
