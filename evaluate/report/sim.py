@@ -18,7 +18,7 @@ METHODS = {
     "unchecked": "cascade, first candidate only (no finger check)",
     "random": "random grasp on the mask",
     "heuristic": "mask heuristic",
-    "heuristic-checked": "mask heuristic, 24 candidates + finger check (the cascade's treatment)",
+    "heuristic-checked": "mask heuristic on the true mask, 24 candidates + finger check (the cascade's treatment)",
     "oracle": "upper bound: best simulation-verified label",
 }
 REASONS = {
