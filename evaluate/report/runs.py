@@ -6,6 +6,7 @@ ablate     grasp-eval ablate run directory: ablate.json (and ablate.md, ablate.c
 speed      grasp-eval speed -o FILE.json: {device, threads, models, ...}
 sim        grasp-eval sim run directory (run.json, summary.json {results, scenes, run}), or the JSON that
            `grasp-eval sim --json` prints: {kind: {method: {successes, attempts, rate, ...}}}
+detection  grasp-eval detection -o FILE.json: {format: graspkit-detection-ap, model, data, split, kinds}
 crossval   grasp-eval crossval -o DIR: crossval.json {split, nets, data, compare, folds, methods}, and per fold
            fold{i}/runs/<net>, fold{i}/bundles/<method>, fold{i}/eval/<data stem>/<method>/
 A path that is none of these is a one-line error.
@@ -24,9 +25,10 @@ import yaml
 from evaluate.predictions import read_predictions
 from graspdata.errors import GraspDataError
 
-KINDS = ("training", "rect", "ablate", "speed", "sim", "crossval")
+KINDS = ("training", "rect", "ablate", "speed", "detection", "sim", "crossval")
 SIM_FORMAT = "graspkit-sim-eval"  # run.json's format (evaluate.sim.runner)
-KNOWN = "a training, rect, ablate, crossval or sim run directory, or a speed or sim JSON file"
+KNOWN = "a training, rect, ablate, crossval or sim run directory, or a speed, detection or sim JSON file"
+DETECTION_FORMAT = "graspkit-detection-ap"  # grasp-eval detection's JSON (evaluate.detection)
 
 
 @dataclass
@@ -77,6 +79,13 @@ class SpeedRun(Run):
     result: dict[str, Any] = field(default_factory=dict)
 
     kind = "speed"
+
+
+@dataclass
+class DetectionRun(Run):
+    result: dict[str, Any] = field(default_factory=dict)  # {model, data, split, kinds: {kind: {images, ...}}}
+
+    kind = "detection"
 
 
 @dataclass
@@ -225,6 +234,12 @@ def _json_file(path: Path) -> Run:
     data = _json(path)
     if isinstance(data, dict) and {"device", "threads", "models"} <= set(data) and data["models"]:
         return SpeedRun(path, result=data)
+    if (
+        isinstance(data, dict)
+        and data.get("format") == DETECTION_FORMAT
+        and isinstance(data.get("kinds"), dict)
+    ):
+        return DetectionRun(path, result=data)
     if isinstance(data, dict) and ("results" in data or is_sim_results(data)):
         return _sim(path, data, {})
     raise GraspDataError(f"not a run of a known kind (expected {KNOWN})", path)

@@ -8,7 +8,7 @@ from collections.abc import Sequence
 from datetime import datetime, timezone
 from pathlib import Path
 
-from evaluate.report import ablate, crossval, plot, rect, sim, speed, training
+from evaluate.report import ablate, crossval, detection, plot, rect, sim, speed, training
 from evaluate.report.options import Options
 from evaluate.report.runs import Run, load_runs
 from graspdata import __version__
@@ -16,12 +16,21 @@ from graspdata.atomic import temporary_path
 from graspdata.errors import GraspDataError
 
 REPORT = "report.md"
-ORDER = ("sim", "crossval", "rect", "ablate", "speed", "training")  # the headline's and the sections' order
+ORDER = (
+    "sim",
+    "crossval",
+    "rect",
+    "ablate",
+    "detection",
+    "speed",
+    "training",
+)  # the headline's and the sections' order
 MODULES = {
     "training": training,
     "rect": rect,
     "ablate": ablate,
     "speed": speed,
+    "detection": detection,
     "sim": sim,
     "crossval": crossval,
 }

@@ -1,0 +1,35 @@
+"""`grasp-eval detection --model BUNDLE --data FILE ... [--split NAME/PART] [-o FILE.json] [--json]`."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from evaluate.detection import detection_ap
+from evaluate.report.detection import table
+from graspdata.atomic import write_text
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser(
+        "detection", help="the detector's box and mask AP, in all and per scene kind (occluded apart)"
+    )
+    parser.add_argument("--model", type=Path, required=True, help="cascade bundle directory")
+    parser.add_argument("--data", type=Path, nargs="+", required=True, help="unified .h5 files with masks")
+    parser.add_argument(
+        "--split", default="", metavar="NAME/PART", help="the part to score (default: every sample)"
+    )
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument("--json", action="store_true", help="print the result as JSON")
+    parser.add_argument("-o", "--output", type=Path, help="also write the result as JSON to this file")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    result = detection_ap(args.model, args.data, split=args.split, device=args.device)
+    if args.output:
+        args.output.parent.mkdir(parents=True, exist_ok=True)
+        write_text(args.output, json.dumps(result, indent=2) + "\n")
+    print(json.dumps(result, indent=2) if args.json else "\n".join(table(result)))
+    return 0
