@@ -8,6 +8,7 @@ an image already seen costs a slice and no decoding. Not shared between threads.
 
 from __future__ import annotations
 
+import os
 from collections import OrderedDict
 from dataclasses import dataclass
 
@@ -15,8 +16,21 @@ import h5py
 import numpy as np
 
 from graspdata.chunks import decode_chunk, deflated
+from graspdata.errors import GraspDataError
 
-IMAGE_CACHE_BYTES = 64 << 20  # canvases kept per file and process (an image over the bound is still read)
+IMAGE_CACHE_BYTES = 256 << 20  # canvases kept per file and process (an image over the bound is still read)
+CACHE_ENV = "GRASPKIT_IMAGE_CACHE_MB"  # overrides IMAGE_CACHE_BYTES, in MiB (0: decode every read)
+
+
+def cache_budget() -> int:
+    """Bytes of canvases per file and process: $GRASPKIT_IMAGE_CACHE_MB MiB when set, else IMAGE_CACHE_BYTES."""
+    text = os.environ.get(CACHE_ENV, "").strip()
+    if not text:
+        return IMAGE_CACHE_BYTES
+    try:
+        return max(int(text), 0) << 20
+    except ValueError:
+        raise GraspDataError(f"{CACHE_ENV}={text!r}: expected a whole number of MiB") from None
 
 
 @dataclass
@@ -38,9 +52,9 @@ class _Images:
 class ImageCache:
     """Windows of the images of chunked (B, H, W[, C]) datasets, through an LRU of decoded canvases."""
 
-    def __init__(self, h5: h5py.File, budget: int = IMAGE_CACHE_BYTES):
+    def __init__(self, h5: h5py.File, budget: int | None = None):
         self.h5 = h5
-        self.budget = budget
+        self.budget = cache_budget() if budget is None else budget
         self._datasets: dict[str, _Images] = {}
         self._canvases: OrderedDict[tuple[str, int], _Canvas] = OrderedDict()
         self._bytes = 0

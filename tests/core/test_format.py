@@ -255,6 +255,24 @@ def test_row_cache_reads_across_blocks_and_stays_within_its_budget(tmp_path):
         assert cache._bytes <= cache.budget
 
 
+def test_image_cache_bound_comes_from_the_environment(tmp_path, monkeypatch):
+    from graspdata.imagecache import CACHE_ENV, IMAGE_CACHE_BYTES, ImageCache
+
+    path = make_file(tmp_path / "t.h5", n=3)
+    with h5py.File(path) as h5:
+        monkeypatch.delenv(CACHE_ENV, raising=False)
+        assert ImageCache(h5).budget == IMAGE_CACHE_BYTES
+        monkeypatch.setenv(CACHE_ENV, "0")
+        cache = ImageCache(h5)
+        window = (slice(10, 40), slice(20, 60))
+        first = cache.window("samples/depth_filled", 1, *window).copy()
+        assert cache.budget == 0 and np.array_equal(cache.window("samples/depth_filled", 1, *window), first)
+        assert np.array_equal(first, h5["samples/depth_filled"][1][window])
+        monkeypatch.setenv(CACHE_ENV, "lots")
+        with pytest.raises(GraspDataError, match=CACHE_ENV):
+            ImageCache(h5)
+
+
 def test_close_failure_removes_the_temporary_file(tmp_path, monkeypatch):
     out = tmp_path / "out.h5"
     w = GraspWriter(out, (96, 128), depth_kind="range")
