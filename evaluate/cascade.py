@@ -246,7 +246,9 @@ class Cascade:
         out = self.detector([x.to(self.device)])[0]
         if not len(out["scores"]):
             return []
-        soft = F.interpolate(out["masks"].float(), size=(h, w), mode="bilinear", align_corners=False)[:, 0]
+        soft = out["masks"].float()[:, 0]  # pasted at the detector's input size
+        if size != (h, w):
+            soft = F.interpolate(soft[:, None], size=(h, w), mode="bilinear", align_corners=False)[:, 0]
         masks = (soft >= self.det_conv.get("mask_threshold", 0.5)).cpu().numpy()
         return list(zip(masks, out["scores"].cpu().tolist(), strict=True))
 

@@ -13,6 +13,7 @@ from types import ModuleType
 
 from graspdata.atomic import remove_temporaries
 from graspdata.errors import GraspDataError
+from graspdata.imagecache import cache_budget
 
 
 def add_commands(sub: argparse._SubParsersAction, package: ModuleType) -> None:
@@ -34,6 +35,7 @@ def run(prog: str, build_parser: Callable[[], argparse.ArgumentParser], argv: li
     signal.signal(signal.SIGTERM, terminate)
     args = build_parser().parse_args(argv)
     try:
+        cache_budget()  # a bad GRASPKIT_IMAGE_CACHE_MB stops here, before any worker reads an image
         return int(args.func(args) or 0)
     except GraspDataError as exc:
         remove_temporaries()

@@ -27,10 +27,9 @@ def cache_budget() -> int:
     text = os.environ.get(CACHE_ENV, "").strip()
     if not text:
         return IMAGE_CACHE_BYTES
-    try:
-        return max(int(text), 0) << 20
-    except ValueError:
-        raise GraspDataError(f"{CACHE_ENV}={text!r}: expected a whole number of MiB") from None
+    if not text.isdigit():
+        raise GraspDataError(f"{CACHE_ENV}={text!r}: expected a whole number of MiB, 0 or more")
+    return int(text) << 20
 
 
 @dataclass

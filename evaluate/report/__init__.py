@@ -1,4 +1,4 @@
-"""`grasp-eval report`: one markdown file with the tables and PNG figures of training, rect, ablate, speed, detection, sim
+"""`grasp-eval report`: one markdown file with the tables and PNG figures of training, rect, ablate, speed, detector-ap, sim
 and crossval runs (docs/evaluate.md, "Reports").
 
     from evaluate.report import headline, write_report

@@ -6,7 +6,7 @@ ablate     grasp-eval ablate run directory: ablate.json (and ablate.md, ablate.c
 speed      grasp-eval speed -o FILE.json: {device, threads, models, ...}
 sim        grasp-eval sim run directory (run.json, summary.json {results, scenes, run}), or the JSON that
            `grasp-eval sim --json` prints: {kind: {method: {successes, attempts, rate, ...}}}
-detection  grasp-eval detection -o FILE.json: {format: graspkit-detection-ap, model, data, split, kinds}
+detector-ap  grasp-eval detector-ap -o FILE.json: {format: graspkit-detector-ap, model, data, split, kinds}
 crossval   grasp-eval crossval -o DIR: crossval.json {split, nets, data, compare, folds, methods}, and per fold
            fold{i}/runs/<net>, fold{i}/bundles/<method>, fold{i}/eval/<data stem>/<method>/
 A path that is none of these is a one-line error.
@@ -25,10 +25,11 @@ import yaml
 from evaluate.predictions import read_predictions
 from graspdata.errors import GraspDataError
 
-KINDS = ("training", "rect", "ablate", "speed", "detection", "sim", "crossval")
+KINDS = ("training", "rect", "ablate", "speed", "detector-ap", "sim", "crossval")
 SIM_FORMAT = "graspkit-sim-eval"  # run.json's format (evaluate.sim.runner)
-KNOWN = "a training, rect, ablate, crossval or sim run directory, or a speed, detection or sim JSON file"
-DETECTION_FORMAT = "graspkit-detection-ap"  # grasp-eval detection's JSON (evaluate.detection)
+KNOWN = "a training, rect, ablate, crossval or sim run directory, or a speed, detector-ap or sim JSON file"
+DETECTOR_AP_FORMAT = "graspkit-detector-ap"  # grasp-eval detector-ap's JSON (evaluate.detector_ap)
+AP_ROW = {"images", "objects", "box_ap50", "box_ap", "mask_ap50", "mask_ap"}
 
 
 @dataclass
@@ -82,10 +83,10 @@ class SpeedRun(Run):
 
 
 @dataclass
-class DetectionRun(Run):
+class DetectorAPRun(Run):
     result: dict[str, Any] = field(default_factory=dict)  # {model, data, split, kinds: {kind: {images, ...}}}
 
-    kind = "detection"
+    kind = "detector-ap"
 
 
 @dataclass
@@ -230,16 +231,26 @@ def _sim_dir(path: Path) -> SimRun:
     return _sim(path / "summary.json", _json(path / "summary.json"), _json(path / "run.json"))
 
 
+def _detector_ap(path: Path, data: dict[str, Any]) -> DetectorAPRun:
+    kinds = data.get("kinds")
+    rows = kinds.values() if isinstance(kinds, dict) else []
+    if (
+        not isinstance(kinds, dict)
+        or "all" not in kinds
+        or not all(isinstance(r, dict) and set(r) >= AP_ROW for r in rows)
+    ):
+        raise GraspDataError(
+            f"not a detector-ap result (kinds with all, each with {', '.join(sorted(AP_ROW))})", path
+        )
+    return DetectorAPRun(path, result=data)
+
+
 def _json_file(path: Path) -> Run:
     data = _json(path)
     if isinstance(data, dict) and {"device", "threads", "models"} <= set(data) and data["models"]:
         return SpeedRun(path, result=data)
-    if (
-        isinstance(data, dict)
-        and data.get("format") == DETECTION_FORMAT
-        and isinstance(data.get("kinds"), dict)
-    ):
-        return DetectionRun(path, result=data)
+    if isinstance(data, dict) and data.get("format") == DETECTOR_AP_FORMAT:
+        return _detector_ap(path, data)
     if isinstance(data, dict) and ("results" in data or is_sim_results(data)):
         return _sim(path, data, {})
     raise GraspDataError(f"not a run of a known kind (expected {KNOWN})", path)

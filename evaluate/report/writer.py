@@ -8,7 +8,7 @@ from collections.abc import Sequence
 from datetime import datetime, timezone
 from pathlib import Path
 
-from evaluate.report import ablate, crossval, detection, plot, rect, sim, speed, training
+from evaluate.report import ablate, crossval, detector_ap, plot, rect, sim, speed, training
 from evaluate.report.options import Options
 from evaluate.report.runs import Run, load_runs
 from graspdata import __version__
@@ -21,7 +21,7 @@ ORDER = (
     "crossval",
     "rect",
     "ablate",
-    "detection",
+    "detector-ap",
     "speed",
     "training",
 )  # the headline's and the sections' order
@@ -30,7 +30,7 @@ MODULES = {
     "rect": rect,
     "ablate": ablate,
     "speed": speed,
-    "detection": detection,
+    "detector-ap": detector_ap,
     "sim": sim,
     "crossval": crossval,
 }

@@ -268,9 +268,19 @@ def test_image_cache_bound_comes_from_the_environment(tmp_path, monkeypatch):
         first = cache.window("samples/depth_filled", 1, *window).copy()
         assert cache.budget == 0 and np.array_equal(cache.window("samples/depth_filled", 1, *window), first)
         assert np.array_equal(first, h5["samples/depth_filled"][1][window])
-        monkeypatch.setenv(CACHE_ENV, "lots")
-        with pytest.raises(GraspDataError, match=CACHE_ENV):
-            ImageCache(h5)
+        for bad in ("lots", "-5"):
+            monkeypatch.setenv(CACHE_ENV, bad)
+            with pytest.raises(GraspDataError, match=CACHE_ENV):
+                ImageCache(h5)
+
+
+def test_a_bad_image_cache_bound_stops_a_command_in_one_line(tmp_path, monkeypatch, capsys):
+    from graspdata.cli import main as graspdata_main
+
+    monkeypatch.setenv("GRASPKIT_IMAGE_CACHE_MB", "lots")
+    assert graspdata_main(["info", str(make_file(tmp_path / "t.h5", n=1))]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "GRASPKIT_IMAGE_CACHE_MB" in err
 
 
 def test_close_failure_removes_the_temporary_file(tmp_path, monkeypatch):

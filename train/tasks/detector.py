@@ -8,6 +8,7 @@ from __future__ import annotations
 import typing
 from dataclasses import dataclass, field
 
+import torch
 from torch import nn
 from torchmetrics.detection import MeanAveragePrecision
 
@@ -76,6 +77,21 @@ def to_device(images, targets, device):
     return images, targets
 
 
+def metric_prediction(output: dict[str, torch.Tensor], mask_threshold: float) -> dict[str, torch.Tensor]:
+    """One image's eval-mode Mask R-CNN output as MeanAveragePrecision takes it (masks binarised)."""
+    return {
+        "boxes": output["boxes"].float().cpu(),
+        "scores": output["scores"].float().cpu(),
+        "labels": output["labels"].cpu(),
+        "masks": (output["masks"][:, 0] > mask_threshold).cpu(),
+    }
+
+
+def metric_truth(target: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """One image's instance targets as MeanAveragePrecision takes them."""
+    return {"boxes": target["boxes"], "labels": target["labels"], "masks": target["masks"].bool()}
+
+
 class DetectorTask(Task):
     name = "detector"
     Config = DetectorConfig
@@ -134,19 +150,8 @@ class DetectorTask(Task):
         metric = MeanAveragePrecision(iou_type=("bbox", "segm"), backend="pycocotools")
         for images, targets in batches:
             outputs = model([im.to(device) for im in images])
-            preds = [
-                {
-                    "boxes": o["boxes"].float().cpu(),
-                    "scores": o["scores"].float().cpu(),
-                    "labels": o["labels"].cpu(),
-                    "masks": (o["masks"][:, 0] > self.config.mask_threshold).cpu(),
-                }
-                for o in outputs
-            ]
-            truth = [
-                {"boxes": t["boxes"], "labels": t["labels"], "masks": t["masks"].bool()} for t in targets
-            ]
-            metric.update(preds, truth)
+            preds = [metric_prediction(o, self.config.mask_threshold) for o in outputs]
+            metric.update(preds, [metric_truth(t) for t in targets])
         result = metric.compute()
         return {name: float(result[key]) for name, key in AP_KEYS.items()}
 

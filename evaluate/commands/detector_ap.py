@@ -1,4 +1,4 @@
-"""`grasp-eval detection --model BUNDLE --data FILE ... [--split NAME/PART] [-o FILE.json] [--json]`."""
+"""`grasp-eval detector-ap --model BUNDLE --data FILE ... [--split NAME/PART] [-o FILE.json] [--json]`."""
 
 from __future__ import annotations
 
@@ -6,14 +6,14 @@ import argparse
 import json
 from pathlib import Path
 
-from evaluate.detection import detection_ap
-from evaluate.report.detection import table
+from evaluate.detector_ap import detector_ap
+from evaluate.report.detector_ap import table
 from graspdata.atomic import write_text
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser(
-        "detection", help="the detector's box and mask AP, in all and per scene kind (occluded apart)"
+        "detector-ap", help="the detector's box and mask AP, in all and per scene kind (occluded apart)"
     )
     parser.add_argument("--model", type=Path, required=True, help="cascade bundle directory")
     parser.add_argument("--data", type=Path, nargs="+", required=True, help="unified .h5 files with masks")
@@ -27,7 +27,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    result = detection_ap(args.model, args.data, split=args.split, device=args.device)
+    result = detector_ap(args.model, args.data, split=args.split, device=args.device)
     if args.output:
         args.output.parent.mkdir(parents=True, exist_ok=True)
         write_text(args.output, json.dumps(result, indent=2) + "\n")

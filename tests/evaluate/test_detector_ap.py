@@ -1,0 +1,139 @@
+"""`grasp-eval detector-ap`: the detector's AP in all and per scene kind, on the detector's own input path."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+import torch
+from torch import nn
+
+from evaluate.cli import main as grasp_eval
+from evaluate.detector_ap import detector_ap, scene_kind
+from evaluate.report.runs import DetectorAPRun, load_run
+from evaluate.report.writer import write_report
+from graspdata.errors import GraspDataError
+from graspdata.format import GraspFile, GraspWriter
+from tests.evaluate.tinybundles import SIZE, SPLIT
+from tests.factories import make_file, make_sample
+from train.bundle import Bundle
+from train.data.detector import DetectorScenes
+from train.data.reader import Reader
+
+KINDS = ("single", "occluded", "single", "occluded", "cluttered", "single")
+
+
+def test_scene_kind_reads_the_capture_scene_folder():
+    assert scene_kind("s0-000002-occluded") == "occluded"
+    assert scene_kind("s1004-000041-cluttered") == "cluttered"
+    assert scene_kind("sim/s0-000002-occluded/r005") == "occluded"  # an expanded file's id
+    assert scene_kind("test/0001") == "other"
+    assert scene_kind("pcd0100r-occluded2") == "other"
+
+
+def _write(path, kinds, first=0, empty=()):
+    """Samples whose ids name a scene kind, as simulated captures' do; `empty` ones without an object."""
+    with GraspWriter(path, SIZE, sources=[{"kind": "test", "root": "mem"}], depth_kind="camera_z",
+                     instance_mask_method="test") as w:  # fmt: skip
+        for i, kind in enumerate(kinds, first):
+            sample = make_sample(i, SIZE)
+            mask = np.zeros_like(sample.instance_mask) if i in empty else sample.instance_mask
+            w.append(dataclasses.replace(sample, id=f"s0-{i:06d}-{kind}", instance_mask=mask).complete())
+    return path
+
+
+class Replay(nn.Module):
+    """A stand-in detector: per call, records its input and returns the next image's truth (for the kinds in
+    `perfect`) or nothing."""
+
+    def __init__(self, truths: list[tuple[dict, str]], perfect: set[str]):
+        super().__init__()
+        self.queue, self.perfect, self.seen = list(truths), perfect, []
+
+    def forward(self, images):
+        self.seen.append(images[0])
+        truth, kind = self.queue.pop(0)
+        n = len(truth["boxes"]) if kind in self.perfect else 0
+        h, w = images[0].shape[-2:]
+        masks = truth["masks"][:n, None].float() if n else torch.zeros(0, 1, h, w)
+        return [{"boxes": truth["boxes"][:n], "scores": torch.ones(n), "labels": torch.ones(n, dtype=torch.int64),
+                 "masks": masks}]  # fmt: skip
+
+
+def _items(tiny, paths) -> list[tuple[torch.Tensor, dict]]:
+    """Every sample's (image, target) as the detector's training validation makes them."""
+    config = Bundle(tiny.bundle).config("detector")
+    files = [GraspFile(p) for p in paths]
+    rows = np.array([[f, i] for f, g in enumerate(files) for i in range(len(g))])
+    scenes = DetectorScenes(Reader(files), rows, config, augment=False)
+    return [scenes[(k, 0)] for k in range(len(rows))]
+
+
+def _replaying(monkeypatch, tiny, paths, kinds, perfect) -> Replay:
+    items = _items(tiny, paths)
+    replay = Replay([(target, kind) for (_, target), kind in zip(items, kinds, strict=True)], perfect)
+    monkeypatch.setattr(Bundle, "model", lambda self, name, device="cpu", channels_last=False: replay)
+    return replay
+
+
+def test_each_kind_is_scored_on_its_own_images_of_every_file(tiny, tmp_path, monkeypatch):
+    a = _write(tmp_path / "a.h5", KINDS[:3])
+    b = _write(tmp_path / "b.h5", KINDS[3:], first=3)
+    replay = _replaying(monkeypatch, tiny, [a, b], KINDS, {"single"})
+    result = detector_ap(tiny.bundle, [a, b])
+    kinds = result["kinds"]
+    assert list(kinds) == ["all", "single", "occluded", "cluttered"]
+    assert [kinds[k]["images"] for k in kinds] == [6, 3, 2, 1]
+    assert kinds["single"]["box_ap50"] == pytest.approx(1.0) and kinds["single"][
+        "mask_ap50"
+    ] == pytest.approx(1.0)
+    assert kinds["occluded"]["box_ap50"] == 0.0 and kinds["cluttered"]["mask_ap50"] == 0.0
+    assert kinds["all"]["box_ap50"] == pytest.approx(0.5, abs=0.01)  # half the objects found, at top scores
+    expected = [image for image, _ in _items(tiny, [a, b])]  # the detector saw its validation's own inputs
+    assert len(replay.seen) == 6 and all(
+        torch.equal(s, e) for s, e in zip(replay.seen, expected, strict=True)
+    )
+
+
+def test_a_kind_without_objects_has_no_ap(tiny, tmp_path, monkeypatch):
+    path = _write(tmp_path / "k.h5", ("single", "occluded"), empty={1})
+    _replaying(monkeypatch, tiny, [path], ("single", "occluded"), {"single"})
+    kinds = detector_ap(tiny.bundle, [path])["kinds"]
+    assert kinds["occluded"]["objects"] == 0 and kinds["occluded"]["box_ap50"] is None
+    assert kinds["single"]["box_ap50"] == pytest.approx(1.0) and kinds["all"]["mask_ap50"] == pytest.approx(
+        1.0
+    )
+
+
+def test_cli_writes_json_the_report_reads(tiny, tmp_path, capsys):
+    out = tmp_path / "detector-ap.json"
+    assert grasp_eval(["detector-ap", "--model", str(tiny.bundle), "--data", str(tiny.data), "--split",
+                       f"{SPLIT}/test", "-o", str(out)]) == 0  # fmt: skip
+    printed = capsys.readouterr().out
+    assert "| all |" in printed and "mask AP@0.5" in printed
+    result = json.loads(out.read_text())
+    assert result["split"] == f"{SPLIT}/test" and result["format"] == "graspkit-detector-ap"
+    assert list(result["kinds"]) == ["all", "other"] and result["kinds"]["all"]["images"] == 2
+    assert isinstance(load_run(out), DetectorAPRun)
+    report = write_report([out], tmp_path / "report").read_text()
+    assert "## Detector AP by scene kind" in report and f"tiny.h5, {SPLIT}/test" in report
+
+
+def test_a_broken_result_file_is_one_line(tmp_path):
+    path = tmp_path / "ap.json"
+    path.write_text(json.dumps({"format": "graspkit-detector-ap", "kinds": {"all": {"images": 3}}}))
+    with pytest.raises(GraspDataError, match="not a detector-ap result"):
+        load_run(path)
+
+
+@pytest.mark.parametrize("case", ["split", "masks"])
+def test_user_errors_are_one_line(tiny, tmp_path, capsys, case):
+    data, extra = tiny.data, ["--split", "nope/x"]
+    if case == "masks":
+        data, extra = make_file(tmp_path / "nomask.h5", n=2), []
+    assert grasp_eval(["detector-ap", "--model", str(tiny.bundle), "--data", str(data), *extra]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and data.name in err
+    assert ("nope/x" if case == "split" else "instance masks") in err
