@@ -2,8 +2,9 @@
 them and ../shared/realdata's Cornell and Jacquard samples, train the cascade's three networks and a peer on
 simulation (demo-cpu preset), fine-tune each on simulation plus the real training folds (real-cpu preset),
 score the rectangle metric on held-out scenes of test objects and on the real test fold (the cascade trained on
-simulation only, the fine-tuned one, the peer and the depth heuristic side by side), run simulated grasping
-trials of the four scene kinds with the baselines, time the models, and write the report.
+simulation only, the fine-tuned one, the peer and the depth heuristic side by side) and the detector's AP per
+scene kind on test scenes, run simulated grasping trials of the four scene kinds with the baselines, time the
+models, and write the report.
 
 Every step is one graspkit command, printed before it runs, so the demo doubles as a walk-through. Outputs go
 to demo/ (a previous demo there is removed first; a folder holding anything else is refused): captures, unified
@@ -45,6 +46,11 @@ RANDOMIZE = (
 )  # the training scenes' domain randomisation
 
 
+TUNES = (("detector", "steps=100 warmup_steps=10 checkpoint_every=50"),  # half of real-cpu's steps: the demo's time
+         ("ynet", "steps=100 checkpoint_every=50"), ("qnet", "steps=150 checkpoint_every=75"),
+         ("grconvnet", "steps=100 checkpoint_every=50"))  # fmt: skip
+
+
 @dataclass(frozen=True)
 class Plan:
     """How much the demo captures, trains and evaluates (`--quick` shrinks it for the end-to-end test)."""
@@ -53,9 +59,10 @@ class Plan:
     masks_only: int = 160  # occluded and cluttered scenes of train objects, no grasp trials (detector data)
     held_out: int = 40  # labelled scenes of test objects: validation and test
     detector_val: int = 80  # mask-only scenes of test objects: the detector's validation (20 are too few)
+    detector_test: int = 80  # mask-only scenes of test objects nothing chose on: the detector's AP by kind
     sim_scenes: int = 20  # simulated trials per scene kind
     overrides: tuple[tuple[str, str], ...] = ()  # (network, "key=value ...") set over the preset's
-    tunes: tuple[tuple[str, str], ...] = ()  # the same over real-cpu's, for the fine-tuning
+    tunes: tuple[tuple[str, str], ...] = TUNES  # the same over real-cpu's, for the fine-tuning
     peer: str = "grconvnet"
     seed: int = 0
 
@@ -63,7 +70,8 @@ class Plan:
 TINY = "steps=4 val_every=2"
 SHORT = (("detector", f"{TINY} box_detections_per_img=4"),  # an untrained detector finds dozens
          ("ynet", TINY), ("qnet", TINY), ("grconvnet", TINY))  # fmt: skip
-QUICK = Plan(labelled=8, masks_only=4, held_out=6, detector_val=2, sim_scenes=2, overrides=SHORT, tunes=SHORT)
+QUICK = Plan(labelled=8, masks_only=4, held_out=6, detector_val=2, detector_test=4, sim_scenes=2, overrides=SHORT,
+             tunes=SHORT)  # fmt: skip
 
 
 class Demo:
@@ -99,7 +107,8 @@ def capture(d: Demo) -> None:
     jobs = (("train", p.labelled, "train", "mixed", RANDOMIZE),
             ("masks", p.masks_only, "train", "occluded,cluttered", (*RANDOMIZE, "--candidates", "0")),
             ("held-out", p.held_out, "test", "mixed", ("--jitter",)),
-            ("detector-val", p.detector_val, "test", "mixed", ("--jitter", "--candidates", "0")))  # fmt: skip
+            ("detector-val", p.detector_val, "test", "mixed", ("--jitter", "--candidates", "0")),
+            ("detector-test", p.detector_test, "test", "mixed", ("--jitter", "--candidates", "0")))  # fmt: skip
     for k, (name, scenes, objects, kinds, extra) in enumerate(jobs):  # test objects' scenes: untouched seeds
         seed = p.seed + k + (SIM_SEED if objects == "test" else 0)
         d.run("graspdata", "capture", "--kind", kinds, "--scenes", str(scenes), "--seed", str(seed),
@@ -108,7 +117,7 @@ def capture(d: Demo) -> None:
 
 def convert(d: Demo) -> None:
     d.heading("convert to the unified format, split the held-out scenes, expand, validate")
-    for name in ("train", "masks", "held-out", "detector-val"):  # quality labels on rectangles' central third
+    for name in ("train", "masks", "held-out", "detector-val", "detector-test"):  # central-third labels
         d.run("graspdata", "convert", "sim", d.path("capture", name), "-o", d.path("data", f"{name}.h5"),
               "--quality-mode", "center-third", "--quiet")  # fmt: skip
     d.run(
@@ -182,9 +191,12 @@ def finetune(d: Demo) -> None:
 
 def evaluate(d: Demo) -> None:
     cascade, peer = d.path("bundles", "cascade"), d.path("bundles", d.plan.peer)
-    d.heading("rectangle metric: ablations, peer and baselines on held-out fold1 (and real data)")
+    d.heading("rectangle metric: ablations, peer and baselines on held-out fold1; detector AP by scene kind")
     d.run("evaluate", "ablate", "--model", cascade, "--peer", peer, "--data", d.path("data", "held-out.h5"),
           "--split", f"{HELD}/fold1", "-o", d.path("eval", "ablate"), "--quiet")  # fmt: skip
+    for suffix in ("-sim", "") if real_files(d) else ("",):  # scenes nothing chose on, 20 of each kind
+        d.run("evaluate", "detector-ap", "--model", d.path("bundles", "cascade" + suffix), "--data",
+              d.path("data", "detector-test.h5"), "-o", d.path("eval", f"detector-ap{suffix}.json"))  # fmt: skip
     real = real_files(d)
     if real:
         d.heading(
@@ -223,7 +235,7 @@ def report(d: Demo) -> None:
     runs = [d.path("runs", n + s) for s in ("-sim", "") for n in nets if (d.out / "runs" / (n + s)).is_dir()]
     runs += [
         d.path("eval", n)
-        for n in ("ablate", "ablate-real", "sim", "speed.json")
+        for n in ("ablate", "ablate-real", "detector-ap-sim.json", "detector-ap.json", "sim", "speed.json")
         if (d.out / "eval" / n).exists()
     ]
     d.run("evaluate", "report", *runs, "-o", d.path("report"))

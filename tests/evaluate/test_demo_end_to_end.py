@@ -50,3 +50,10 @@ def test_a_shrunken_demo_runs_end_to_end_and_its_report_holds_this_runs_numbers(
         assert row["scored"] > 0
         cells = [f"{row['correct']} / {row['scored']}", fmt.pct(row["accuracy"])]
         assert _rows_with(lines, row["method"], cells), row
+    for name in ("detector-ap-sim", "detector-ap"):  # the detector's AP on the untouched test scenes, by kind
+        kinds = json.loads((out / "eval" / f"{name}.json").read_text())["kinds"]
+        assert set(kinds) == {"all", "single", "multiple", "occluded", "cluttered"}, name  # ids name kinds
+        every = kinds["all"]
+        assert every["images"] == sum(v["images"] for k, v in kinds.items() if k != "all") > 0
+        row = f"| all | {every['images']} | {every['objects']} |"
+        assert any(line.startswith(row) for line in lines), name

@@ -7,7 +7,12 @@ detector:
   image_size: [240, 320]
   norm: batch
   returned_layers: [1, 2, 3]
-  fpn_channels: 128
+  # A 64-channel FPN, a 512-wide box head and one RoIAlign sample per bin: on the demo's scenes a float32 step
+  # takes 0.84 s on a 2-core AVX2-only CPU against 3.80 s with 128 / 1024 / 2 (docs/train.md, "make demo on a
+  # 2-core AVX2-only CPU").
+  fpn_channels: 64
+  box_head_width: 512
+  roi_sampling_ratio: 1
   anchor_sizes: [[14, 20], [28, 40], [56, 80], [112, 160]]
   rpn_pre_nms_top_n_train: 600
   rpn_post_nms_top_n_train: 300
@@ -21,15 +26,15 @@ detector:
   weight_decay: 0.0001
   scheduler: cosine
   warmup_steps: 40
-  # bfloat16 autocast and channels_last: a step 1.5x faster here (AMX), so 900 steps fit in 6 minutes, which
-  # leave the demo its evaluation inside 20 minutes. Batch 2 learned more per minute than batch 4 (docs/train.md).
+  # bfloat16 autocast where the CPU runs it natively (AMX: a step 1.5x faster), float32 elsewhere; 600 steps
+  # take 10.5 minutes on the AVX2-only CPU. Batch 2 learned more per minute than batch 4 (docs/train.md).
   cpu_amp: auto
   channels_last: true
   batch_size: 2
-  steps: 900
+  steps: 600
   log_every: 10
-  val_every: 450
-  checkpoint_every: 450
+  val_every: 300
+  checkpoint_every: 300
   val_limit: 120
   workers: 1
 ynet:

@@ -8,7 +8,12 @@ detector:
   image_size: [240, 320]
   norm: batch
   returned_layers: [1, 2, 3]
-  fpn_channels: 128
+  # A 64-channel FPN, a 512-wide box head and one RoIAlign sample per bin: on the demo's scenes a float32 step
+  # takes 0.84 s on a 2-core AVX2-only CPU against 3.80 s with 128 / 1024 / 2 (docs/train.md, "make demo on a
+  # 2-core AVX2-only CPU").
+  fpn_channels: 64
+  box_head_width: 512
+  roi_sampling_ratio: 1
   anchor_sizes: [[14, 20], [28, 40], [56, 80], [112, 160]]
   rpn_pre_nms_top_n_train: 600
   rpn_post_nms_top_n_train: 300
