@@ -194,10 +194,10 @@ def evaluate(d: Demo) -> None:
     d.heading("rectangle metric: ablations, peer and baselines on held-out fold1; detector AP by scene kind")
     d.run("evaluate", "ablate", "--model", cascade, "--peer", peer, "--data", d.path("data", "held-out.h5"),
           "--split", f"{HELD}/fold1", "-o", d.path("eval", "ablate"), "--quiet")  # fmt: skip
-    for suffix in ("-sim", "") if real_files(d) else ("",):  # scenes nothing chose on, 20 of each kind
+    real = real_files(d)
+    for suffix in ("-sim", "") if real else ("",):  # scenes nothing chose on, 20 of each kind
         d.run("evaluate", "detector-ap", "--model", d.path("bundles", "cascade" + suffix), "--data",
               d.path("data", "detector-test.h5"), "-o", d.path("eval", f"detector-ap{suffix}.json"))  # fmt: skip
-    real = real_files(d)
     if real:
         d.heading(
             "rectangle metric on the real test fold: the cascade trained on simulation only, fine-tuned, the peer"

@@ -18,7 +18,6 @@ from typing import Any
 import numpy as np
 import torch
 from torch import nn
-from torchmetrics.detection import MeanAveragePrecision
 
 from evaluate.rectmetric import split_indices
 from graspdata.errors import GraspDataError
@@ -27,7 +26,7 @@ from graspdata.sim.scenes import KINDS
 from train.bundle import Bundle
 from train.data.detector import DetectorScenes
 from train.data.reader import Reader
-from train.tasks.detector import AP_KEYS, metric_prediction, metric_truth
+from train.tasks.detector import AP_KEYS, ap_metric, ap_values, metric_prediction, metric_truth
 
 FORMAT = "graspkit-detector-ap"
 ALL = "all"
@@ -63,7 +62,7 @@ def _score(net: nn.Module, scenes: DetectorScenes, kinds: list[str], threshold: 
     """{kind: {images, objects, AP keys}}: "all" first, then the kinds in KINDS' order; AP None without objects
     (COCO's AP is undefined there; pycocotools says -1)."""
     groups = [ALL, *sorted(set(kinds), key=_order)]
-    metrics = {g: MeanAveragePrecision(iou_type=("bbox", "segm"), backend="pycocotools") for g in groups}
+    metrics = {g: ap_metric() for g in groups}
     counts = {g: [0, 0] for g in groups}
     for k, kind in enumerate(kinds):
         image, target = scenes[(k, 0)]
@@ -74,8 +73,7 @@ def _score(net: nn.Module, scenes: DetectorScenes, kinds: list[str], threshold: 
             counts[g][1] += len(target["boxes"])
     out = {}
     for g in groups:
-        result = metrics[g].compute() if counts[g][1] else {}
-        aps = {name: float(result[key]) if result else None for name, key in AP_KEYS.items()}
+        aps = ap_values(metrics[g]) if counts[g][1] else dict.fromkeys(AP_KEYS)
         out[g] = {"images": counts[g][0], "objects": counts[g][1], **aps}
     return out
 

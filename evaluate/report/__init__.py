@@ -1,5 +1,5 @@
-"""`grasp-eval report`: one markdown file with the tables and PNG figures of training, rect, ablate, speed, detector-ap, sim
-and crossval runs (docs/evaluate.md, "Reports").
+"""`grasp-eval report`: one markdown file with the tables and PNG figures of training, rect, ablate, speed,
+detector-ap, sim and crossval runs (docs/evaluate.md, "Reports").
 
     from evaluate.report import headline, write_report
     path = write_report([Path("runs/ynet"), Path("rect/test")], Path("report"))   # report/report.md

@@ -92,6 +92,17 @@ def metric_truth(target: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
     return {"boxes": target["boxes"], "labels": target["labels"], "masks": target["masks"].bool()}
 
 
+def ap_metric() -> MeanAveragePrecision:
+    """COCO box and mask AP, pycocotools' (what validation and `grasp-eval detector-ap` compute)."""
+    return MeanAveragePrecision(iou_type=("bbox", "segm"), backend="pycocotools")
+
+
+def ap_values(metric: MeanAveragePrecision) -> dict[str, float]:
+    """The AP_KEYS of a metric's result."""
+    result = metric.compute()
+    return {name: float(result[key]) for name, key in AP_KEYS.items()}
+
+
 class DetectorTask(Task):
     name = "detector"
     Config = DetectorConfig
@@ -147,13 +158,12 @@ class DetectorTask(Task):
         return total, {k: float(losses[k].detach()) for k in LOSSES if k in losses}
 
     def validate(self, model, batches, device):
-        metric = MeanAveragePrecision(iou_type=("bbox", "segm"), backend="pycocotools")
+        metric = ap_metric()
         for images, targets in batches:
             outputs = model([im.to(device) for im in images])
             preds = [metric_prediction(o, self.config.mask_threshold) for o in outputs]
             metric.update(preds, [metric_truth(t) for t in targets])
-        result = metric.compute()
-        return {name: float(result[key]) for name, key in AP_KEYS.items()}
+        return ap_values(metric)
 
     def conventions(self):
         c = self.config
