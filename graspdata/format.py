@@ -549,6 +549,8 @@ class GraspFile:
         self, i: int, fields: tuple[str, ...] = ("rgb", "depth_filled", "quality")
     ) -> dict[str, np.ndarray]:
         """Some per-sample arrays of sample i, each an owned, writable array (strings as str)."""
+        if not 0 <= i < self._n:
+            raise IndexError(f"sample {i} of a file of {self._n} samples")
         lazy = self.lazy
         out = lazy.read(i, [name for name in fields if name in lazy.fields]) if lazy else {}
         for name in fields:

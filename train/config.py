@@ -59,6 +59,7 @@ class RunConfig:
     cpu_amp: Any = "auto"  # auto, true or false (checked in check())
     channels_last: bool = False
     sync_bn: bool = False
+    freeze_bn: bool = False  # BatchNorm keeps init's running statistics (fine-tuning on few images)
     threads: int = 0
     deterministic: bool = True
 
@@ -87,6 +88,14 @@ class RunConfig:
             raise ConfigError(
                 "val_fold: false validates on the training part, which must decide nothing: set keep_best=false "
                 "and early_stop=0"
+            )
+        if self.freeze_bn and not self.init:
+            raise ConfigError(
+                "freeze_bn: keeps the statistics of the weights the run starts from: set init too"
+            )
+        if self.freeze_bn and self.sync_bn:
+            raise ConfigError(
+                "freeze_bn and sync_bn: frozen statistics are not synchronised; set one of them"
             )
         if not (isinstance(self.cpu_amp, bool) or self.cpu_amp == "auto"):
             raise ConfigError(f"cpu_amp: {self.cpu_amp!r} is not one of auto, true, false")

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import torch
 from torch import nn
+from torch.nn.modules.batchnorm import _BatchNorm
 from torch.nn.parallel import DistributedDataParallel
 from torch.utils.data import DataLoader
 from tqdm import tqdm
@@ -194,7 +195,7 @@ class Trainer:
         c, s = self.config, self.state
         bar = tqdm(total=c.steps, initial=s.step, desc=f"train {self.task.name}", disable=not self.dist.main)
         clock = _Clock(s.step)
-        self.model.train()
+        self._train_mode()
         for batch in clock.wrap(self._loader()):
             values = self._step(batch)
             s.step += 1
@@ -304,8 +305,17 @@ class Trainer:
         self.net.eval()
         with torch.no_grad(), self._autocast(training=False):
             values = self.task.validate(self.net, loader, self.device)
-        self.model.train()
+        self._train_mode()
         return values
+
+    def _train_mode(self) -> None:
+        """Training mode; with `freeze_bn` every BatchNorm layer stays in eval mode: it normalises with, and keeps,
+        the running statistics of the weights the run started from, while its scale and shift still learn."""
+        self.model.train()
+        if self.config.freeze_bn:
+            for module in self.model.modules():
+                if isinstance(module, _BatchNorm):
+                    module.eval()
 
     def _track_best(self, value: float) -> None:
         s = self.state

@@ -158,6 +158,12 @@ def test_read_returns_owned_writable_arrays(tmp_path, compression):
         assert f.read(1, ("rgb",))["rgb"].any()  # what a caller changed is not what the next read gets
 
 
+@pytest.mark.parametrize("i", [2, -1])
+def test_reading_past_the_samples_is_an_index_error(tmp_path, i):
+    with GraspFile(make_file(tmp_path / "a.h5", n=2)) as f, pytest.raises(IndexError, match="of 2 samples"):
+        f.read(i, ("rgb",))
+
+
 def test_constructor_checks_the_header_and_closes_the_file(tmp_path):
     path = make_file(tmp_path / "a.h5", n=2)
     before = h5py.h5f.get_obj_count(h5py.h5f.OBJ_ALL, h5py.h5f.OBJ_FILE)

@@ -34,6 +34,29 @@ def test_a_run_starts_from_a_run_a_bundle_or_a_weights_file(tmp_path, tiny_file)
     assert set(peer) == set(Bundle(tmp_path / "peer").model("grconvnet").state_dict())
 
 
+def test_freeze_bn_keeps_the_starting_statistics_while_the_weights_learn(tmp_path, tiny_file):
+    first = train(tmp_path / "a", tiny_file, "grconvnet")
+    start = _weights(first)
+    runs = {f: _weights(train(tmp_path / f, tiny_file, "grconvnet", f"init={first}", f"freeze_bn={f}"))
+            for f in ("true", "false")}  # fmt: skip
+    stats = [k for k in start if "running_" in k]
+    assert stats and all(torch.equal(runs["true"][k], start[k]) for k in stats)  # the init's, kept
+    assert not all(torch.equal(runs["false"][k], start[k]) for k in stats)  # without it they move
+    learned = [k for k in start if k.endswith(".weight") and k.replace("weight", "running_mean") in start]
+    assert any(not torch.equal(runs["true"][k], start[k]) for k in learned)  # BatchNorm's scale still learns
+
+
+@pytest.mark.parametrize(
+    "keys, message",
+    [(["freeze_bn=true"], "set init too"), (["freeze_bn=true", "sync_bn=true", "init=x"], "set one of them")],
+)
+def test_freeze_bn_without_init_or_with_sync_bn_is_one_line(tmp_path, tiny_file, capsys, keys, message):
+    argv = ["qnet", "--preset", "demo-cpu", "--data", str(tiny_file), "--out", str(tmp_path / "q"), "--set",
+            "steps=1", "workers=0", *keys, *SETS["qnet"]]  # fmt: skip
+    assert main(argv) == 2
+    assert message in capsys.readouterr().err
+
+
 @pytest.mark.parametrize(
     "source, message",
     [("qnet-run", "this run trained qnet, not ynet"), ("nowhere", "neither a bundle, a run directory")],
