@@ -35,6 +35,7 @@ from graspdata.atomic import write_text
 from graspdata.errors import GraspDataError
 from graspdata.format import GraspFile, mask_method
 from train.bundle import CASCADE, GENERATIVE, Bundle
+from train.initial import KEEPS_BN
 
 NETS = ("cascade", *GENERATIVE)
 ORACLE = "(oracle detector)"
@@ -124,7 +125,7 @@ def _sets_for(plan: Plan, net: str) -> list[str]:
     values = list(FOLD_SETS)
     source = plan.init.get(net) or (plan.init.get("cascade") if net in CASCADE else None)
     if source:
-        values.append(f"init={source}")
+        values += [f"init={source}"] + (["freeze_bn=true"] if net in KEEPS_BN else [])
     if plan.extra:
         values.append(f"extra_data=[{','.join(str(p) for p in plan.extra)}]")
     return values + plan.sets.get("", []) + plan.sets.get(net, [])

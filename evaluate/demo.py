@@ -37,6 +37,9 @@ DEVELOPMENT = (
     "depth heuristic (docs/crossval.md); only folds of the full datasets give real-image results."
 )
 SIM_SEED = 1000  # test scenes' seeds from here: 0-5 tuned the protocol and the labels (docs/sim-eval.md)
+# Scenes of test objects take seeds nothing decided on: the held-out scenes' 1002 and the detector test scenes'
+# 1004 were looked at in choosing freeze_bn (docs/sim-eval.md), so they are 1012 and 1014 now
+CAPTURE_SEEDS = {"train": 0, "masks": 1, "held-out": 1012, "detector-val": 1003, "detector-test": 1014}
 RANDOMIZE = (
     "--randomize",
     "all",
@@ -109,8 +112,8 @@ def capture(d: Demo) -> None:
             ("held-out", p.held_out, "test", "mixed", ("--jitter",)),
             ("detector-val", p.detector_val, "test", "mixed", ("--jitter", "--candidates", "0")),
             ("detector-test", p.detector_test, "test", "mixed", ("--jitter", "--candidates", "0")))  # fmt: skip
-    for k, (name, scenes, objects, kinds, extra) in enumerate(jobs):  # test objects' scenes: untouched seeds
-        seed = p.seed + k + (SIM_SEED if objects == "test" else 0)
+    for name, scenes, objects, kinds, extra in jobs:
+        seed = p.seed + CAPTURE_SEEDS[name]
         d.run("graspdata", "capture", "--kind", kinds, "--scenes", str(scenes), "--seed", str(seed),
               "--objects", objects, "-o", d.path("capture", name), "--quiet", *extra)  # fmt: skip
 
@@ -170,7 +173,10 @@ def bundle(d: Demo, suffix: str) -> None:
 
 
 def finetune(d: Demo) -> None:
-    """Each network from its simulation run on simulation plus the real training folds (real fold1 tests)."""
+    """Each network from its simulation run on simulation plus the real training folds (real fold1 tests); the
+    detector and the peer keep their simulation runs' BatchNorm statistics (train.initial.KEEPS_BN)."""
+    from train.initial import KEEPS_BN
+
     real = real_files(d)
     if not real:
         for name in ("cascade", d.plan.peer):
@@ -184,6 +190,8 @@ def finetune(d: Demo) -> None:
         sim = [d.path("data", "train.h5")] + ([d.path("data", "masks.h5")] if net == "detector" else [])
         keys = [f"init={d.path('runs', net + '-sim')}", f"extra_data=[{','.join(sim)}]", "extra_share=0.5",
                 "val_fold=false", "keep_best=false"]  # fmt: skip
+        if net in KEEPS_BN:
+            keys.append("freeze_bn=true")
         d.run("train", net, "--preset", "real-cpu", "--data", *real, "--split", REAL_TEST, "--out",
               d.path("runs", net), "--set", *keys, *tunes.get(net, "").split())  # fmt: skip
     bundle(d, "")

@@ -18,6 +18,11 @@ from train import checkpoint
 from train.models.weights import load_weights, read_state_dict
 from train.runs import RunDir
 
+KEEPS_BN = ("detector", "ggcnn2", "grconvnet")
+"""The networks whose fine-tuning from `init` keeps its BatchNorm statistics (`freeze_bn`) in the demo and in
+`grasp-eval crossval`: with them moving, GR-ConvNet's quality map went flat and the detector lost AP on the
+validation scenes; Y-Net and Q-Net showed no gain (docs/train.md, "Fine-tuning and BatchNorm")."""
+
 
 def initial_state(net: str, source: str | Path) -> dict[str, Tensor]:
     """The `net` weights that `source` holds."""

@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 from evaluate.cli import main as eval_main
-from evaluate.crossval import aggregate
+from evaluate.crossval import Plan, _sets_for, aggregate
 from graspdata.cli import main as data_main
 from graspdata.errors import GraspDataError
 from graspdata.format import GraspFile
@@ -83,6 +83,16 @@ def test_a_missing_split_and_unknown_nets_are_refused(tmp_path, capsys):
     assert "graspdata split" in capsys.readouterr().err
     assert eval_main([*base, "--nets", "cascade,resnet", "-o", str(tmp_path / "cv")]) == 2
     assert "resnet" in capsys.readouterr().err
+
+
+def test_fine_tuning_from_init_keeps_batchnorm_statistics_for_the_detector_and_the_peers_only():
+    plan = Plan(data=[], kind="image", folds=3, seed=0, nets=("cascade", "grconvnet"), preset="real-cpu",
+                init={"cascade": "sim", "grconvnet": "peer"}, sets={"qnet": ["freeze_bn=true"]})  # fmt: skip
+    frozen = {
+        net: "freeze_bn=true" in _sets_for(plan, net) for net in ("detector", "ynet", "qnet", "grconvnet")
+    }
+    assert frozen == {"detector": True, "ynet": False, "qnet": True, "grconvnet": True}  # the user's set wins
+    assert "freeze_bn=true" not in _sets_for(Plan([], "image", 3, 0, ("cascade",), "real-cpu"), "detector")
 
 
 def test_aggregate_gives_the_mean_the_sample_std_and_the_pooled_hits():

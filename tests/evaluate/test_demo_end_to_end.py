@@ -9,10 +9,12 @@ import sys
 
 import pytest
 
+from evaluate.demo import REALDATA
 from evaluate.report import fmt
 from evaluate.report.sim import label
 
 pytestmark = pytest.mark.slow
+NETS = ("detector", "ynet", "qnet", "grconvnet")
 
 
 def _rows_with(lines: list[str], name: str, cells: list[str]) -> list[str]:
@@ -57,3 +59,9 @@ def test_a_shrunken_demo_runs_end_to_end_and_its_report_holds_this_runs_numbers(
         assert every["images"] == sum(v["images"] for k, v in kinds.items() if k != "all") > 0
         row = f"| all | {every['images']} | {every['objects']} |"
         assert any(line.startswith(row) for line in lines), name
+    if (
+        REALDATA.is_dir()
+    ):  # fine-tuned on the real training folds; only the peer keeps its BatchNorm statistics
+        frozen = {net: "freeze_bn: true" in (out / "runs" / net / "config.yaml").read_text() for net in NETS}
+        assert frozen == {"detector": True, "ynet": False, "qnet": False, "grconvnet": True}
+        assert (out / "eval" / "ablate-real" / "ablate.json").is_file()
