@@ -64,17 +64,19 @@ class Plan:
     detector_val: int = 80  # mask-only scenes of test objects: the detector's validation (20 are too few)
     detector_test: int = 80  # mask-only scenes of test objects nothing chose on: the detector's AP by kind
     sim_scenes: int = 20  # simulated trials per scene kind
+    expand_sources: int = 4  # source samples that Y-Net's 1-degree rotation expansion takes
+    speed_images: int = 4  # images `grasp-eval speed` times
     overrides: tuple[tuple[str, str], ...] = ()  # (network, "key=value ...") set over the preset's
     tunes: tuple[tuple[str, str], ...] = TUNES  # the same over real-cpu's, for the fine-tuning
     peer: str = "grconvnet"
     seed: int = 0
 
 
-TINY = "steps=4 val_every=2"
+TINY = "steps=4 val_every=2 val_limit=2"  # val_limit: fine-tuning validates on its training part, 32 images
 SHORT = (("detector", f"{TINY} box_detections_per_img=4"),  # an untrained detector finds dozens
          ("ynet", TINY), ("qnet", TINY), ("grconvnet", TINY))  # fmt: skip
-QUICK = Plan(labelled=8, masks_only=4, held_out=6, detector_val=2, detector_test=4, sim_scenes=2, overrides=SHORT,
-             tunes=SHORT)  # fmt: skip
+QUICK = Plan(labelled=8, masks_only=4, held_out=6, detector_val=2, detector_test=4, sim_scenes=2, expand_sources=1,
+             speed_images=1, overrides=SHORT, tunes=SHORT)  # fmt: skip
 
 
 class Demo:
@@ -127,7 +129,7 @@ def convert(d: Demo) -> None:
         "graspdata", "split", d.path("data", "held-out.h5"), "--kind", "image", "--folds", "2", "--seed", "0"
     )
     d.run("graspdata", "expand", d.path("data", "train.h5"), "--scheme", "ynet-1deg", "--positive-only", "--lazy",
-          "--limit", "4", "-o", d.path("data", "train-ynet-1deg.h5"), "--quiet")  # fmt: skip
+          "--limit", str(d.plan.expand_sources), "-o", d.path("data", "train-ynet-1deg.h5"), "--quiet")  # fmt: skip
     for name in ("train", "held-out", "train-ynet-1deg"):
         d.run("graspdata", "validate", d.path("data", f"{name}.h5"), "--quiet")
     if REALDATA.is_dir():
@@ -231,7 +233,7 @@ def evaluate(d: Demo) -> None:
         "--peer",
         peer,
         "--images",
-        "4",
+        str(d.plan.speed_images),
         "-o",
         d.path("eval", "speed.json"),
     )
