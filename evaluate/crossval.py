@@ -120,12 +120,23 @@ def check_split(plan: Plan) -> None:
             )
 
 
+def _init_of(plan: Plan, net: str) -> str | None:
+    return plan.init.get(net) or (plan.init.get("cascade") if net in CASCADE else None)
+
+
+def frozen_bn(plan: Plan) -> list[str]:
+    """The networks whose fold runs keep their init's BatchNorm statistics: those of KEEPS_BN that start from
+    another run and train beside extra data (two domains, whose averaged statistics would fit neither)."""
+    trained = [n for method in plan.nets for n in (CASCADE if method == "cascade" else (method,))]
+    return [n for n in trained if plan.extra and n in KEEPS_BN and _init_of(plan, n)]
+
+
 def _sets_for(plan: Plan, net: str) -> list[str]:
     """The --set values of one network's fold run: the protocol's, init, extra data, then the user's."""
     values = list(FOLD_SETS)
-    source = plan.init.get(net) or (plan.init.get("cascade") if net in CASCADE else None)
+    source = _init_of(plan, net)
     if source:
-        values += [f"init={source}"] + (["freeze_bn=true"] if net in KEEPS_BN else [])
+        values += [f"init={source}"] + (["freeze_bn=true"] if net in frozen_bn(plan) else [])
     if plan.extra:
         values.append(f"extra_data=[{','.join(str(p) for p in plan.extra)}]")
     return values + plan.sets.get("", []) + plan.sets.get(net, [])
@@ -235,10 +246,14 @@ def score_fold(plan: Plan, fold: int, root: Path, bundles: dict[str, Path]) -> l
 
 def plan_record(plan: Plan) -> dict[str, Any]:
     """Everything that decides a crossval's numbers, as JSON (plan.json)."""
-    return {"split": plan.split, "preset": plan.preset, "nets": list(plan.nets), "sets": plan.sets,
-            "data": [str(p.resolve()) for p in plan.data], "extra_data": [str(p.resolve()) for p in plan.extra],
-            "init": plan.init, "compare": {k: str(v.resolve()) for k, v in plan.compare.items()},
-            "selection_folds": list(plan.selection)}  # fmt: skip
+    record = {"split": plan.split, "preset": plan.preset, "nets": list(plan.nets), "sets": plan.sets,
+              "data": [str(p.resolve()) for p in plan.data], "extra_data": [str(p.resolve()) for p in plan.extra],
+              "init": plan.init, "compare": {k: str(v.resolve()) for k, v in plan.compare.items()},
+              "selection_folds": list(plan.selection)}  # fmt: skip
+    frozen = frozen_bn(plan)
+    if frozen:  # absent where nothing is frozen, so that plans written before the rule still resume
+        record["freeze_bn"] = frozen
+    return record
 
 
 def claim(plan: Plan, out: Path) -> None:

@@ -549,8 +549,7 @@ class GraspFile:
         self, i: int, fields: tuple[str, ...] = ("rgb", "depth_filled", "quality")
     ) -> dict[str, np.ndarray]:
         """Some per-sample arrays of sample i, each an owned, writable array (strings as str)."""
-        if not 0 <= i < self._n:
-            raise IndexError(f"sample {i} of a file of {self._n} samples")
+        self._check_index(i)
         lazy = self.lazy
         out = lazy.read(i, [name for name in fields if name in lazy.fields]) if lazy else {}
         for name in fields:

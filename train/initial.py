@@ -18,10 +18,11 @@ from train import checkpoint
 from train.models.weights import load_weights, read_state_dict
 from train.runs import RunDir
 
-KEEPS_BN = ("detector", "ggcnn2", "grconvnet")
-"""The networks whose fine-tuning from `init` keeps its BatchNorm statistics (`freeze_bn`) in the demo and in
-`grasp-eval crossval`: with them moving, GR-ConvNet's quality map went flat and the detector lost AP on the
-validation scenes; Y-Net and Q-Net showed no gain (docs/train.md, "Fine-tuning and BatchNorm")."""
+KEEPS_BN = ("detector", "grconvnet")
+"""The networks whose fine-tuning from `init` beside extra data keeps the init's BatchNorm statistics
+(`freeze_bn`) in the demo and in `grasp-eval crossval`. With them moving, GR-ConvNet's quality map went flat;
+the detector's fine-tuning lost less AP with them kept. Twenty scenes did not decide it for Y-Net and Q-Net, and
+GG-CNN2 has no BatchNorm (docs/train.md, "Fine-tuning and BatchNorm")."""
 
 
 def initial_state(net: str, source: str | Path) -> dict[str, Tensor]:

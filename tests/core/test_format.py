@@ -159,8 +159,11 @@ def test_read_returns_owned_writable_arrays(tmp_path, compression):
 
 
 @pytest.mark.parametrize("i", [2, -1])
-def test_reading_past_the_samples_is_an_index_error(tmp_path, i):
-    with GraspFile(make_file(tmp_path / "a.h5", n=2)) as f, pytest.raises(IndexError, match="of 2 samples"):
+def test_reading_past_the_samples_is_refused_in_one_line(tmp_path, i):
+    with (
+        GraspFile(make_file(tmp_path / "a.h5", n=2)) as f,
+        pytest.raises(GraspDataError, match="out of range"),
+    ):
         f.read(i, ("rgb",))
 
 

@@ -4,13 +4,14 @@ run over the genuine Cornell and Jacquard samples, and the refusals."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
 from evaluate.cli import main as eval_main
-from evaluate.crossval import Plan, _sets_for, aggregate
+from evaluate.crossval import Plan, _sets_for, aggregate, plan_record
 from graspdata.cli import main as data_main
 from graspdata.errors import GraspDataError
 from graspdata.format import GraspFile
@@ -85,14 +86,30 @@ def test_a_missing_split_and_unknown_nets_are_refused(tmp_path, capsys):
     assert "resnet" in capsys.readouterr().err
 
 
-def test_fine_tuning_from_init_keeps_batchnorm_statistics_for_the_detector_and_the_peers_only():
-    plan = Plan(data=[], kind="image", folds=3, seed=0, nets=("cascade", "grconvnet"), preset="real-cpu",
-                init={"cascade": "sim", "grconvnet": "peer"}, sets={"qnet": ["freeze_bn=true"]})  # fmt: skip
-    frozen = {
-        net: "freeze_bn=true" in _sets_for(plan, net) for net in ("detector", "ynet", "qnet", "grconvnet")
-    }
-    assert frozen == {"detector": True, "ynet": False, "qnet": True, "grconvnet": True}  # the user's set wins
-    assert "freeze_bn=true" not in _sets_for(Plan([], "image", 3, 0, ("cascade",), "real-cpu"), "detector")
+def _freeze_bn(sets: list[str]) -> str | None:
+    """The freeze_bn value a fold run gets (the last one set wins)."""
+    values = [v.split("=", 1)[1] for v in sets if v.startswith("freeze_bn=")]
+    return values[-1] if values else None
+
+
+def test_fine_tuning_from_init_beside_extra_data_keeps_batchnorm_statistics_for_the_detector_and_the_peer():
+    plan = Plan(data=[], kind="image", folds=3, seed=0, nets=("cascade", "grconvnet", "ggcnn2"),
+                preset="real-cpu", init={"cascade": "sim", "grconvnet": "peer", "ggcnn2": "peer2"},
+                extra=[Path("sim.h5")], sets={"grconvnet": ["freeze_bn=false"]})  # fmt: skip
+    nets = ("detector", "ynet", "qnet", "grconvnet", "ggcnn2")
+    assert {n: _freeze_bn(_sets_for(plan, n)) for n in nets} == {
+        "detector": "true",
+        "ynet": None,
+        "qnet": None,
+        "grconvnet": "false",
+        "ggcnn2": None,
+    }  # the user's set wins; GG-CNN2 has no BatchNorm
+    assert plan_record(plan)["freeze_bn"] == [
+        "detector",
+        "grconvnet",
+    ]  # a resumed run of another rule is refused
+    alone = Plan([], "image", 3, 0, ("cascade",), "real-cpu", init={"cascade": "sim"})  # one domain: moving
+    assert _freeze_bn(_sets_for(alone, "detector")) is None and "freeze_bn" not in plan_record(alone)
 
 
 def test_aggregate_gives_the_mean_the_sample_std_and_the_pooled_hits():

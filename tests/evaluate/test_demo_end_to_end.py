@@ -9,9 +9,10 @@ import sys
 
 import pytest
 
-from evaluate.demo import REALDATA
+from evaluate.demo import CAPTURE_SEEDS, REALDATA
 from evaluate.report import fmt
 from evaluate.report.sim import label
+from graspdata.format import GraspFile
 
 pytestmark = pytest.mark.slow
 NETS = ("detector", "ynet", "qnet", "grconvnet")
@@ -59,9 +60,11 @@ def test_a_shrunken_demo_runs_end_to_end_and_its_report_holds_this_runs_numbers(
         assert every["images"] == sum(v["images"] for k, v in kinds.items() if k != "all") > 0
         row = f"| all | {every['images']} | {every['objects']} |"
         assert any(line.startswith(row) for line in lines), name
-    if (
-        REALDATA.is_dir()
-    ):  # fine-tuned on the real training folds; only the peer keeps its BatchNorm statistics
+    for name, seed in CAPTURE_SEEDS.items():  # each capture on its seed (test objects': none a decision saw)
+        with GraspFile(out / "data" / f"{name}.h5") as f:
+            assert all(i.startswith(f"sim/s{seed}-") for i in f.ids), name
+    if REALDATA.is_dir():
+        # CI has it: fine-tuned on the real folds, where the detector and the peer keep BatchNorm's statistics
         frozen = {net: "freeze_bn: true" in (out / "runs" / net / "config.yaml").read_text() for net in NETS}
         assert frozen == {"detector": True, "ynet": False, "qnet": False, "grconvnet": True}
         assert (out / "eval" / "ablate-real" / "ablate.json").is_file()
