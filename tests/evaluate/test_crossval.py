@@ -97,17 +97,10 @@ def test_fine_tuning_from_init_beside_extra_data_keeps_batchnorm_statistics_for_
                 preset="real-cpu", init={"cascade": "sim", "grconvnet": "peer", "ggcnn2": "peer2"},
                 extra=[Path("sim.h5")], sets={"grconvnet": ["freeze_bn=false"]})  # fmt: skip
     nets = ("detector", "ynet", "qnet", "grconvnet", "ggcnn2")
-    assert {n: _freeze_bn(_sets_for(plan, n)) for n in nets} == {
-        "detector": "true",
-        "ynet": None,
-        "qnet": None,
-        "grconvnet": "false",
-        "ggcnn2": None,
-    }  # the user's set wins; GG-CNN2 has no BatchNorm
-    assert plan_record(plan)["freeze_bn"] == [
-        "detector",
-        "grconvnet",
-    ]  # a resumed run of another rule is refused
+    want = {"detector": "true", "ynet": None, "qnet": None, "grconvnet": "false", "ggcnn2": None}
+    assert {n: _freeze_bn(_sets_for(plan, n)) for n in nets} == want  # the user's set wins; GG-CNN2: no BN
+    # recorded in plan.json, so a run of another rule does not resume
+    assert plan_record(plan)["freeze_bn"] == ["detector", "grconvnet"]
     alone = Plan([], "image", 3, 0, ("cascade",), "real-cpu", init={"cascade": "sim"})  # one domain: moving
     assert _freeze_bn(_sets_for(alone, "detector")) is None and "freeze_bn" not in plan_record(alone)
 

@@ -37,12 +37,13 @@ def test_a_run_starts_from_a_run_a_bundle_or_a_weights_file(tmp_path, tiny_file)
 def test_freeze_bn_keeps_the_starting_statistics_while_the_weights_learn(tmp_path, tiny_file):
     first = train(tmp_path / "a", tiny_file, "grconvnet")
     start = _weights(first)
+    # a validation after every step: training mode must come back frozen after each
     runs = {
         f: _weights(
             train(tmp_path / f, tiny_file, "grconvnet", f"init={first}", f"freeze_bn={f}", "val_every=1")
         )
         for f in ("true", "false")
-    }  # fmt: skip  (a validation after every step: training mode comes back frozen)
+    }
     stats = [k for k in start if "running_" in k]
     assert stats and all(torch.equal(runs["true"][k], start[k]) for k in stats)  # the init's, kept
     assert not all(torch.equal(runs["false"][k], start[k]) for k in stats)  # without it they move
