@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from graspdata.masks import bounds, pixels
 from graspdata.sim.gripper import FINGER_WIDTH, STROKE
 from graspdata.sim.labels import LabelConfig, span
 
@@ -56,11 +57,13 @@ class PlanarGrasp:
 
 
 def surface_depth(mask: np.ndarray, depth: np.ndarray) -> float:
-    """The depth of the surface around an object: the 90th percentile of a ring of pixels off its mask."""
-    m = mask.astype(np.uint8)
+    """The depth of the surface around an object: the 90th percentile of a ring of pixels off its mask (made
+    within the mask's box grown by the ring, where the whole ring lies)."""
+    window = bounds(mask, RING[1])
+    m = mask[window].astype(np.uint8)
     outer = cv2.dilate(m, np.ones((2 * RING[1] + 1,) * 2, np.uint8)).astype(bool)
     inner = cv2.dilate(m, np.ones((2 * RING[0] + 1,) * 2, np.uint8)).astype(bool)
-    values = depth[outer & ~inner]
+    values = depth[window][outer & ~inner]
     values = values[np.isfinite(values)]
     if not values.size:
         values = depth[np.isfinite(depth)]
@@ -86,7 +89,7 @@ def surface_of_window(depth: np.ndarray, rect: np.ndarray) -> tuple[float, float
 def _band_depths(mask: np.ndarray, depth: np.ndarray, grasp: tuple[float, ...]) -> np.ndarray:
     """Depths of the object's pixels inside the rectangle (cx, cy, theta, opening, jaw)."""
     cx, cy, theta, opening, jaw = grasp
-    rows, cols = np.nonzero(mask)
+    rows, cols = pixels(mask)
     d = np.array([np.cos(theta), -np.sin(theta)])
     rel = np.stack([cols - cx, rows - cy], axis=-1)
     along, across = rel @ d, rel @ np.array([-d[1], d[0]])
@@ -111,15 +114,17 @@ def complete(
     With a focal length the opening follows the labeller's metric rule; without one it is `opening` (px, when
     the method gives one) or CHORD_OPENING times the chord, and the jaw is `jaw_ratio` times it."""
     at = depth[round(v), round(u)]
-    seen = depth[mask & np.isfinite(depth)]
+    rows, cols = pixels(mask)
+    seen = depth[rows, cols]
+    seen = seen[np.isfinite(seen)]
     near = float(np.percentile(seen, 5)) if seen.size else float(at) if np.isfinite(at) else 0.5
-    band = FINGER_WIDTH * focal / near if focal else max(2.0, 0.1 * mask.sum() ** 0.5)
+    band = FINGER_WIDTH * focal / near if focal else max(2.0, 0.1 * len(rows) ** 0.5)
     cu, cv, chord = span(mask, u, v, theta, band) if focal else local_span(mask, u, v, theta, band)
     if focal:
         jaw = band
     else:
-        pixels = opening if opening is not None and np.isfinite(opening) and opening > 0 else None
-        opening = pixels or chord * CHORD_OPENING
+        measured = opening if opening is not None and np.isfinite(opening) and opening > 0 else None
+        opening = measured or chord * CHORD_OPENING
         jaw = opening * jaw_ratio
     depths = _band_depths(mask, depth, (cu, cv, theta, chord, jaw))
     top = float(np.percentile(depths, 5)) if depths.size else near
@@ -136,7 +141,7 @@ def local_span(mask: np.ndarray, u: float, v: float, theta: float, band: float) 
     of width `band`: the part the point lies on (a rung of a ladder), not the object's whole extent along the
     line (graspdata.sim.labels.span, the labeller's rule with a metric camera). A point off the mask keeps
     its place."""
-    rows, cols = np.nonzero(mask)
+    rows, cols = pixels(mask)
     d = np.array([np.cos(theta), -np.sin(theta)])
     rel = np.stack([cols - u, rows - v], axis=-1)
     along, across = rel @ d, rel @ np.array([-d[1], d[0]])
@@ -158,12 +163,11 @@ def pixels_per_metre(grasp: PlanarGrasp, focal: float | None) -> float:
 
 def _box(grasp: PlanarGrasp, per_m: float, along: tuple[float, float], across: float) -> np.ndarray:
     """(N, 2) pixel (u, v) grid of the box from along[0] to along[1] m on the closing axis, +-across m off it."""
-    a = np.linspace(*along, _samples((along[1] - along[0]) * per_m)) * per_m
-    c = np.linspace(-across, across, _samples(2 * across * per_m)) * per_m
-    d = np.array([np.cos(grasp.theta), -np.sin(grasp.theta)])
-    n = np.array([-d[1], d[0]])
-    a, c = np.meshgrid(a, c, indexing="ij")
-    return np.array([grasp.u, grasp.v]) + a.reshape(-1, 1) * d + c.reshape(-1, 1) * n
+    a = np.linspace(*along, _samples((along[1] - along[0]) * per_m))[:, None] * per_m
+    c = np.linspace(-across, across, _samples(2 * across * per_m))[None, :] * per_m
+    d = (np.cos(grasp.theta), -np.sin(grasp.theta))
+    n = (-d[1], d[0])
+    return np.stack([(grasp.u + a * d[0] + c * n[0]).ravel(), (grasp.v + a * d[1] + c * n[1]).ravel()], axis=-1)
 
 
 def _samples(length_px: float) -> int:

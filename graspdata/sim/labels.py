@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from graspdata.masks import pixels
 from graspdata.sim.camera import Camera
 from graspdata.sim.gripper import FINGER_WIDTH, STROKE, Gripper
 from graspdata.sim.planar import planar_to_pose, pose_to_planar
@@ -57,7 +58,7 @@ def span(mask: np.ndarray, u: float, v: float, theta: float, jaw: float) -> tupl
 
 def _along_across(mask: np.ndarray, u: float, v: float, theta: float) -> tuple[np.ndarray, ...]:
     """Rows, columns and offsets along and across the closing axis through (u, v) of the mask's pixels."""
-    rows, cols = np.nonzero(mask)
+    rows, cols = pixels(mask)
     d = np.array([np.cos(theta), -np.sin(theta)])
     rel = np.stack([cols - u, rows - v], axis=-1)
     return rows, cols, rel @ d, rel @ np.array([-d[1], d[0]])

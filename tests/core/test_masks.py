@@ -4,7 +4,7 @@ import pytest
 
 from graspdata.geometry import angle_diff
 from graspdata.labels import label_maps
-from graspdata.masks import mask_heuristic_grasp, min_area_rect, points_rect
+from graspdata.masks import bounds, mask_heuristic_grasp, min_area_rect, pixels, points_rect
 
 
 def bar(cx: float, cy: float, theta: float, short: float, long: float, size=(120, 160)) -> np.ndarray:
@@ -63,3 +63,25 @@ def test_heuristic_grasp_of_a_bar():
     u, v, theta = mask_heuristic_grasp(bar(60, 50, np.deg2rad(30), 10, 60))
     assert abs(u - 60) <= 1 and abs(v - 50) <= 1
     assert np.degrees(angle_diff(theta, np.deg2rad(30))) < 1.5
+
+
+def _blobs(seed: int, shape=(120, 160)) -> list[np.ndarray]:
+    """Random masks of every placement: inside, touching each border, a corner, scattered pixels, empty."""
+    rng = np.random.default_rng(seed)
+    out = [np.zeros(shape, bool), rng.random(shape) < 0.01]
+    for r0, c0 in ((40, 60), (0, 70), (100, 0), (50, 140), (110, 150), (0, 0)):
+        m = np.zeros(shape, bool)
+        m[r0 : r0 + int(rng.integers(3, 25)), c0 : c0 + int(rng.integers(3, 25))] = True
+        out.append(m)
+    return out
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_pixels_are_nonzero_in_its_order(seed):
+    for mask in _blobs(seed):
+        rows, cols = pixels(mask)
+        want = np.nonzero(mask)
+        assert np.array_equal(rows, want[0]) and np.array_equal(cols, want[1])
+        r, c = bounds(mask, 5)
+        assert mask[r, c].sum() == mask.sum()  # the box holds every pixel
+        assert pixels(mask.astype(np.uint16) * 7)[1].tolist() == want[1].tolist()  # any dtype: its nonzeros
