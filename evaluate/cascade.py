@@ -346,8 +346,12 @@ class Cascade:
         if self.options.angle == "sampling":
             flat = [[(self._sampled(rgb, o, p), 1.0)] for o, p in pairs]
         else:
-            probs = self._y_logits(rgb, [self._y_matrix(o, p) for o, p in pairs]).softmax(1)
-            flat = [angle_modes(p.cpu().numpy(), self.options.angles_per_point) for p in probs]
+            probs = self._y_logits(rgb, [self._y_matrix(o, p) for o, p in pairs]).softmax(1).cpu().numpy()
+            masses = window_mass(probs)
+            flat = [
+                angle_modes(p, self.options.angles_per_point, mass=m)
+                for p, m in zip(probs, masses, strict=True)
+            ]
         out, k = [], 0
         for pts in points:
             out.append(flat[k : k + len(pts)])
@@ -459,11 +463,19 @@ def check_height_rule(bundle: Bundle, networks: tuple[str, ...]) -> None:
             )
 
 
-def angle_modes(probs: np.ndarray, count: int, spacing: int = 15, window: int = 7) -> list[Mode]:
+def window_mass(probs: np.ndarray, window: int = 7) -> np.ndarray:
+    """The probability within `window` bins of each bin, circularly along the last axis (of one distribution or
+    of a batch at once)."""
+    return sum(np.roll(probs, s, axis=-1) for s in range(-window, window + 1))
+
+
+def angle_modes(
+    probs: np.ndarray, count: int, spacing: int = 15, window: int = 7, mass: np.ndarray | None = None
+) -> list[Mode]:
     """Up to `count` (theta, mass) of a 180-bin distribution: the most likely bins at least `spacing` bins apart
-    (circularly), each with the probability within `window` bins of it."""
+    (circularly), each with the probability within `window` bins of it (`mass`: window_mass, when known)."""
     n = len(probs)
-    mass = sum(np.roll(probs, s) for s in range(-window, window + 1))
+    mass = window_mass(probs, window) if mass is None else mass
     free = np.ones(n, bool)
     out = []
     for _ in range(max(1, count)):

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from evaluate.cascade import Cascade, CascadeOptions, DetectedObject, angle_modes
+from evaluate.cascade import Cascade, CascadeOptions, DetectedObject, angle_modes, window_mass
 from evaluate.grasps import (
     CLEARANCE,
     FINGER_THICKNESS,
@@ -118,6 +118,14 @@ def test_angle_modes_are_the_likeliest_bins_apart_with_their_mass(seed):
     want = _brute_modes(probs, 3, 15, 7)
     assert [round(np.rad2deg(t)) for t, _ in got] == [k for k, _ in want]
     assert [m for _, m in got] == pytest.approx([m for _, m in want])
+
+
+def test_a_batch_of_masses_is_each_row_s_own():
+    probs = np.random.default_rng(0).dirichlet(np.full(180, 0.3), size=6).astype(np.float32)
+    batch = window_mass(probs)
+    for row, mass in zip(probs, batch, strict=True):
+        assert np.array_equal(mass, window_mass(row))
+        assert angle_modes(row, 3, mass=mass) == angle_modes(row, 3)
 
 
 def test_angle_modes_wrap_around_180_degrees():
