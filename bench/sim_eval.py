@@ -22,7 +22,7 @@ import torch  # noqa: E402
 
 from evaluate.sim.methods import BASELINES, MODEL_METHODS, load_methods  # noqa: E402
 from evaluate.sim.scene import SceneConfig, SceneKey  # noqa: E402
-from evaluate.sim.trials import placements, run_scene  # noqa: E402
+from evaluate.sim.trials import Placements, run_scene  # noqa: E402
 from graspdata.sim.scenes import KINDS  # noqa: E402
 from graspdata.sim.world import World  # noqa: E402
 
@@ -44,9 +44,7 @@ def main() -> None:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             for i in range(args.scenes):
-                rows.append(
-                    run_scene(world, SceneKey(kind, i, 0), SceneConfig(), methods, placements(None))[1]
-                )
+                rows.append(run_scene(world, SceneKey(kind, i, 0), SceneConfig(), methods, Placements())[1])
         times = {m.name: statistics.fmean(r["seconds"][m.name] for r in rows) for m in methods}
         if kind != "cluttered":
             setup.append(statistics.fmean(r["seconds"]["setup"] for r in rows))

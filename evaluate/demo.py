@@ -218,12 +218,13 @@ def evaluate(d: Demo) -> None:
               REAL_TEST, "--variants", "cascade", "oracle detector", *sims, "--note", DEVELOPMENT, "-o",
               d.path("eval", "ablate-real"), "--quiet")  # fmt: skip
     d.heading(
-        "simulated grasping trials of test objects, placed by the calibrated camera and by the true one"
+        "simulated grasping trials of test objects, placed by the calibrated camera (the cascade by the true one too)"
     )
     seed = str(SIM_SEED + d.plan.seed)
     d.run("evaluate", "calibrate", "--noise", "0.5", "--seed", seed, "-o", d.path("eval", "calibration.json"))
     d.run("evaluate", "sim", "--model", cascade, "--peer", peer, "--kind", "all", "--scenes", str(d.plan.sim_scenes),
-          "--seed", seed, "--calibration", d.path("eval", "calibration.json"), "-o", d.path("eval", "sim"))  # fmt: skip
+          "--seed", seed, "--calibration", d.path("eval", "calibration.json"), "--true-camera", "cascade", "-o",
+          d.path("eval", "sim"))  # fmt: skip
     d.heading("speed per stage, against the peer and the sampling baseline")
     d.run(
         "evaluate",
@@ -234,6 +235,10 @@ def evaluate(d: Demo) -> None:
         peer,
         "--images",
         str(d.plan.speed_images),
+        "--warmup",
+        "2",
+        "--repeats",
+        "3",
         "-o",
         d.path("eval", "speed.json"),
     )

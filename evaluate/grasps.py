@@ -61,10 +61,12 @@ def surface_depth(mask: np.ndarray, depth: np.ndarray) -> float:
     within the mask's box grown by the ring, where the whole ring lies)."""
     window = bounds(mask, RING[1])
     m = mask[window].astype(np.uint8)
-    outer = cv2.dilate(m, np.ones((2 * RING[1] + 1,) * 2, np.uint8)).astype(bool)
-    inner = cv2.dilate(m, np.ones((2 * RING[0] + 1,) * 2, np.uint8)).astype(bool)
-    values = depth[window][outer & ~inner]
-    values = values[np.isfinite(values)]
+    values = depth[:0, 0]
+    if m.size:  # an empty mask has no ring
+        outer = cv2.dilate(m, np.ones((2 * RING[1] + 1,) * 2, np.uint8)).astype(bool)
+        inner = cv2.dilate(m, np.ones((2 * RING[0] + 1,) * 2, np.uint8)).astype(bool)
+        values = depth[window][outer & ~inner]
+        values = values[np.isfinite(values)]
     if not values.size:
         values = depth[np.isfinite(depth)]
     return float(np.percentile(values, 90)) if values.size else float("nan")
@@ -167,7 +169,9 @@ def _box(grasp: PlanarGrasp, per_m: float, along: tuple[float, float], across: f
     c = np.linspace(-across, across, _samples(2 * across * per_m))[None, :] * per_m
     d = (np.cos(grasp.theta), -np.sin(grasp.theta))
     n = (-d[1], d[0])
-    return np.stack([(grasp.u + a * d[0] + c * n[0]).ravel(), (grasp.v + a * d[1] + c * n[1]).ravel()], axis=-1)
+    return np.stack(
+        [(grasp.u + a * d[0] + c * n[0]).ravel(), (grasp.v + a * d[1] + c * n[1]).ravel()], axis=-1
+    )
 
 
 def _samples(length_px: float) -> int:

@@ -18,11 +18,13 @@ from graspdata.geometry import normalize_angle
 def bounds(mask: np.ndarray, margin: int = 0) -> tuple[slice, slice]:
     """Rows and columns of a 2-D mask's bounding box grown by `margin` px, clipped to the image (empty slices
     for an empty mask)."""
-    binary = np.ascontiguousarray(mask if mask.dtype == bool else mask != 0).view(np.uint8)
-    x, y, w, h = cv2.boundingRect(binary)
-    if not w:
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    if not rows.size:
         return slice(0, 0), slice(0, 0)
-    return slice(max(y - margin, 0), y + h + margin), slice(max(x - margin, 0), x + w + margin)
+    return (
+        slice(max(int(rows[0]) - margin, 0), int(rows[-1]) + 1 + margin),
+        slice(max(int(cols[0]) - margin, 0), int(cols[-1]) + 1 + margin),
+    )
 
 
 def pixels(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -12,7 +12,7 @@ from evaluate.sim.methods import BASELINES, METHODS, MODEL_METHODS, check_bundle
 from evaluate.sim.report import markdown, scene_notes, summarise, table_csv
 from evaluate.sim.runner import Job, Settings, calibration_error, claim, run
 from evaluate.sim.scene import SceneConfig
-from evaluate.sim.trials import PLACEMENTS
+from evaluate.sim.trials import Placements
 from graspdata.atomic import write_text
 from graspdata.errors import GraspDataError
 from graspdata.sim.scenes import KINDS
@@ -34,7 +34,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         help=f"comma-separated, of {', '.join(METHODS)} (default: all that apply); peers always run",
     )
     p.add_argument("--objects-per-round", type=int, default=5, help="objects of a clutter round (default 5)")
-    p.add_argument("--calibration", type=Path, help="CALIB.json: also place grasps by the calibrated camera")
+    p.add_argument(
+        "--calibration", type=Path, help="CALIB.json: place grasps by the calibrated camera, as a robot would"
+    )
+    p.add_argument(
+        "--true-camera",
+        metavar="METHODS",
+        help="with --calibration: the methods (comma-separated, peers by name) whose grasps are also placed by "
+        "the true camera, beside (default all; none)",
+    )
     p.add_argument("--score-threshold", type=float, default=0.5, help="the cascade drops detections below")
     p.add_argument("--workers", type=int, help="scene processes (default: all cores)")
     p.add_argument("--device", default="cpu", help="torch device of the networks (default cpu)")
@@ -64,6 +72,27 @@ def _methods(text: str | None, model: Path | None) -> tuple[str, ...]:
     return tuple(m for m in METHODS if m in names)
 
 
+def _true_camera(text: str | None, names: list[str], calibrated: bool) -> tuple[str, ...] | None:
+    """The methods also placed by the true camera (None: all), in the run's order, from --true-camera's text."""
+    if text is None:
+        return None
+    if not calibrated:
+        raise GraspDataError(
+            "--true-camera needs --calibration (without one every grasp uses the true camera)"
+        )
+    if text == "all":
+        return None
+    chosen = set() if text == "none" else {m.strip() for m in text.split(",") if m.strip()}
+    if not chosen and text != "none":
+        raise GraspDataError("--true-camera names no method (give methods, all or none)")
+    unknown = sorted(chosen - set(names))
+    if unknown:
+        raise GraspDataError(
+            f"--true-camera: {', '.join(unknown)} is not a method of this run (of {', '.join(names)})"
+        )
+    return tuple(m for m in names if m in chosen)  # the run's order: one run however the list is written
+
+
 def _check(args: argparse.Namespace) -> None:
     for flag, value in (("--scenes", args.scenes), ("--objects-per-round", args.objects_per_round)):
         if value < 1:
@@ -78,6 +107,8 @@ def run_command(args: argparse.Namespace) -> int:
     if args.model is not None:
         check_bundle(args.model, "cascade", "--model")
     peers = peer_names(args.peer)
+    names = [m for m in methods if m in MODEL_METHODS] + peers + [m for m in methods if m in BASELINES]
+    true_camera = _true_camera(args.true_camera, names, args.calibration is not None)
     error = calibration_error(args.calibration) if args.calibration else None
     settings = Settings(
         seed=args.seed,
@@ -85,6 +116,7 @@ def run_command(args: argparse.Namespace) -> int:
         model=None if args.model is None or not set(methods) & set(MODEL_METHODS) else str(args.model),
         peers=tuple(str(p) for p in args.peer),
         calibration=None if args.calibration is None else str(args.calibration),
+        true_camera=true_camera,
         device=args.device,
         score_threshold=args.score_threshold,
         renderer=resolve_renderer(args.renderer),
@@ -95,11 +127,10 @@ def run_command(args: argparse.Namespace) -> int:
     wanted = [(kind, i) for kind in kinds for i in range(args.scenes)]
     job = Job(settings, None if error is None else error.tolist())
     trials, scenes = run(args.output, job, wanted, args.workers or os.cpu_count() or 1, not args.quiet)
-    names = [m for m in methods if m in MODEL_METHODS] + peers + [m for m in methods if m in BASELINES]
-    cameras = list(PLACEMENTS if error is not None else PLACEMENTS[:1])
-    summary = summarise(trials, scenes, kinds, names, cameras)
+    summary = summarise(trials, scenes, kinds, names, Placements(error, true_camera).names())
     notes = scene_notes(scenes, kinds)
     title = f"Simulated grasping trials: seed {args.seed}, {args.scenes} scenes per kind, test objects"
+    title += ", grasps placed by the calibrated camera" if error is not None else ""
     write_text(
         args.output / "summary.json",
         json.dumps({"results": summary, "scenes": notes, "run": record}, indent=1) + "\n",

@@ -9,7 +9,7 @@ import numpy as np
 
 from evaluate.report import fmt, plot
 from evaluate.report.runs import SimRun
-from evaluate.sim.report import PER_SCENE, method_order, scene_mean
+from evaluate.sim.report import PER_SCENE, PLACEMENTS, method_order, scene_mean
 
 METHODS = {
     "cascade": "cascade",
@@ -122,7 +122,8 @@ def _scenes(run: SimRun) -> str:
     counts = {n.get("scenes") for n in run.notes.values() if isinstance(n, dict)}
     scenes = f"{counts.pop()} scenes per kind" if len(counts) == 1 else "scenes per kind as listed"
     seed = run.settings.get("seed")
-    return scenes + (f", seed {seed}" if seed is not None else "") + ", test objects"
+    placed = ", grasps placed by the calibrated camera" if primary_camera(run) == "calibrated" else ""
+    return scenes + (f", seed {seed}" if seed is not None else "") + ", test objects" + placed
 
 
 def _table3_cells(run: SimRun, entries: dict[str, dict | None]) -> list[str]:
@@ -156,15 +157,38 @@ def table3(run: SimRun) -> list[str]:
     head = ["method", *scene, *mean, *(f"{k} (per attempt)" for k in rest)]
     rows = []
     for m in methods(run):
-        for camera in ("", "calibrated"):
+        for camera in ("", *PLACEMENTS):
             entries = {}
             for kind in kinds(run):
                 e = _entry(run, kind, m)
-                entries[kind] = e.get(camera) if e is not None and camera else e
+                entries[kind] = e if e is None or not camera else _secondary(e, camera)
             if any(e is not None for e in entries.values()):
-                name = label(m) + (" (calibrated camera)" if camera else "")
+                name = label(m) + (f" ({camera} camera)" if camera else "")
                 rows.append([name, *_table3_cells(run, entries)])
     return fmt.table(head, rows)
+
+
+def _secondary(e: dict, camera: str) -> dict | None:
+    """A method's entry under a placement other than its primary one (None if it did not run under it)."""
+    return e.get(camera) if e.get("camera", "true") != camera else None
+
+
+def _placement_note(run: SimRun) -> str:
+    """How the run placed its grasps, for its table's caption."""
+    if primary_camera(run) == "calibrated":
+        return (
+            "; every grasp placed by the hand-eye calibrated camera (grasp-eval calibrate), as a robot would, and "
+            "for the rows marked (true camera) also by the true pose"
+        )
+    return "; grasps placed by the true camera" + (
+        " (rows marked (calibrated camera): by the calibrated one)" if run.settings.get("calibration") else ""
+    )
+
+
+def primary_camera(run: SimRun) -> str:
+    """The camera that placed the run's grasps first (the true one in summaries that do not name it)."""
+    entries = [e for per_kind in run.results.values() for e in per_kind.values()]
+    return entries[0].get("camera", "true") if entries else "true"
 
 
 def reasons(run: SimRun) -> list[str]:
@@ -203,7 +227,11 @@ def chart(run: SimRun):
         rate, err = _bars([_entry(run, k, m) for k in ks])
         ax.bar(x + (n - (len(ms) - 1) / 2) * width, rate, width * 0.95, label=label(m), yerr=err, capsize=2)
     ax.set_xticks(x, ks)
-    ax.set(ylim=(0, 105), ylabel="success rate %, 95% CI", title=f"{run.name}: simulated grasping trials")
+    ax.set(
+        ylim=(0, 105),
+        ylabel="success rate %, 95% CI",
+        title=f"{run.name}: simulated grasping trials ({primary_camera(run)} camera)",
+    )
     fig.legend(fontsize=7, ncols=3, loc="outside lower center")
     ax.grid(alpha=0.3, axis="y")
     return fig
@@ -219,6 +247,7 @@ def section(runs: list[SimRun], figures: plot.Figures) -> list[str]:
         "(cluttered; cleared = share of the placed objects removed). Every method ran on the same scenes in "
         "the same run.",
     ]
+
     for run in runs:
         path = figures.save(chart(run), f"sim-{run.name}")
         lines += [
@@ -227,7 +256,7 @@ def section(runs: list[SimRun], figures: plot.Figures) -> list[str]:
             "",
             "Success rate per scene kind, the paper's Table III (rate, Wilson 95% CI, successes/attempts; the "
             "mean is over the kinds of one attempt per scene, clutter's rate is per attempt and stands beside "
-            "it):",
+            "it)" + _placement_note(run) + ":",
             "",
             *table3(run),
             "",

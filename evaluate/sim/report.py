@@ -18,6 +18,7 @@ from collections import Counter
 from evaluate.sim.trials import FAILURES
 from evaluate.stats import wilson_interval
 
+PLACEMENTS = ("true", "calibrated")  # the cameras grasps are placed by (evaluate.sim.trials.Placements)
 PER_SCENE = ("single", "multiple", "occluded")  # kinds of one outcome per scene
 RETRIEVAL = "occluded"  # the kind whose scenes are target retrievals (several attempts, one outcome)
 REASON_COLUMNS = {
@@ -76,8 +77,9 @@ def kind_entry(rows: list[dict], kind: str) -> dict:
 def summarise(
     trials: list[dict], scenes: list[dict], kinds: list[str], methods: list[str], cameras: list[str]
 ) -> dict:
-    """{kind: {method: entry + seconds per scene, and a "calibrated" entry when it was run}}; a method that
-    does not run in a kind (cascade-oracle-target outside occluded scenes) is left out of it."""
+    """{kind: {method: the entry of its primary placement (cameras[0], named under "camera") + seconds per
+    scene, and the entry of each other placement it ran under that placement's name}}; a method that does not
+    run in a kind (cascade-oracle-target outside occluded scenes) is left out of it."""
     groups: dict[tuple, list[dict]] = {}
     for r in trials:
         groups.setdefault((r["kind"], r["method"], r["camera"]), []).append(r)
@@ -88,10 +90,12 @@ def summarise(
         for m in methods:
             if times and not all(m in t for t in times):
                 continue
-            result = kind_entry(groups.get((kind, m, "true"), []), kind)
+            result = kind_entry(groups.get((kind, m, cameras[0]), []), kind)
+            result["camera"] = cameras[0]
             result["seconds"] = statistics.fmean(t[m] for t in times) if times else None
             for camera in cameras[1:]:
-                result[camera] = kind_entry(groups.get((kind, m, camera), []), kind)
+                if (kind, m, camera) in groups:
+                    result[camera] = kind_entry(groups[(kind, m, camera)], kind)
             out[kind][m] = result
     return out
 
@@ -121,17 +125,19 @@ def _pct(value: float | None) -> str:
     return "-" if value is None else f"{100 * value:.1f}%"
 
 
-def _placed(result: dict) -> list[tuple[str, dict]]:
-    """(placement, entry): the true camera's, and the calibrated one's when it was run."""
-    return [("true", result)] + ([("calibrated", result["calibrated"])] if "calibrated" in result else [])
+def placed(result: dict) -> list[tuple[str, dict]]:
+    """(placement, entry): the method's primary placement (the true camera in summaries that do not name it),
+    then each other one it ran."""
+    primary = result.get("camera", "true")
+    return [(primary, result)] + [(c, result[c]) for c in PLACEMENTS if c != primary and c in result]
 
 
 def _rows(summary: dict, kind: str) -> list[tuple[str, dict, float | None]]:
-    """(label, entry, seconds) per method and placement."""
+    """(label, entry, seconds) per method and placement; a secondary placement's label names its camera."""
     rows = []
     for method, result in summary[kind].items():
-        for camera, e in _placed(result):
-            rows.append((method if camera == "true" else f"{method} ({camera})", e, result["seconds"]))
+        for n, (camera, e) in enumerate(placed(result)):
+            rows.append((method if n == 0 else f"{method} ({camera} camera)", e, result["seconds"]))
     return rows
 
 
@@ -194,9 +200,13 @@ def overview(summary: dict) -> list[str]:
     for method in method_order(summary):
         entries = {k: summary[k].get(method) for k in kinds}
         lines.append(_overview_row(method, entries, scene, rest, mean))
-        cal = {k: e.get("calibrated") if e else None for k, e in entries.items()}
-        if all(cal[k] for k, e in entries.items() if e):
-            lines.append(_overview_row(f"{method} (calibrated)", cal, scene, rest, mean))
+        for camera in PLACEMENTS:
+            other = {
+                k: e.get(camera) if e and e.get("camera", "true") != camera else None
+                for k, e in entries.items()
+            }
+            if any(other.values()) and all(other[k] for k, e in entries.items() if e):
+                lines.append(_overview_row(f"{method} ({camera} camera)", other, scene, rest, mean))
     return lines
 
 
@@ -252,7 +262,7 @@ def table_csv(summary: dict) -> str:
     writer.writerow(CSV_COLUMNS)
     for kind, methods in summary.items():
         for method, result in methods.items():
-            for camera, e in _placed(result):
+            for camera, e in placed(result):
                 lo, hi = e["ci"] or (None, None)
                 row = [kind, method, camera, e["successes"], e["attempts"], e["rate"], lo, hi, e.get("cleared"),
                        e.get("rounds"), e.get("objects"), e.get("first_attempt"), e.get("first_successes"),

@@ -24,12 +24,13 @@ from tqdm import tqdm
 from evaluate.calibration import load_calibration
 from evaluate.sim.methods import Method, load_methods
 from evaluate.sim.scene import SceneConfig, SceneKey
-from evaluate.sim.trials import Placement, placements, run_scene
+from evaluate.sim.trials import Placements, run_scene
 from graspdata.atomic import claim_record, write_text
 from graspdata.errors import GraspDataError
 from graspdata.sim.world import World
 
-FORMAT, VERSION = "graspkit-sim-eval", 2  # 2: occluded scenes are target retrievals from a click
+FORMAT, VERSION = "graspkit-sim-eval", 3  # 2: occluded scenes are target retrievals from a click; 3: with a
+# calibration, its placement is each method's primary one (the true camera's beside it for true_camera)
 RUN, TRIALS = "run.json", "trials.jsonl"
 
 
@@ -42,6 +43,9 @@ class Settings:
     model: str | None = None
     peers: tuple[str, ...] = ()
     calibration: str | None = None
+    true_camera: tuple[str, ...] | None = (
+        None  # with a calibration: also placed by the true camera (None: all)
+    )
     device: str = "cpu"
     score_threshold: float = 0.5  # the cascade's detections below are dropped
     renderer: str = "auto"
@@ -129,7 +133,7 @@ class Job:
 
 _WORLD: World | None = None
 _METHODS: list[Method] = []
-_PLACES: list[Placement] = []
+_PLACES = Placements()
 _SETTINGS: Settings | None = None
 
 
@@ -142,7 +146,8 @@ def _init(job: Job) -> None:
     _WORLD = World(s.renderer)
     model = Path(s.model) if s.model else None
     _METHODS = load_methods(list(s.methods), model, [Path(p) for p in s.peers], s.device, s.score_threshold)
-    _PLACES = placements(None if job.error is None else np.asarray(job.error, np.float64))
+    error = None if job.error is None else np.asarray(job.error, np.float64)
+    _PLACES = Placements(error, s.true_camera)
 
 
 def _init_worker(job: Job) -> None:

@@ -35,7 +35,6 @@ NO_GRASP = "no_grasp_found"
 WRONG_OBJECT = "wrong_object"
 FAILURES = ("nothing_grasped", "slipped", "collision", NO_GRASP, WRONG_OBJECT)
 MAX_FAILURES = 2  # consecutive failed attempts that end a clutter round
-PLACEMENTS = ("true", "calibrated")
 
 
 @dataclass(frozen=True)
@@ -51,9 +50,28 @@ class Placement:
         return Camera(true.K, true.pose @ self.error, true.width, true.height, true.near, true.far)
 
 
-def placements(error: np.ndarray | None) -> list[Placement]:
-    """The true placement, and the calibrated one when a calibration error is given."""
-    return [Placement("true")] + ([] if error is None else [Placement("calibrated", error)])
+@dataclass(frozen=True)
+class Placements:
+    """The placements of each method's grasps, its primary one first: without a calibration the true camera's;
+    with one the calibrated camera's (as a robot places them), and the true camera's beside it for the
+    methods of `true_for` (None: every method)."""
+
+    error: np.ndarray | None = None  # the calibration's error (Placement.error); None: no calibration
+    true_for: tuple[str, ...] | None = None
+
+    @property
+    def primary(self) -> str:
+        return "true" if self.error is None else "calibrated"
+
+    def names(self) -> list[str]:
+        """Every placement a method may get, the primary first."""
+        return [self.primary] + (["true"] if self.error is not None else [])
+
+    def of(self, method: str) -> list[Placement]:
+        if self.error is None:
+            return [Placement("true")]
+        also = self.true_for is None or method in self.true_for
+        return [Placement("calibrated", self.error)] + ([Placement("true")] if also else [])
 
 
 def judge(st: Stage, outcome: Outcome) -> tuple[bool, str, int | None]:
@@ -108,7 +126,7 @@ def _named(st: Stage, record: dict) -> dict:
 
 
 def one_attempt(
-    world: World, key: SceneKey, config: SceneConfig, methods: list[Method], places: list[Placement]
+    world: World, key: SceneKey, config: SceneConfig, methods: list[Method], places: Placements
 ) -> tuple[list[dict], dict]:
     """Single, multiple: every method's first grasp on the same render, from the same state."""
     start = time.perf_counter()
@@ -118,11 +136,13 @@ def one_attempt(
     records = []
     for method in methods:
         start = time.perf_counter()
-        proposals = itertools.tee(method.propose(obs, key.rng(method.stream)), len(places))
-        for placement, grasps in zip(places, proposals, strict=True):
+        placed = places.of(method.name)
+        proposals = itertools.tee(method.propose(obs, key.rng(method.stream)), len(placed))
+        for n, (placement, grasps) in enumerate(zip(placed, proposals, strict=True)):
             record = _base(key, method, placement, 0) | attempt(st, method, grasps, placement)
             records.append(_named(st, record) | {"objects": len(st.bodies)})
-        seconds[method.name] = time.perf_counter() - start
+            if n == 0:  # its proposals and its primary placement's trial
+                seconds[method.name] = time.perf_counter() - start
     return records, _scene_record(key, st, seconds, warning)
 
 
@@ -175,22 +195,22 @@ def rounds_scene(
     key: SceneKey,
     config: SceneConfig,
     methods: list[Method],
-    places: list[Placement],
+    places: Placements,
     play: Round,
 ) -> tuple[list[dict], dict]:
     """Every method's round (`play`, one per placement), each on its own build of the same scene.
 
-    A method's seconds exclude its builds; `setup` is the mean build."""
+    A method's seconds are its primary placement's round without its build; `setup` is the mean build."""
     records, builds, seconds = [], [], {}
     for method in methods:
-        seconds[method.name] = 0.0
-        for placement in places:
+        for n, placement in enumerate(places.of(method.name)):
             start = time.perf_counter()
             st, warning = _stage(world, key, config)
             built = time.perf_counter()
             records += play(st, method, placement)
             builds.append(built - start)
-            seconds[method.name] += time.perf_counter() - built
+            if n == 0:
+                seconds[method.name] = time.perf_counter() - built
     return records, _scene_record(key, st, {"setup": statistics.fmean(builds), **seconds}, warning)
 
 
@@ -198,7 +218,7 @@ ROUNDS: dict[str, Round] = {"occluded": retrieval_round, "cluttered": clutter_ro
 
 
 def run_scene(
-    world: World, key: SceneKey, config: SceneConfig, methods: list[Method], places: list[Placement]
+    world: World, key: SceneKey, config: SceneConfig, methods: list[Method], places: Placements
 ) -> tuple[list[dict], dict]:
     """The trial records and the scene record of one scene, of the methods that run in its kind."""
     methods = [m for m in methods if m.runs_in(key.kind)]

@@ -78,7 +78,11 @@ def _blobs(seed: int, shape=(120, 160)) -> list[np.ndarray]:
 
 @pytest.mark.parametrize("seed", range(3))
 def test_pixels_are_nonzero_in_its_order(seed):
-    for mask in _blobs(seed):
+    blobs = _blobs(seed)
+    views = (
+        [m.T for m in blobs] + [m[:, 1:] for m in blobs] + [m[3:, :-5] for m in blobs]
+    )  # odd widths, strides
+    for mask in blobs + views:
         rows, cols = pixels(mask)
         want = np.nonzero(mask)
         assert np.array_equal(rows, want[0]) and np.array_equal(cols, want[1])

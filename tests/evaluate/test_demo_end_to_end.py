@@ -41,7 +41,8 @@ def test_a_shrunken_demo_runs_end_to_end_and_its_report_holds_this_runs_numbers(
     for method in ("cascade", "random", "heuristic"):
         entries = [sim[kind][method] for kind in ("single", "multiple", "occluded", "cluttered")]
         assert all(e["attempts"] > 0 for e in entries), method
-        assert all(e["calibrated"]["attempts"] > 0 for e in entries), method  # placed as a robot would, too
+        assert all(e["camera"] == "calibrated" for e in entries), method  # placed as a robot would
+        assert all(("true" in e) == (method == "cascade") for e in entries), method  # the true pose beside
         cells = [fmt.rate(e["rate"], e["ci"], e["successes"], e["attempts"]) for e in entries]
         cells.append(f"{fmt.pct(entries[-1]['cleared'])} cleared")
         assert len(_rows_with(lines, label(method), cells)) == 1, (method, cells)  # its Table III row

@@ -144,11 +144,17 @@ def _fake_bundle(path: Path, kind: str, networks: list[str]) -> Path:
         (["--peer", "{cascade}"], "--peer needs a peer's (generative) bundle, this is a cascade bundle"),
         (["--scenes", "0"], "--scenes must be at least 1"),
         (["--calibration", "{missing}"], "no such calibration file"),
+        (["--true-camera", "random"], "--true-camera needs --calibration"),
+        (
+            ["--calibration", "{calib}", "--true-camera", "random,magic"],
+            "--true-camera: magic is not a method",
+        ),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, args, message):
     paths = {"missing": tmp_path / "nothing", "peer": _fake_bundle(tmp_path / "p", "generative", ["ggcnn2"]),
-             "cascade": _fake_bundle(tmp_path / "c", "cascade", ["detector", "ynet", "qnet"])}  # fmt: skip
+             "cascade": _fake_bundle(tmp_path / "c", "cascade", ["detector", "ynet", "qnet"]),
+             "calib": _calibration(tmp_path / "calib.json")}  # fmt: skip
     args = [a.format(**paths) for a in args]
     code, _, err = _run(capsys, "sim", "--scenes", "1", "-o", str(tmp_path / "run"), *args)
     assert code == 2 and message in err and len(err.strip().splitlines()) == 1
@@ -196,14 +202,22 @@ def test_the_cascade_its_ablation_and_a_peer_run_beside_the_baselines(tiny_bundl
     cascade, peer = tiny_bundles
     calibration = _calibration(tmp_path / "calib.json")
     args = ["sim", "--model", str(cascade), "--peer", str(peer), "--kind", "occluded", "--scenes", "1",
-            "--score-threshold", "0", "--calibration", str(calibration), "--workers", "1", "--quiet", "--json"]  # fmt: skip
+            "--score-threshold", "0", "--calibration", str(calibration), "--true-camera", "cascade,ggcnn2",
+            "--workers", "1", "--quiet", "--json"]  # fmt: skip
     code, printed, _ = _run(capsys, *args, "-o", str(tmp_path / "run"))
     assert code == 0
     methods = json.loads(printed)["occluded"]
     assert list(methods) == ["cascade", "cascade-oracle-target", "centre", "unchecked", "ggcnn2", "random",
                              "heuristic", "heuristic-checked", "oracle"]  # fmt: skip
-    assert all(m["attempts"] == 1 and m["calibrated"]["attempts"] == 1 for m in methods.values())
+    assert all(
+        m["attempts"] == 1 and m["camera"] == "calibrated" for m in methods.values()
+    )  # as a robot would
+    assert {m for m, e in methods.items() if "true" in e} == {"cascade", "ggcnn2"}  # and by the true pose
+    assert methods["cascade"]["true"]["attempts"] == 1
     trials, _ = _lines(tmp_path / "run")
-    assert {r["camera"] for r in trials} == {"true", "calibrated"}
+    assert {(r["method"], r["camera"]) for r in trials if r["camera"] == "true"} == {
+        ("cascade", "true"),
+        ("ggcnn2", "true"),
+    }
     cascade_rows = [r for r in trials if r["method"] == "cascade"]
     assert all(r["grasp"] is None or r["grasp"]["opening_m"] > 0 for r in cascade_rows)

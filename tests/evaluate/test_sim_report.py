@@ -97,3 +97,37 @@ def test_the_reports_table3_and_headline_give_both_occluded_rates(tmp_path):
     assert "| retrieved 90.0% [10.0-90.0%] (18/20); first attempt 55.0% [30.0-70.0%] (11/20) |" in cascade
     oracle_target = next(r for r in rows if r.startswith("| cascade, target given by its true mask"))
     assert oracle_target.split(" | ")[1:3] == ["-", "-"]
+
+
+def _placed_summary(version: int) -> dict:
+    """One kind, the cascade run under both cameras (calibrated 12/20, true 18/20), random under its primary one:
+    v3 names the primary placement (calibrated) and nests the true pose; v2 had the true pose first."""
+    calibrated, true = _e(12, 20), _e(18, 20)
+    if version == 3:
+        cascade = {**calibrated, "camera": "calibrated", "true": true}
+        random = {**_e(5, 20), "camera": "calibrated"}
+    else:
+        cascade, random = {**true, "calibrated": calibrated}, {**_e(5, 20), "calibrated": _e(5, 20)}
+    return {"results": {"single": {"cascade": cascade, "random": random}}, "scenes": {"single": {"scenes": 20}},
+            "run": {"seed": 1000, "calibration": "calib.json"}}  # fmt: skip
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_each_row_names_the_camera_that_placed_its_grasps(tmp_path, version):
+    (tmp_path / "summary.json").write_text(json.dumps(_placed_summary(version)))
+    run = load_run(tmp_path / "summary.json")
+    rows = {row.split(" | ")[0].removeprefix("| "): row for row in report_sim.table3(run)[2:]}
+    if version == 3:
+        assert "60.0%" in rows["cascade"] and "90.0%" in rows["cascade (true camera)"]
+        assert "random grasp on the mask (true camera)" not in rows  # random ran under the calibration only
+        assert "grasps placed by the calibrated camera" in report_sim.headline([run])[0]
+        lines = overview(run.results)
+        assert lines[2].startswith("| cascade | 60.0%") and lines[3].startswith(
+            "| cascade (true camera) | 90.0%"
+        )
+    else:
+        assert "90.0%" in rows["cascade"] and "60.0%" in rows["cascade (calibrated camera)"]
+        assert "calibrated camera" not in report_sim.headline([run])[0]
+    text = "\n".join(report_sim.section([run], report_sim.plot.Figures(tmp_path)))
+    camera = "hand-eye calibrated camera" if version == 3 else "grasps placed by the true camera"
+    assert camera in text

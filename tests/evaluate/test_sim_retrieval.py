@@ -10,7 +10,7 @@ import pytest
 
 from evaluate.sim.methods import Method
 from evaluate.sim.scene import CLICK_MARGIN, SceneConfig, SceneKey
-from evaluate.sim.trials import NO_GRASP, placements, run_scene
+from evaluate.sim.trials import NO_GRASP, Placements, run_scene
 from graspdata.sim.world import World
 
 
@@ -35,7 +35,7 @@ def test_every_method_gets_the_same_click_inside_the_targets_visible_part(world)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # a scene that could not occlude as wanted still names its target
         trials, scene = run_scene(
-            world, SceneKey("occluded", 0, 3), config, [spy("a"), spy("b")], placements(None)
+            world, SceneKey("occluded", 0, 3), config, [spy("a"), spy("b")], Placements()
         )
     ((click, target, attempt),) = seen["a"]
     assert seen["b"][0][0] == click and attempt == 0

@@ -33,6 +33,7 @@ from evaluate.sim.trials import (
     NO_GRASP,
     WRONG_OBJECT,
     Placement,
+    Placements,
     attempt,
     clutter_round,
     judge,
@@ -352,17 +353,33 @@ def test_a_clutter_round_ends_when_the_table_is_clear_or_no_grasp_is_found():
 
 
 def test_the_summary_has_the_issue_layout():
-    rows = [{"kind": "single", "index": i, "method": "random", "camera": c, "success": i < 3,
-             "reason": "success" if i < 3 else "slipped"} for i in range(4) for c in ("true", "calibrated")]  # fmt: skip
+    rows = [{"kind": "single", "index": i, "method": "random", "camera": c, "success": i < n,
+             "reason": "success" if i < n else "slipped"} for i in range(4) for c, n in (("true", 2), ("calibrated", 3))]  # fmt: skip
     scenes = [
         {"scene": {"kind": "single", "index": i}, "seconds": {"setup": 1.0, "random": 0.5}} for i in range(4)
     ]
-    summary = json.loads(json.dumps(summarise(rows, scenes, ["single"], ["random"], ["true", "calibrated"])))
+    summary = json.loads(json.dumps(summarise(rows, scenes, ["single"], ["random"], ["calibrated", "true"])))
     result = summary["single"]["random"]
     assert (result["successes"], result["attempts"], result["rate"]) == (3, 4, 0.75)
     assert result["ci"][0] < 0.75 < result["ci"][1] and result["reasons"]["slipped"] == 1
-    assert result["calibrated"]["successes"] == 3 and result["seconds"] == 0.5
+    assert result["camera"] == "calibrated" and result["true"]["successes"] == 2 and result["seconds"] == 0.5
     assert "cleared" not in result
+    calibrated_only = [r for r in rows if r["camera"] == "calibrated"]
+    result = summarise(calibrated_only, scenes, ["single"], ["random"], ["calibrated", "true"])["single"][
+        "random"
+    ]
+    assert "true" not in result and result["attempts"] == 4  # a placement it did not run has no entry
+
+
+def test_with_a_calibration_every_method_is_placed_by_it_and_some_by_the_true_camera_too():
+    error = np.eye(4)
+    assert [p.name for p in Placements().of("cascade")] == ["true"]
+    both = Placements(error)
+    assert both.primary == "calibrated" and [p.name for p in both.of("random")] == ["calibrated", "true"]
+    some = Placements(error, ("cascade",))
+    assert [p.name for p in some.of("cascade")] == ["calibrated", "true"]
+    assert [p.name for p in some.of("random")] == ["calibrated"] and some.names() == ["calibrated", "true"]
+    assert some.of("random")[0].error is error
 
 
 def test_a_calibrated_placement_moves_the_camera_by_the_error():

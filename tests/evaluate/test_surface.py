@@ -16,7 +16,11 @@ def _whole_image_surface(mask: np.ndarray, depth: np.ndarray) -> float:
     inner = cv2.dilate(m, np.ones((2 * RING[0] + 1,) * 2, np.uint8)).astype(bool)
     values = depth[outer & ~inner]
     values = values[np.isfinite(values)]
-    return float(np.percentile(values, 90)) if values.size else float(np.percentile(depth[np.isfinite(depth)], 90))
+    return (
+        float(np.percentile(values, 90))
+        if values.size
+        else float(np.percentile(depth[np.isfinite(depth)], 90))
+    )
 
 
 def _scene(seed: int, r0: int, c0: int) -> tuple[np.ndarray, np.ndarray]:
@@ -40,6 +44,11 @@ def test_a_ring_wholly_in_holes_falls_back_to_the_image():
     ring = cv2.dilate(mask.astype(np.uint8), np.ones((51, 51), np.uint8)).astype(bool) & ~mask
     depth[ring] = np.nan
     assert surface_depth(mask, depth) == _whole_image_surface(mask, depth)
+
+
+def test_an_empty_mask_stands_on_the_image_s_surface():
+    _, depth = _scene(3, 50, 60)
+    assert surface_depth(np.zeros(depth.shape, bool), depth) == float(np.nanpercentile(depth, 90))
 
 
 def test_a_grasp_reads_the_object_under_it():
