@@ -1,19 +1,23 @@
 """Grasp completion speed: the checked heuristic's work (evaluate.baselines.heuristic_candidates, 24 candidates an
-object, each completed and finger-checked) on a cluttered 480 x 640 scene, against the same code reading every
-mask over the whole image (np.nonzero and full-image dilations, as before the masks were read within their
-boxes), in the same run. Both must give the same grasps; the target is 2x. Exits 1 below it or on a difference.
+object, each completed and finger-checked) on a 480 x 640 scene of three objects, against the same code reading
+every mask over the whole image (np.nonzero and full-image dilations, as before the masks were read within their
+boxes; heuristic_candidates' own distance transform runs over the whole image in both), in the same run, the
+repeats of the two interleaved. Both must give the same grasps; the target is 2x. Exits 1 below it or on a
+difference.
 Usage: .venv/bin/python bench/complete.py [--repeats R]
 """
 
 from __future__ import annotations
 
 import argparse
+import time
 from contextlib import contextmanager
 
 import numpy as np
-from common import best_of, report, synthetic_sample
+from common import report, synthetic_sample
 
 import evaluate.grasps as grasps
+import graspdata.masks as masks_module
 import graspdata.sim.labels as labels
 from evaluate.baselines import heuristic_candidates
 
@@ -23,13 +27,19 @@ FOCAL = 525.0  # px, a Kinect's
 @contextmanager
 def whole_image():
     """Every mask read over the whole image: the former implementation, with the same rules."""
-    saved = grasps.pixels, grasps.bounds, labels.pixels
-    grasps.pixels = labels.pixels = np.nonzero
+    saved = grasps.pixels, grasps.bounds, labels.pixels, masks_module.pixels
+    grasps.pixels = labels.pixels = masks_module.pixels = np.nonzero
     grasps.bounds = lambda mask, margin=0: (slice(None), slice(None))
     try:
         yield
     finally:
-        grasps.pixels, grasps.bounds, labels.pixels = saved
+        grasps.pixels, grasps.bounds, labels.pixels, masks_module.pixels = saved
+
+
+def seconds(fn) -> float:
+    start = time.perf_counter()
+    fn()
+    return time.perf_counter() - start
 
 
 def checked(masks: list[np.ndarray], depth: np.ndarray) -> list[tuple]:
@@ -50,11 +60,15 @@ def main() -> int:
     depth, ids = sample.depth, sample.instance_mask
     masks = [ids == k for k in np.unique(ids) if k > 0]
     candidates = 24 * len(masks)
-    fast = best_of(lambda: checked(masks, depth), args.repeats)
+    fast, slow = [], []
+    for _ in range(args.repeats):  # interleaved: a change of load meets both
+        fast.append(seconds(lambda: checked(masks, depth)))
+        with whole_image():
+            slow.append(seconds(lambda: checked(masks, depth)))
     with whole_image():
-        slow = best_of(lambda: checked(masks, depth), args.repeats)
         want = checked(masks, depth)
     same = checked(masks, depth) == want
+    fast, slow = min(fast), min(slow)
     print(f"{len(masks)} objects, {candidates} candidates; the same grasps: {same}")
     ok = report("within the box", candidates / fast, "whole image", candidates / slow, "candidates/s", 2.0)
     return 0 if ok and same else 1

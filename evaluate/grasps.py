@@ -61,7 +61,7 @@ def surface_depth(mask: np.ndarray, depth: np.ndarray) -> float:
     within the mask's box grown by the ring, where the whole ring lies)."""
     window = bounds(mask, RING[1])
     m = mask[window].astype(np.uint8)
-    values = depth[:0, 0]
+    values = np.empty(0, depth.dtype)
     if m.size:  # an empty mask has no ring
         outer = cv2.dilate(m, np.ones((2 * RING[1] + 1,) * 2, np.uint8)).astype(bool)
         inner = cv2.dilate(m, np.ones((2 * RING[0] + 1,) * 2, np.uint8)).astype(bool)

@@ -1,4 +1,5 @@
-"""Grasp geometry of an object mask: its minimum-area rectangle and the mask heuristic grasp.
+"""Grasp geometry of an object mask: its minimum-area rectangle and the mask heuristic grasp; and where a mask's
+pixels are (`bounds`, `pixels`: found within its box, a tenth of the cost of searching a whole image).
 
 An object's rectangle closes across its SHORT side, as a parallel gripper takes a long object: theta is the
 direction of the short side (our convention: from +u, counter-clockwise on screen, in [0, pi)), opening the

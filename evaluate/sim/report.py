@@ -15,10 +15,9 @@ import io
 import statistics
 from collections import Counter
 
-from evaluate.sim.trials import FAILURES
+from evaluate.sim.trials import FAILURES, PLACEMENTS
 from evaluate.stats import wilson_interval
 
-PLACEMENTS = ("true", "calibrated")  # the cameras grasps are placed by (evaluate.sim.trials.Placements)
 PER_SCENE = ("single", "multiple", "occluded")  # kinds of one outcome per scene
 RETRIEVAL = "occluded"  # the kind whose scenes are target retrievals (several attempts, one outcome)
 REASON_COLUMNS = {
@@ -133,11 +132,14 @@ def placed(result: dict) -> list[tuple[str, dict]]:
 
 
 def _rows(summary: dict, kind: str) -> list[tuple[str, dict, float | None]]:
-    """(label, entry, seconds) per method and placement; a secondary placement's label names its camera."""
+    """(label, entry, seconds) per method and placement; a secondary placement's label names its camera, and its
+    seconds are None (only the primary placement is timed)."""
     rows = []
     for method, result in summary[kind].items():
         for n, (camera, e) in enumerate(placed(result)):
-            rows.append((method if n == 0 else f"{method} ({camera} camera)", e, result["seconds"]))
+            rows.append(
+                (method if n == 0 else f"{method} ({camera} camera)", e, None if n else result["seconds"])
+            )
     return rows
 
 
@@ -262,10 +264,11 @@ def table_csv(summary: dict) -> str:
     writer.writerow(CSV_COLUMNS)
     for kind, methods in summary.items():
         for method, result in methods.items():
-            for camera, e in placed(result):
+            for n, (camera, e) in enumerate(placed(result)):
                 lo, hi = e["ci"] or (None, None)
+                seconds = None if n else result["seconds"]  # only the primary placement is timed
                 row = [kind, method, camera, e["successes"], e["attempts"], e["rate"], lo, hi, e.get("cleared"),
                        e.get("rounds"), e.get("objects"), e.get("first_attempt"), e.get("first_successes"),
-                       e.get("grasp_attempts"), *(e["reasons"][r] for r in FAILURES), result["seconds"]]  # fmt: skip
+                       e.get("grasp_attempts"), *(e["reasons"][r] for r in FAILURES), seconds]  # fmt: skip
                 writer.writerow(["" if v is None else f"{v:.6g}" if isinstance(v, float) else v for v in row])
     return buffer.getvalue()

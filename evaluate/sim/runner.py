@@ -44,7 +44,7 @@ class Settings:
     peers: tuple[str, ...] = ()
     calibration: str | None = None
     true_camera: tuple[str, ...] | None = (
-        None  # with a calibration: also placed by the true camera (None: all)
+        None  # with a calibration, also placed by the true camera (None: all)
     )
     device: str = "cpu"
     score_threshold: float = 0.5  # the cascade's detections below are dropped

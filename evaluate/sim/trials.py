@@ -50,28 +50,32 @@ class Placement:
         return Camera(true.K, true.pose @ self.error, true.width, true.height, true.near, true.far)
 
 
-@dataclass(frozen=True)
+PLACEMENTS = ("true", "calibrated")  # the cameras grasps are placed by
+
+
+@dataclass(frozen=True, eq=False)
 class Placements:
     """The placements of each method's grasps, its primary one first: without a calibration the true camera's;
     with one the calibrated camera's (as a robot places them), and the true camera's beside it for the
-    methods of `true_for` (None: every method)."""
+    methods of `true_camera` (None: every method)."""
 
     error: np.ndarray | None = None  # the calibration's error (Placement.error); None: no calibration
-    true_for: tuple[str, ...] | None = None
+    true_camera: tuple[str, ...] | None = None
 
     @property
     def primary(self) -> str:
-        return "true" if self.error is None else "calibrated"
+        return PLACEMENTS[0] if self.error is None else PLACEMENTS[1]
 
     def names(self) -> list[str]:
         """Every placement a method may get, the primary first."""
-        return [self.primary] + (["true"] if self.error is not None else [])
+        return [self.primary] + ([PLACEMENTS[0]] if self.error is not None else [])
 
     def of(self, method: str) -> list[Placement]:
+        """The placements of `method`'s grasps, its primary one first."""
         if self.error is None:
-            return [Placement("true")]
-        also = self.true_for is None or method in self.true_for
-        return [Placement("calibrated", self.error)] + ([Placement("true")] if also else [])
+            return [Placement(PLACEMENTS[0])]
+        also = self.true_camera is None or method in self.true_camera
+        return [Placement(PLACEMENTS[1], self.error)] + ([Placement(PLACEMENTS[0])] if also else [])
 
 
 def judge(st: Stage, outcome: Outcome) -> tuple[bool, str, int | None]:

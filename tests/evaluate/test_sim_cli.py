@@ -126,6 +126,31 @@ def test_a_run_directory_with_other_settings_is_refused(tmp_path, capsys):
     assert code == 2 and "other settings" in err and len(err.strip().splitlines()) == 1
 
 
+def test_a_run_directory_of_the_former_placement_rule_is_refused(baseline_run, tmp_path, capsys):
+    record = json.loads((baseline_run[0] / "run.json").read_text())
+    assert record["version"] == 3 and "true_camera" in record
+    del record["true_camera"]
+    (tmp_path / "run.json").write_text(
+        json.dumps({**record, "version": 2})
+    )  # placed by the true camera first
+    code, _, err = _run(capsys, *BASE, "--workers", "1", "-o", str(tmp_path))
+    assert code == 2 and "other settings" in err and not (tmp_path / "trials.jsonl").exists()
+
+
+def test_single_scenes_place_by_the_true_camera_only_the_methods_named(tmp_path, capsys):
+    args = ["sim", "--methods", "random,oracle", "--kind", "single", "--scenes", "1", "--seed", "5", "--quiet",
+            "--json", "--workers", "1", "--calibration", str(_calibration(tmp_path / "c.json")),
+            "--true-camera", "oracle", "-o", str(tmp_path / "run")]  # fmt: skip
+    code, printed, _ = _run(capsys, *args)
+    assert code == 0
+    single = json.loads(printed)["single"]
+    assert single["random"]["camera"] == single["oracle"]["camera"] == "calibrated"
+    assert "true" in single["oracle"] and "true" not in single["random"]
+    trials, _ = _lines(tmp_path / "run")
+    assert sorted((r["method"], r["camera"]) for r in trials) == [
+        ("oracle", "calibrated"), ("oracle", "true"), ("random", "calibrated")]  # fmt: skip
+
+
 def _fake_bundle(path: Path, kind: str, networks: list[str]) -> Path:
     path.mkdir()
     index = {"format": "graspkit-bundle", "version": 1, "kind": kind, "networks": {n: {} for n in networks}}

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pytest
 
+import evaluate.sim.trials as sim_trials
 from evaluate.baselines import heuristic_candidates
 from evaluate.cascade import DetectedObject
 from evaluate.grasps import PlanarGrasp, fingers_clear
@@ -38,6 +39,7 @@ from evaluate.sim.trials import (
     clutter_round,
     judge,
     retrieval_round,
+    run_scene,
 )
 from graspdata.masks import mask_heuristic_grasp
 from graspdata.sim.camera import Camera, CameraConfig
@@ -380,6 +382,38 @@ def test_with_a_calibration_every_method_is_placed_by_it_and_some_by_the_true_ca
     assert [p.name for p in some.of("cascade")] == ["calibrated", "true"]
     assert [p.name for p in some.of("random")] == ["calibrated"] and some.names() == ["calibrated", "true"]
     assert some.of("random")[0].error is error
+
+
+class _Clock:
+    """perf_counter's stand-in: only a trial moves it, by one second."""
+
+    now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+@pytest.mark.parametrize("kind, trials_a_round", [("single", 1), ("cluttered", 2)])
+def test_a_method_s_seconds_are_its_primary_placement_s(monkeypatch, kind, trials_a_round):
+    clock = _Clock()
+
+    def build(world, key, config):
+        st = FakeStage([Outcome(False, "slipped")] * 8, bodies={1: 11})
+        st.scene.visible = None
+        scripted = st.trial
+
+        def timed(pose, opening):
+            clock.now += 1.0
+            return scripted(pose, opening)
+
+        st.trial = timed
+        return st, None
+
+    monkeypatch.setattr(sim_trials, "_stage", build)
+    monkeypatch.setattr(sim_trials.time, "perf_counter", clock)
+    records, scene = run_scene(None, SceneKey(kind, 0, 0), None, [_method()], Placements(np.eye(4)))
+    assert [r["camera"] for r in records] == ["calibrated"] * trials_a_round + ["true"] * trials_a_round
+    assert scene["seconds"]["m"] == trials_a_round  # the calibrated placement's trials, not both placements'
 
 
 def test_a_calibrated_placement_moves_the_camera_by_the_error():
