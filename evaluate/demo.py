@@ -18,11 +18,12 @@ from __future__ import annotations
 
 import argparse
 import shutil
-import subprocess
 import sys
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
+
+from evaluate.steps import Steps
 
 REALDATA = Path(__file__).resolve().parents[1].parent / "shared" / "realdata"
 OUTPUTS = {"capture", "data", "runs", "bundles", "eval", "report"}
@@ -80,12 +81,13 @@ QUICK = Plan(labelled=8, masks_only=4, held_out=6, detector_val=2, detector_test
 
 
 class Demo:
-    """Runs the steps in order, each a fresh process, with a progress line per stage."""
+    """Runs the steps in order, each a fresh process (evaluate.steps), with a progress line per stage."""
 
     def __init__(self, out: Path, plan: Plan):
         self.out, self.plan = out, plan
         self.start = time.perf_counter()
         self.stage = 0
+        self.steps = Steps()
 
     def heading(self, text: str) -> None:
         self.stage += 1
@@ -95,9 +97,9 @@ class Demo:
         """One command in a fresh process, echoed; a failure stops the demo."""
         shown = {"graspdata": "graspdata", "train": "grasp-train", "evaluate": "grasp-eval"}[module]
         print(f"$ {shown} {' '.join(args)}", flush=True)
-        result = subprocess.run([sys.executable, "-m", module, *args])
-        if result.returncode != 0:
-            raise SystemExit(f"demo: step failed (exit {result.returncode}): {shown} {' '.join(args)}")
+        code = self.steps.run(module, list(args))
+        if code != 0:
+            raise SystemExit(f"demo: step failed (exit {code}): {shown} {' '.join(args)}")
 
     def path(self, *parts: str) -> str:
         return str(self.out.joinpath(*parts))
@@ -282,8 +284,12 @@ def main(argv: list[str] | None = None) -> int:
     plan = replace(QUICK if args.quick else Plan(), seed=args.seed)
     clear(args.output)
     demo = Demo(args.output, plan)
-    for step in (capture, convert, train, finetune, evaluate, report):
-        step(demo)
+    try:
+        for step in (capture, convert, train, finetune, evaluate, report):
+            step(demo)
+    except KeyboardInterrupt:
+        print("demo: interrupted (the step that ran removed its unfinished outputs)", file=sys.stderr)
+        return 130
     return 0
 
 

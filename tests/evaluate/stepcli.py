@@ -1,0 +1,31 @@
+"""A command line for tests/evaluate/test_steps.py: `read FILE` writes what the process holds, `set` changes
+it, `exit N` returns N, `raise` raises."""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import sys
+
+import torch
+
+CHANGED: list[str] = []  # a module global a step changes
+
+
+def main(args: list[str]) -> int:
+    what = args[0]
+    if what == "read":
+        state = {"changed": CHANGED, "threads": torch.get_num_threads(),
+                 "deterministic": torch.are_deterministic_algorithms_enabled(),
+                 "start_method": multiprocessing.get_start_method(), "argv": sys.argv[1:]}  # fmt: skip
+        with open(args[1], "w") as f:
+            json.dump(state, f)
+    elif what == "set":
+        CHANGED.append("set")
+        torch.set_num_threads(torch.get_num_threads() + 1)
+        torch.use_deterministic_algorithms(True)
+    elif what == "exit":
+        return int(args[1])
+    else:
+        raise RuntimeError(what)
+    return 0
