@@ -11,6 +11,25 @@ import torch
 
 REALDATA = Path(__file__).resolve().parents[1].parent / "shared" / "realdata"
 IN_CI = os.environ.get("CI", "").lower() in ("1", "true", "yes")
+WORKERS = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))  # pytest-xdist's processes (make test: 2)
+if WORKERS > 1:  # they share the cores: torch and OpenMP in each worker, and in what it starts, take a share
+    THREADS = max(1, (os.cpu_count() or 1) // WORKERS)
+    os.environ["OMP_NUM_THREADS"] = str(THREADS)
+    torch.set_num_threads(THREADS)
+LONGEST = "test_demo_end_to_end.py"  # minutes; every other slow test takes seconds
+
+
+def _order(item: pytest.Item) -> int:
+    if item.path.name == LONGEST:
+        return 0
+    return 2 if item.get_closest_marker("slow") else 1
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """The shrunken demo first and the other slow tests last (stable otherwise): xdist's work stealing gives each
+    worker one end of the list, so one starts on the demo while the other takes the slow tests after its fast
+    ones, and they finish together."""
+    items.sort(key=_order)
 
 
 def _require(ok: bool, what: str) -> None:
