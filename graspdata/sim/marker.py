@@ -43,6 +43,8 @@ MOUNT = _mount()
 # The plate: front face at z = 0 with the texture over it, back face at z = -1 (scaled to THICKNESS),
 # sides in the texture's white margin. Unit square; meshScale sizes it.
 PLATE_OBJ = """\
+mtllib plate.mtl
+usemtl marker
 v -0.5 -0.5 0
 v 0.5 -0.5 0
 v 0.5 0.5 0
@@ -76,6 +78,10 @@ f 4/5/6 8/5/6 5/5/6
 f 4/5/6 5/5/6 1/5/6
 """
 
+# The texture comes with the mesh, as a URDF's do: after a reused EGL client's resetSimulation, an id from
+# loadTexture can name a texture of an earlier scene (a capture's duck was drawn on the plate, measured)
+PLATE_MTL = "newmtl marker\nKd 1 1 1\nmap_Kd marker.png\n"
+
 
 def dictionary() -> cv2.aruco.Dictionary:
     return cv2.aruco.getPredefinedDictionary(DICTIONARY)
@@ -104,16 +110,14 @@ class MarkerRig:
         for joint in (0, 1):
             bc.resetJointState(self.gripper, joint, STROKE / 2)
         with tempfile.TemporaryDirectory(prefix="graspkit-marker-") as tmp:
-            mesh, image = Path(tmp) / "plate.obj", Path(tmp) / "marker.png"
+            mesh = Path(tmp) / "plate.obj"
             mesh.write_text(PLATE_OBJ)
-            cv2.imwrite(str(image), texture())
+            (Path(tmp) / "plate.mtl").write_text(PLATE_MTL)
+            cv2.imwrite(str(Path(tmp) / "marker.png"), texture())
             shape = bc.createVisualShape(
                 pybullet.GEOM_MESH, fileName=str(mesh), meshScale=[PLATE, PLATE, THICKNESS]
             )
             self.plate = bc.createMultiBody(0, -1, shape, basePosition=PARK.tolist())
-            bc.changeVisualShape(
-                self.plate, -1, textureUniqueId=bc.loadTexture(str(image)), rgbaColor=[1] * 4
-            )
 
     def place(self, gripper_pose: np.ndarray) -> None:
         """Move the gripper to a world pose (4x4 gripper-to-world) and the plate with it."""

@@ -69,3 +69,24 @@ def test_the_camera_sees_the_corners_where_the_marker_pose_puts_them(renderer):
         expected = camera.project(world_points)[:, :2]
         assert np.abs(corners[0].reshape(4, 2) - expected).max() < 1.0  # same order, sub-pixel
     world.close()
+
+
+def test_the_marker_is_drawn_in_a_world_that_reuses_a_client_which_drew_textured_objects(monkeypatch):
+    """A closed EGL client is reused after resetSimulation; a texture id from loadTexture then named an earlier
+    scene's texture (a capture's duck on the plate, and calibration found no marker after a capture)."""
+    import pybullet_data
+
+    from graspdata.sim import world as worlds
+
+    monkeypatch.setattr(worlds, "_IDLE_EGL", [])  # a new client: its first texture is the duck's
+    first = World("auto")
+    camera = Camera.from_config(CameraConfig())
+    first.bc.loadURDF(f"{pybullet_data.getDataPath()}/duck_vhacd.urdf", [0, 0, 0.05])
+    camera.render(first)
+    first.close()
+    world = World("auto")  # the same client where EGL is in use
+    rig = marker.MarkerRig(world)
+    rig.place(facing(camera, (0.0, 0.0, 0.35), 0.0, 0.0))
+    ids = detector().detectMarkers(cv2.cvtColor(camera.render(world).rgb, cv2.COLOR_RGB2GRAY))[1]
+    world.close()
+    assert ids is not None and ids.ravel().tolist() == [marker.MARKER_ID]
