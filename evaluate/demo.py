@@ -288,7 +288,7 @@ def main(argv: list[str] | None = None) -> int:
         for step in (capture, convert, train, finetune, evaluate, report):
             step(demo)
     except KeyboardInterrupt:
-        print("demo: interrupted (the step that ran removed its unfinished outputs)", file=sys.stderr)
+        print("demo: interrupted", file=sys.stderr)
         return 130
     return 0
 

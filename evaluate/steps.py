@@ -2,13 +2,17 @@
 command lines once (torch, torchvision and the rest cost seconds per process; the demo runs about 40 steps).
 
 A forked step starts from the server's state, not from the previous step's, so nothing one step sets (torch's
-threads, its deterministic mode, an RNG) reaches the next: the same isolation as a new interpreter. Where the
-platform has no forkserver, each step is a new interpreter.
+threads, its deterministic mode, an RNG) reaches the next: the same isolation as a new interpreter, with these
+differences: the environment is the one the server started with (at the first step), stdin is /dev/null, and
+the step ends without running atexit handlers (every graspkit writer closes its files itself). Only on Linux:
+elsewhere (macOS's system libraries are not fork-safe, Windows has no forkserver) each step is a new
+interpreter.
 """
 
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import multiprocessing
 import subprocess
 import sys
@@ -16,6 +20,13 @@ import sys
 CLIS = {"graspdata": "graspdata.cli", "train": "train.cli", "evaluate": "evaluate.cli"}
 # imported late by the commands (train.tasks.task_class), so preloaded as well
 TASKS = ("train.tasks.detector", "train.tasks.ynet", "train.tasks.qnet", "train.tasks.generative")
+GRACE_S = 30  # after Ctrl-C, how long a step may take to stop by itself (training finishes its step)
+
+
+def _program(cli: str) -> str:
+    """What sys.argv[0] is under `python -m <package>`: the package's __main__.py (runs record it)."""
+    spec = importlib.util.find_spec(f"{cli.rpartition('.')[0]}.__main__") if "." in cli else None
+    return spec.origin if spec and spec.origin else cli
 
 
 def _step(cli: str, args: list[str]) -> None:
@@ -23,17 +34,24 @@ def _step(cli: str, args: list[str]) -> None:
     to the platform's default, as in a new interpreter (a forked child inherits "forkserver", and DataLoader
     workers started that way would import torch again)."""
     multiprocessing.set_start_method(None, force=True)
-    sys.argv = [cli, *args]
+    sys.argv = [_program(cli), *args]
     raise SystemExit(importlib.import_module(cli).main(args))
+
+
+def _shell_code(exitcode: int) -> int:
+    """A process's exit code as a shell reports it: 128 + N for one killed by signal N."""
+    return exitcode if exitcode >= 0 else 128 - exitcode
 
 
 class Steps:
     """Runs `python -m <module> <args>` for the modules named in `clis` and returns the exit code."""
 
-    def __init__(self, clis: dict[str, str] = CLIS, preload: tuple[str, ...] = TASKS) -> None:
-        self.clis = clis
+    def __init__(
+        self, clis: dict[str, str] = CLIS, preload: tuple[str, ...] = TASKS, grace_s: float = GRACE_S
+    ) -> None:
+        self.clis, self.grace_s = clis, grace_s
         self.context = None
-        if "forkserver" in multiprocessing.get_all_start_methods():
+        if sys.platform.startswith("linux"):
             self.context = multiprocessing.get_context("forkserver")
             self.context.set_forkserver_preload([*clis.values(), *preload])
 
@@ -43,8 +61,15 @@ class Steps:
         cli = self.clis[module]
         if self.context is None:
             code = f"import sys; from {cli} import main; raise SystemExit(main(sys.argv[1:]))"
-            return subprocess.run([sys.executable, "-c", code, *args]).returncode
+            return _shell_code(subprocess.run([sys.executable, "-c", code, *args]).returncode)
         process = self.context.Process(target=_step, args=(cli, args), name=f"{module} step")
         process.start()
-        process.join()
-        return process.exitcode if process.exitcode >= 0 else 128 - process.exitcode
+        try:
+            process.join()
+        except KeyboardInterrupt:  # the step got Ctrl-C too (one process group): let it stop, then end it
+            process.join(self.grace_s)
+            if process.is_alive():
+                process.terminate()
+                process.join()
+            raise
+        return _shell_code(process.exitcode)

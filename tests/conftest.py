@@ -13,7 +13,7 @@ REALDATA = Path(__file__).resolve().parents[1].parent / "shared" / "realdata"
 IN_CI = os.environ.get("CI", "").lower() in ("1", "true", "yes")
 WORKERS = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))  # pytest-xdist's processes (make test: 2)
 if WORKERS > 1:  # they share the cores: torch and OpenMP in each worker, and in what it starts, take a share
-    THREADS = max(1, (os.cpu_count() or 1) // WORKERS)
+    THREADS = max(1, len(os.sched_getaffinity(0)) // WORKERS)
     os.environ["OMP_NUM_THREADS"] = str(THREADS)
     torch.set_num_threads(THREADS)
 LONGEST = "test_demo_end_to_end.py"  # minutes; every other slow test takes seconds
@@ -62,3 +62,16 @@ def one_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(before)
+
+
+@pytest.fixture(scope="session")
+def egl() -> None:
+    """PyBullet's EGL renderer plugin loads here (skips outside CI when it does not)."""
+    from graspdata.errors import GraspDataError
+    from graspdata.sim.world import resolve_renderer
+
+    try:
+        ok = resolve_renderer("egl") == "egl"
+    except GraspDataError:
+        ok = False
+    _require(ok, "the EGL renderer plugin")

@@ -1,11 +1,15 @@
 """A command line for tests/evaluate/test_steps.py: `read FILE` writes what the process holds, `set` changes
-it, `exit N` returns N, `raise` raises."""
+it, `exit N` returns N, `kill` ends the process by SIGKILL,
+`sleep FILE` writes its pid to FILE and sleeps, `raise` raises."""
 
 from __future__ import annotations
 
 import json
 import multiprocessing
+import os
+import signal
 import sys
+import time
 
 import torch
 
@@ -26,6 +30,13 @@ def main(args: list[str]) -> int:
         torch.use_deterministic_algorithms(True)
     elif what == "exit":
         return int(args[1])
+    elif what == "kill":
+        os.kill(os.getpid(), signal.SIGKILL)
+    elif what == "sleep":
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a step that does not stop by itself
+        with open(args[1], "w") as f:
+            f.write(str(os.getpid()))
+        time.sleep(60)
     else:
         raise RuntimeError(what)
     return 0

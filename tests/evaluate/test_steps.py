@@ -3,11 +3,17 @@ changes reaches the next, and exit codes come back."""
 
 from __future__ import annotations
 
+import importlib
 import json
+import os
+import signal
 import subprocess
 import sys
+import time
 
-from evaluate.steps import Steps
+import pytest
+
+from evaluate.steps import CLIS, TASKS, Steps, _program
 
 CLI = {"test": "tests.evaluate.stepcli"}
 
@@ -25,15 +31,46 @@ def test_a_step_starts_from_a_fresh_state_whatever_the_one_before_changed(tmp_pa
     assert after["start_method"] == fresh  # DataLoader workers start as in a new interpreter
 
 
-def test_exit_codes_come_back():
+@pytest.mark.parametrize("forked", [True, False], ids=["forked", "new interpreter"])
+def test_exit_codes_come_back_as_a_shell_reports_them(forked):
     steps = Steps(CLI, preload=())
+    if not forked:
+        steps.context = None  # as off Linux
     assert steps.run("test", ["exit", "2"]) == 2
     assert steps.run("test", ["raise"]) == 1  # an uncaught exception, as python -m would exit
+    assert steps.run("test", ["kill"]) == 128 + 9  # killed by SIGKILL
+
+
+def test_what_the_server_preloads_imports_and_runs_record_the_program_python_m_would():
+    for name in (
+        *CLIS.values(),
+        *TASKS,
+    ):  # a wrong name would only be skipped by the forkserver, and cost time
+        importlib.import_module(name)
+    assert _program("train.cli").endswith("train/__main__.py")
+    assert _program("tests.evaluate.stepcli") == "tests.evaluate.stepcli"  # no __main__: the module's name
 
 
 def test_without_a_forkserver_each_step_is_a_new_interpreter(tmp_path):
     steps = Steps(CLI, preload=())
-    steps.context = None  # as on a platform without one
+    steps.context = None  # as off Linux
     assert steps.run("test", ["exit", "3"]) == 3
     assert steps.run("test", ["read", str(tmp_path / "s.json")]) == 0
     assert json.loads((tmp_path / "s.json").read_text())["changed"] == []
+
+
+def test_ctrl_c_of_the_demo_ends_a_step_that_does_not_stop_by_itself(tmp_path):
+    """SIGINT to the parent alone (kill -INT, not a terminal's Ctrl-C): after the grace the step is terminated
+    and the parent ends; nothing is left running."""
+    pid_file = tmp_path / "pid"
+    script = ("from evaluate.steps import Steps; "
+              f"Steps({CLI!r}, preload=(), grace_s=1).run('test', ['sleep', {str(pid_file)!r}])")  # fmt: skip
+    parent = subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE, text=True)
+    for _ in range(600):
+        if pid_file.is_file() and pid_file.read_text():
+            break
+        time.sleep(0.05)
+    parent.send_signal(signal.SIGINT)
+    assert parent.wait(timeout=30) != 0 and "KeyboardInterrupt" in parent.stderr.read()
+    with pytest.raises(ProcessLookupError):
+        os.kill(int(pid_file.read_text()), 0)  # the step is gone

@@ -71,7 +71,7 @@ def test_the_camera_sees_the_corners_where_the_marker_pose_puts_them(renderer):
     world.close()
 
 
-def test_the_marker_is_drawn_in_a_world_that_reuses_a_client_which_drew_textured_objects(monkeypatch):
+def test_the_marker_is_drawn_in_a_world_that_reuses_a_client_which_drew_textured_objects(egl, monkeypatch):
     """A closed EGL client is reused after resetSimulation; a texture id from loadTexture then named an earlier
     scene's texture (a capture's duck on the plate, and calibration found no marker after a capture)."""
     import pybullet_data
@@ -79,12 +79,12 @@ def test_the_marker_is_drawn_in_a_world_that_reuses_a_client_which_drew_textured
     from graspdata.sim import world as worlds
 
     monkeypatch.setattr(worlds, "_IDLE_EGL", [])  # a new client: its first texture is the duck's
-    first = World("auto")
+    first = World("egl")  # the tiny renderer has no such memory
     camera = Camera.from_config(CameraConfig())
     first.bc.loadURDF(f"{pybullet_data.getDataPath()}/duck_vhacd.urdf", [0, 0, 0.05])
     camera.render(first)
     first.close()
-    world = World("auto")  # the same client where EGL is in use
+    world = World("egl")  # the same client, reused
     rig = marker.MarkerRig(world)
     rig.place(facing(camera, (0.0, 0.0, 0.35), 0.0, 0.0))
     ids = detector().detectMarkers(cv2.cvtColor(camera.render(world).rgb, cv2.COLOR_RGB2GRAY))[1]
