@@ -63,7 +63,8 @@ def test_ctrl_c_of_the_demo_ends_a_step_that_does_not_stop_by_itself(tmp_path):
     """SIGINT to the parent alone (kill -INT, not a terminal's Ctrl-C): after the grace the step is terminated
     and the parent ends; nothing is left running."""
     pid_file = tmp_path / "pid"
-    script = ("from evaluate.steps import Steps; "
+    script = ("import signal; signal.signal(signal.SIGINT, signal.default_int_handler); "  # xdist's workers ignore it
+              "from evaluate.steps import Steps; "
               f"Steps({CLI!r}, preload=(), grace_s=1).run('test', ['sleep', {str(pid_file)!r}])")  # fmt: skip
     parent = subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE, text=True)
     for _ in range(600):
