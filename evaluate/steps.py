@@ -59,9 +59,9 @@ class Steps:
         sys.stdout.flush()
         sys.stderr.flush()
         cli = self.clis[module]
-        if self.context is None:
-            code = f"import sys; from {cli} import main; raise SystemExit(main(sys.argv[1:]))"
-            return _shell_code(subprocess.run([sys.executable, "-c", code, *args]).returncode)
+        if self.context is None:  # the same _step in a new interpreter
+            code = "import sys; from evaluate.steps import _step; _step(sys.argv[1], sys.argv[2:])"
+            return _shell_code(subprocess.run([sys.executable, "-c", code, cli, *args]).returncode)
         process = self.context.Process(target=_step, args=(cli, args), name=f"{module} step")
         process.start()
         try:
