@@ -16,8 +16,8 @@ METHODS = {
     "cascade-oracle-target": "cascade, target given by its true mask (oracle selection)",
     "centre": "rectangle centre + detected angle (no Q-Net)",
     "unchecked": "cascade, first candidate only (no finger check)",
-    "random": "random grasp on the mask",
-    "heuristic": "mask heuristic",
+    "random": "random grasp on the true mask",
+    "heuristic": "mask heuristic on the true mask",
     "heuristic-checked": "mask heuristic on the true mask, 24 candidates + finger check (the cascade's treatment)",
     "oracle": "upper bound: best simulation-verified label",
 }

@@ -91,7 +91,10 @@ def test_the_report_holds_every_runs_numbers_and_valid_small_figures(tmp_path, r
     assert f"| cascade | {fmt.ms(cascade['total']['median_ms'])} (" in text
     assert "70.0% [39.7-89.2%] (7/10), 55.0% cleared" in text  # Table III cell of the sim run
     # the headline's same-scene baseline: the mean of single and multiple, clutter's per-attempt rate beside it
-    assert "mask heuristic 40 / 50% (mean 45.0%), cluttered 30% per attempt (25.0% cleared)" in text
+    assert (
+        "mask heuristic on the true mask 40 / 50% (mean 45.0%), cluttered 30% per attempt (25.0% cleared)"
+        in text
+    )
     figures = sorted((out / "figures").glob("*.png"))
     linked = {line.split("](")[1].rstrip(")") for line in text.splitlines() if line.startswith("![")}
     assert linked == {f"figures/{p.name}" for p in figures}

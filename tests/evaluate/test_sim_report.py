@@ -49,7 +49,7 @@ def test_the_reports_headline_and_table3_keep_clutter_beside_the_mean(tmp_path):
     assert "cascade 95.0% [10.0-90.0%], 90.0% [10.0-90.0%], 55.0% [10.0-90.0%] (mean 80.0%); " in line
     assert "cluttered 79.0% [10.0-90.0%] per attempt (83.0% cleared)" in line
     assert (
-        "random grasp on the mask 95 / 70 / 35% (mean 66.7%), cluttered 55% per attempt (51.0% cleared)"
+        "random grasp on the true mask 95 / 70 / 35% (mean 66.7%), cluttered 55% per attempt (51.0% cleared)"
         in line
     )
     head, _, cascade, _ = report_sim.table3(run)
@@ -91,7 +91,7 @@ def test_the_reports_table3_and_headline_give_both_occluded_rates(tmp_path):
     run = load_run(tmp_path / "summary.json")
     (line,) = report_sim.headline([run])
     assert "90.0% [10.0-90.0%] (first attempt 55.0% [30.0-70.0%]) (mean 91.7%)" in line
-    assert "random grasp on the mask 95 / 70 / 35 (first attempt 25)% (mean 66.7%)" in line
+    assert "random grasp on the true mask 95 / 70 / 35 (first attempt 25)% (mean 66.7%)" in line
     rows = report_sim.table3(run)
     cascade = next(r for r in rows if r.startswith("| cascade |"))
     assert "| retrieved 90.0% [10.0-90.0%] (18/20); first attempt 55.0% [30.0-70.0%] (11/20) |" in cascade
@@ -119,7 +119,8 @@ def test_each_row_names_the_camera_that_placed_its_grasps(tmp_path, version):
     rows = {row.split(" | ")[0].removeprefix("| "): row for row in report_sim.table3(run)[2:]}
     if version == 3:
         assert "60.0%" in rows["cascade"] and "90.0%" in rows["cascade (true camera)"]
-        assert "random grasp on the mask (true camera)" not in rows  # random ran under the calibration only
+        # random ran under the calibration only
+        assert "random grasp on the true mask (true camera)" not in rows
         assert "grasps placed by the calibrated camera" in report_sim.headline([run])[0]
         lines = overview(run.results)
         assert lines[2].startswith("| cascade | 60.0%") and lines[3].startswith(
