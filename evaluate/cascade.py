@@ -40,6 +40,7 @@ from graspdata.render import warp
 from graspdata.sim.camera import Camera
 from graspdata.sim.planar import planar_to_pose
 from graspdata.support import Support
+from graspdata.threads import single_blas_thread
 from train.bundle import Bundle
 from train.data.detector import detector_image, fit_size
 from train.data.height import HEIGHT_RULE, crop_height, flattened, height_image, image_support
@@ -134,6 +135,7 @@ class Cascade:
     ) -> Cascade:
         return cls(Bundle(path), device, options)
 
+    @single_blas_thread
     @torch.no_grad()
     def __call__(
         self,

@@ -17,6 +17,7 @@ import torch.nn.functional as F
 from evaluate.cascade import Stopwatch, check_height_rule, hole_filled
 from evaluate.grasps import LABELS, PlanarGrasp, surface_of_window
 from graspdata.sim.gripper import STROKE
+from graspdata.threads import single_blas_thread
 from train.bundle import Bundle
 from train.data.generative import generative_input
 from train.data.height import height_image, image_support
@@ -54,6 +55,7 @@ class Peer:
         x = F.pad(x[None], (0, -w % PAD, 0, -h % PAD), mode="replicate")
         return [m[0, 0, :h, :w].float().cpu().numpy() for m in self.net(x.to(self.device))]
 
+    @single_blas_thread
     def __call__(
         self,
         rgb: np.ndarray,

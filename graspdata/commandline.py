@@ -1,4 +1,5 @@
-"""What every graspkit command line shares: sub-commands from a package, one-line errors, SIGTERM cleanup."""
+"""What every graspkit command line shares: sub-commands from a package, one-line errors, SIGTERM cleanup, one
+BLAS thread."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from types import ModuleType
 from graspdata.atomic import remove_temporaries
 from graspdata.errors import GraspDataError
 from graspdata.imagecache import cache_budget
+from graspdata.threads import one_blas_thread
 
 
 def add_commands(sub: argparse._SubParsersAction, package: ModuleType) -> None:
@@ -33,6 +35,7 @@ def run(prog: str, build_parser: Callable[[], argparse.ArgumentParser], argv: li
         os._exit(128 + signum)
 
     signal.signal(signal.SIGTERM, terminate)
+    one_blas_thread()
     args = build_parser().parse_args(argv)
     try:
         cache_budget()  # a bad GRASPKIT_IMAGE_CACHE_MB stops here, before any worker reads an image

@@ -9,6 +9,8 @@ from pathlib import Path
 import pytest
 import torch
 
+from graspdata.threads import one_blas_thread
+
 REALDATA = Path(__file__).resolve().parents[1].parent / "shared" / "realdata"
 IN_CI = os.environ.get("CI", "").lower() in ("1", "true", "yes")
 WORKERS = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))  # pytest-xdist's processes (make test: 2)
@@ -16,6 +18,7 @@ if WORKERS > 1:  # they share the cores: torch and OpenMP in each worker, and in
     THREADS = max(1, len(os.sched_getaffinity(0)) // WORKERS)
     os.environ["OMP_NUM_THREADS"] = str(THREADS)
     torch.set_num_threads(THREADS)
+one_blas_thread()  # as every command line runs
 LONGEST = "test_demo_end_to_end.py"  # minutes; every other slow test takes seconds
 
 
