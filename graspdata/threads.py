@@ -14,7 +14,7 @@ import sys
 from collections.abc import Callable
 from typing import ParamSpec, TypeVar
 
-from threadpoolctl import ThreadpoolController
+from threadpoolctl import ThreadpoolController, threadpool_info
 
 VARIABLE = "OPENBLAS_NUM_THREADS"
 
@@ -29,6 +29,12 @@ def one_blas_thread() -> None:
         return
     os.environ[VARIABLE] = "1"
     ThreadpoolController().limit(limits=1, user_api="blas")
+
+
+def blas_threads() -> int | None:
+    """The most threads a loaded BLAS library may use now (None: none is loaded), for a run's record."""
+    counts = [lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"]
+    return max(counts) if counts else None
 
 
 def single_blas_thread(fn: Callable[P, R]) -> Callable[P, R]:

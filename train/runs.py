@@ -24,6 +24,7 @@ import yaml
 import graspdata
 from graspdata.atomic import write_text
 from graspdata.errors import GraspDataError
+from graspdata.threads import blas_threads
 from train.precision import cpu_record
 
 CONFIG, ENV, METRICS, TIMINGS, SUMMARY = (
@@ -146,7 +147,7 @@ def _git_commit() -> str:
 
 
 def environment() -> dict[str, Any]:
-    """Versions, commit, threads and devices of this process."""
+    """Versions, commit, threads (torch's and BLAS's) and devices of this process."""
     import torchvision
 
     env = {
@@ -160,6 +161,7 @@ def environment() -> dict[str, Any]:
         "torchvision": torchvision.__version__,
         "numpy": np.__version__,
         "threads": torch.get_num_threads(),
+        "blas_threads": blas_threads(),
         "cuda": torch.cuda.get_device_name() if torch.cuda.is_available() else None,
         **cpu_record(),
     }

@@ -85,3 +85,11 @@ def test_a_blas_loaded_after_the_first_call_is_limited_too():
     out = subprocess.run([sys.executable, "-c", code], env=_env(), capture_output=True, text=True, check=True)
     first, second = json.loads(out.stdout)
     assert first == [1] and second == [1, 1]
+
+
+def test_a_runs_environment_records_the_blas_threads():
+    from train.runs import environment
+
+    for n in (2, 1):
+        with threadpool_limits(n, user_api="blas"):
+            assert environment()["blas_threads"] == n
