@@ -82,7 +82,7 @@ def detector_ap(model: str | Path, data: list[Path], split: str = "", device: st
     """{format, model, data, split, kinds: {kind: {images, objects, box_ap50, box_ap, mask_ap50, mask_ap}}}."""
     bundle = Bundle(model)
     config = bundle.config("detector")
-    net = bundle.model("detector", device)
+    net = bundle.model("detector", device, channels_last=True)  # as the cascade runs it
     files = [GraspFile(p) for p in data]
     try:
         rows, kinds = _rows(files, split)
