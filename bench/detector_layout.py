@@ -61,7 +61,7 @@ def main() -> int:
     plain.detector.to(memory_format=torch.contiguous_format)
     ms: dict[str, list[float]] = {"channels-last": [], "default layout": []}
     found = {}
-    for name, cascade in (("channels-last", last), ("default layout", plain)):
+    for cascade in (last, plain):
         detect(cascade, images[:2])  # warm-up
     for _ in range(args.repeats):
         for name, cascade in (("channels-last", last), ("default layout", plain)):
