@@ -112,7 +112,9 @@ class Cascade:
         self.options = options or CascadeOptions()
         self.bundle = bundle
         self.detector = (
-            bundle.model("detector", self.device, channels_last=True) if self.options.detector == "model" else None
+            bundle.model("detector", self.device, channels_last=True)
+            if self.options.detector == "model"
+            else None
         )
         if self.detector is not None:  # below the threshold a detection is dropped anyway: skip its mask
             self.detector.roi_heads.score_thresh = max(
