@@ -1,8 +1,8 @@
 """Grasp completion speed: the checked heuristic's work (evaluate.baselines.heuristic_candidates, 24 candidates an
 object, each completed and finger-checked) on a 480 x 640 scene of three objects, against the same code reading
-every mask over the whole image (np.nonzero and full-image dilations, as before the masks were read within their
-boxes; heuristic_candidates' own distance transform runs over the whole image in both), in the same run, the
-repeats of the two interleaved. Both must give the same grasps; the target is 2x. Exits 1 below it or on a
+every mask over the whole image (np.nonzero, full-image dilations and heuristic_candidates' distance transform
+over the whole image, as before the masks were read within their boxes), in the same run, the repeats of the two
+interleaved. Both must give the same grasps; the target is 2x. Exits 1 below it or on a
 difference.
 Usage: .venv/bin/python bench/complete.py [--repeats R]
 """
@@ -16,10 +16,10 @@ from contextlib import contextmanager
 import numpy as np
 from common import report, synthetic_sample
 
+import evaluate.baselines as baselines
 import evaluate.grasps as grasps
 import graspdata.masks as masks_module
 import graspdata.sim.labels as labels
-from evaluate.baselines import heuristic_candidates
 
 FOCAL = 525.0  # px, a Kinect's
 
@@ -27,13 +27,22 @@ FOCAL = 525.0  # px, a Kinect's
 @contextmanager
 def whole_image():
     """Every mask read over the whole image: the former implementation, with the same rules."""
-    saved = grasps.pixels, grasps.bounds, labels.pixels, masks_module.pixels
-    grasps.pixels = labels.pixels = masks_module.pixels = np.nonzero
-    grasps.bounds = lambda mask, margin=0: (slice(None), slice(None))
+    modules = (grasps, labels, masks_module, baselines)
+    saved = [
+        (m, name, getattr(m, name)) for m in modules for name in ("pixels", "bounds") if hasattr(m, name)
+    ]
+    for module, name, _ in saved:
+        setattr(module, name, np.nonzero if name == "pixels" else whole)
     try:
         yield
     finally:
-        grasps.pixels, grasps.bounds, labels.pixels, masks_module.pixels = saved
+        for module, name, value in saved:
+            setattr(module, name, value)
+
+
+def whole(mask: np.ndarray, margin: int = 0) -> tuple[slice, slice]:
+    """The whole image as a mask's window."""
+    return slice(0, mask.shape[0]), slice(0, mask.shape[1])
 
 
 def seconds(fn) -> float:
@@ -46,7 +55,9 @@ def checked(masks: list[np.ndarray], depth: np.ndarray) -> list[tuple]:
     """Per object, the first of its 24 candidates whose fingers clear (as the sim's heuristic-checked)."""
     out = []
     for mask in masks:
-        found = [grasps.complete(u, v, t, mask, depth, FOCAL) for u, v, t in heuristic_candidates(mask)]
+        found = [
+            grasps.complete(u, v, t, mask, depth, FOCAL) for u, v, t in baselines.heuristic_candidates(mask)
+        ]
         g = grasps.clear_first(found, depth, FOCAL)[0]
         out.append((g.u, g.v, g.theta, g.opening, g.jaw, g.depth, g.opening_m))
     return out

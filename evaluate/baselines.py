@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 
 from evaluate.grasps import PlanarGrasp, complete
-from graspdata.masks import mask_heuristic_grasp, min_area_rect
+from graspdata.masks import bounds, mask_heuristic_grasp, min_area_rect, pixels
 from train.data.height import flattened, height_image, image_support
 
 BASELINES = ("random", "heuristic")
@@ -34,7 +34,7 @@ TURNS = (0.0, 20.0, -20.0, 90.0)  # candidate angles about the short side's, deg
 
 def random_grasp(mask: np.ndarray, rng: np.random.Generator) -> tuple[float, float, float]:
     """(u, v, theta): a uniformly random pixel of the mask and a uniformly random closing angle."""
-    rows, cols = np.nonzero(mask)
+    rows, cols = pixels(mask)
     k = int(rng.integers(len(rows)))
     return float(cols[k]), float(rows[k]), float(rng.uniform(0, np.pi))
 
@@ -48,17 +48,28 @@ def heuristic_candidates(mask: np.ndarray) -> list[tuple[float, float, float]]:
         return []
     u0, v0, theta = found
     length = float(min_area_rect(mask)[4])
-    dist = cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, 3)
-    inner_v, inner_u = np.unravel_index(int(np.argmax(dist)), dist.shape)
+    inner_u, inner_v = most_interior(mask)
     along = np.array([np.sin(theta), np.cos(theta)])  # the long side: perpendicular to the closing axis
     points = [np.array([u0, v0]) + t * length * along for t in STEPS] + [np.array([inner_u, inner_v], float)]
-    rows, cols = np.nonzero(mask)
+    rows, cols = pixels(mask)
     snapped = [int(np.argmin((cols - u) ** 2 + (rows - v) ** 2)) for u, v in points]
     return [
         (float(cols[k]), float(rows[k]), float((theta + np.deg2rad(turn)) % np.pi))
         for k in snapped
         for turn in TURNS
     ]
+
+
+def most_interior(mask: np.ndarray) -> tuple[int, int]:
+    """(u, v) of the mask pixel farthest from the background (3x3 chamfer distance), the first in raster order.
+
+    The distances are taken within the mask's box grown by one pixel: every path from inside it to background
+    outside crosses that ring of background first, so they equal the whole image's (and so does the pick).
+    """
+    rows, cols = bounds(mask, margin=1)
+    dist = cv2.distanceTransform(mask[rows, cols].astype(np.uint8), cv2.DIST_L2, 3)
+    v, u = np.unravel_index(int(np.argmax(dist)), dist.shape)
+    return int(u) + cols.start, int(v) + rows.start
 
 
 class MaskBaseline:
