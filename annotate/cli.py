@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 
 from graspdata import __version__
 from graspdata.errors import GraspDataError
+from graspdata.threads import one_blas_thread
 
 if TYPE_CHECKING:
     from annotate.proposer import ProposalService
@@ -64,6 +65,7 @@ def _terminate(signum, frame) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    one_blas_thread()
     signal.signal(signal.SIGTERM, _terminate)
     signal.signal(signal.SIGINT, signal.default_int_handler)  # also when started in the background (SIG_IGN)
     try:

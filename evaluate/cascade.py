@@ -40,7 +40,7 @@ from graspdata.render import warp
 from graspdata.sim.camera import Camera
 from graspdata.sim.planar import planar_to_pose
 from graspdata.support import Support
-from graspdata.threads import single_blas_thread
+from graspdata.threads import one_blas_thread
 from train.bundle import Bundle
 from train.data.detector import detector_image, fit_size
 from train.data.height import HEIGHT_RULE, crop_height, flattened, height_image, image_support
@@ -108,6 +108,7 @@ class Cascade:
     def __init__(
         self, bundle: Bundle, device: str | torch.device = "cpu", options: CascadeOptions | None = None
     ):
+        one_blas_thread()  # numpy's idle BLAS workers would take cores from torch (graspdata/threads.py)
         self.device = torch.device(device)
         self.options = options or CascadeOptions()
         self.bundle = bundle
@@ -139,7 +140,6 @@ class Cascade:
     ) -> Cascade:
         return cls(Bundle(path), device, options)
 
-    @single_blas_thread
     @torch.no_grad()
     def __call__(
         self,

@@ -17,7 +17,7 @@ import torch.nn.functional as F
 from evaluate.cascade import Stopwatch, check_height_rule, hole_filled
 from evaluate.grasps import LABELS, PlanarGrasp, surface_of_window
 from graspdata.sim.gripper import STROKE
-from graspdata.threads import single_blas_thread
+from graspdata.threads import one_blas_thread
 from train.bundle import Bundle
 from train.data.generative import generative_input
 from train.data.height import height_image, image_support
@@ -32,6 +32,7 @@ class Peer:
     def __init__(self, bundle: Bundle, device: str | torch.device = "cpu"):
         if bundle.kind != "generative":
             raise ValueError(f"{bundle.path} is a {bundle.kind} bundle, not a peer's")
+        one_blas_thread()  # numpy's idle BLAS workers would take cores from torch (graspdata/threads.py)
         self.name = bundle.generative
         self.device = torch.device(device)
         self.net = bundle.model(self.name, self.device, channels_last=True)
@@ -55,7 +56,6 @@ class Peer:
         x = F.pad(x[None], (0, -w % PAD, 0, -h % PAD), mode="replicate")
         return [m[0, 0, :h, :w].float().cpu().numpy() for m in self.net(x.to(self.device))]
 
-    @single_blas_thread
     def __call__(
         self,
         rgb: np.ndarray,
