@@ -30,6 +30,7 @@ STEPS = (
     0.3,
 )  # candidate points along the long side, in its length, from the heuristic's
 TURNS = (0.0, 20.0, -20.0, 90.0)  # candidate angles about the short side's, degrees
+TIE = 1e-3  # px: distances this close to the largest count as equal (most_interior)
 
 
 def random_grasp(mask: np.ndarray, rng: np.random.Generator) -> tuple[float, float, float]:
@@ -61,14 +62,19 @@ def heuristic_candidates(mask: np.ndarray) -> list[tuple[float, float, float]]:
 
 
 def most_interior(mask: np.ndarray) -> tuple[int, int]:
-    """(u, v) of the mask pixel farthest from the background (3x3 chamfer distance), the first in raster order.
+    """(u, v) of the mask pixel farthest from the background (3x3 chamfer distance), the first in raster order
+    among those within TIE px of the farthest.
 
     The distances are taken within the mask's box grown by one pixel: every path from inside it to background
-    outside crosses that ring of background first, so they equal the whole image's (and so does the pick).
+    outside crosses that ring of background first, so they are the whole image's. OpenCV sums them in float,
+    and equal sums come out a few ulp apart depending on where the window lies: ties are taken at TIE, so the
+    pick is the whole image's too.
     """
+    if not mask.any():
+        raise ValueError("an empty mask has no interior")
     rows, cols = bounds(mask, margin=1)
-    dist = cv2.distanceTransform(mask[rows, cols].astype(np.uint8), cv2.DIST_L2, 3)
-    v, u = np.unravel_index(int(np.argmax(dist)), dist.shape)
+    dist = cv2.distanceTransform((mask[rows, cols] != 0).astype(np.uint8), cv2.DIST_L2, 3)
+    v, u = np.unravel_index(int(np.argmax(dist >= dist.max() - TIE)), dist.shape)
     return int(u) + cols.start, int(v) + rows.start
 
 

@@ -100,7 +100,7 @@ class Bundle:
     def model(self, name: str, device: str | torch.device = "cpu", channels_last: bool = False) -> nn.Module:
         """The network `name`, weights loaded, in eval mode; `channels_last` for inference: the same outputs to
         float rounding, measured 1.2-2x faster on CPU for Y-Net, Q-Net and the peers (oneDNN), and the detector's
-        stage 1.02-1.13x (its stem's max-pool alone 18x; bench/detector_layout.py)."""
+        stage 1.03-1.20x (its stem's max-pool alone 18x; bench/detector_layout.py)."""
         entry = self.entry(name)
         net = task_class(entry["net"])(self.config(name)).model()
         weights = self.path / entry["weights"]

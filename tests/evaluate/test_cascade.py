@@ -294,7 +294,8 @@ def _outputs(net, x: torch.Tensor) -> list[torch.Tensor]:
 
 
 def test_channels_last_inference_gives_the_same_outputs(tiny):
-    """Y-Net, Q-Net and the peer run channels-last at inference (faster on CPU): the same numbers as before."""
+    """Y-Net, Q-Net and the peer run channels-last at inference (faster on CPU): the same numbers as before (the
+    detector: the test below)."""
     for path, name, shape in ((tiny.bundle, "ynet", (5, 3, 32, 32)), (tiny.bundle, "qnet", (2, 1, 32, 32)),
                               (tiny.peer, "grconvnet", (1, 4, 64, 64))):  # fmt: skip
         bundle = Bundle(path)
@@ -303,3 +304,21 @@ def test_channels_last_inference_gives_the_same_outputs(tiny):
         x = torch.randn(shape, generator=torch.Generator().manual_seed(0))
         for p, q in zip(_outputs(plain, x), _outputs(fast, x), strict=True):
             assert torch.allclose(p, q, atol=1e-5)
+
+
+def test_the_cascade_runs_its_detector_channels_last_with_the_same_detections(tiny):
+    """The detector at inference as the cascade runs it (channels-last) finds what the default layout finds."""
+    fast = _cascade(tiny).detector
+    conv = next(m for m in fast.modules() if isinstance(m, torch.nn.Conv2d))
+    assert conv.weight.is_contiguous(memory_format=torch.channels_last)
+    plain = Bundle(tiny.bundle).model("detector")
+    for net in (fast, plain):
+        net.roi_heads.score_thresh = 0.0  # the 2-step detector's scores are low: keep every detection
+    x = [torch.rand((4, *SIZE), generator=torch.Generator().manual_seed(0))]
+    with torch.no_grad():
+        a, b = fast(x)[0], plain(x)[0]
+    top = min(5, len(a["scores"]))
+    assert top > 0 and len(b["scores"]) >= top
+    assert torch.allclose(a["scores"][:top], b["scores"][:top], atol=1e-4)
+    assert torch.allclose(a["boxes"][:top], b["boxes"][:top], atol=1e-2)
+    assert torch.allclose(a["masks"][:top], b["masks"][:top], atol=1e-3)

@@ -17,7 +17,7 @@ import json, os
 import numpy, torch
 from threadpoolctl import threadpool_info, threadpool_limits
 threadpool_limits(2, user_api="blas")  # as OpenBLAS starts on a 2-core machine, whatever this one has
-torch.set_num_threads(1)
+torch.set_num_threads(2)
 {call}
 import scipy.linalg  # a BLAS loaded afterwards (its own OpenBLAS where wheels bundle one) reads the environment
 libs = [i for i in threadpool_info() if i["user_api"] == "blas"]
@@ -48,7 +48,7 @@ RUN = (
 def test_a_command_line_gives_every_blas_library_one_thread_and_leaves_torchs():
     got = probe(RUN)
     assert got["env"] == "1" and got["threads"] and set(got["threads"]) == {1}
-    assert got["torch"] == 1
+    assert got["torch"] == 2
 
 
 def test_a_blas_loaded_after_the_command_line_started_gets_one_thread_too():
@@ -60,7 +60,7 @@ def test_a_blas_loaded_after_the_command_line_started_gets_one_thread_too():
 
 def test_a_users_setting_is_left_alone():
     got = probe(RUN, **{VARIABLE: "2"})
-    assert got["env"] == "2" and 2 in got["threads"]
+    assert got["env"] == "2" and set(got["threads"]) == {2}
 
 
 def test_making_a_cascade_or_a_peer_gives_one_blas_thread(tiny):
@@ -76,3 +76,13 @@ def test_a_runs_environment_records_the_blas_threads():
     for n in (2, 1):
         with threadpool_limits(n, user_api="blas"):
             assert environment()["blas_threads"] == n
+
+
+def test_the_annotators_command_line_gives_one_blas_thread(tmp_path):
+    call = (
+        "import annotate.cli as cli\n"
+        "cli.serve = lambda args: 0  # everything before the server starts\n"
+        f"cli.main([{str(tmp_path / 'x.h5')!r}])"
+    )
+    got = probe(call)
+    assert got["env"] == "1" and set(got["threads"]) == {1}
