@@ -12,17 +12,16 @@ from __future__ import annotations
 import argparse
 import time
 from collections.abc import Callable
-from pathlib import Path
 
 import numpy as np
-from common import report
-from threadpoolctl import threadpool_info, threadpool_limits
+from common import DEMO, bundle_arguments, report
+from threadpoolctl import threadpool_limits
 
 from evaluate.cli import build_parser  # imports torchvision before any EGL renderer is loaded
 from evaluate.commands.speed import simulated_images
 from evaluate.models import CascadePredictor, PeerPredictor, load_predictor
+from graspdata.threads import blas_threads
 
-DEMO = Path(__file__).resolve().parents[1] / "demo" / "bundles"
 Predict = Callable[[dict, int], list]
 
 
@@ -53,12 +52,11 @@ def compare(predict: Predict, images: list[dict], repeats: int, started: int) ->
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--model", type=Path, default=DEMO / "cascade")
-    parser.add_argument("--peer", type=Path, default=DEMO / "grconvnet")
+    bundle_arguments(parser)
     parser.add_argument("--repeats", type=int, default=6)
     args = parser.parse_args()
     build_parser()
-    started = max(i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas")
+    started = blas_threads() or 1  # as OpenBLAS started, before a Cascade or Peer is made
     missing = [p for p in (args.model, args.peer) if not (p / "bundle.json").is_file()]
     if missing:
         print(f"bench/blas.py: no bundle at {missing[0]}; run `make demo` first (or pass --model, --peer)")
@@ -66,9 +64,8 @@ def main() -> int:
     images = simulated_images(4)
     ok = True
     for path in (args.model, args.peer):
-        predictor = load_predictor(
-            str(path)
-        )  # a Cascade or Peer sets one BLAS thread: each pass sets its own
+        # making a Cascade or Peer gives one BLAS thread to the process; each pass below sets its own
+        predictor = load_predictor(str(path))
         if not isinstance(predictor, CascadePredictor | PeerPredictor):
             print(f"bench/blas.py: {path} is neither a cascade nor a peer")
             return 1

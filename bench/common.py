@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -14,7 +15,15 @@ from graspdata.format import GraspWriter
 from graspdata.sample import Grasps, Sample
 
 REALDATA = Path(__file__).resolve().parents[1].parent / "shared" / "realdata"
+DEMO = Path(__file__).resolve().parents[1] / "demo" / "bundles"  # what `make demo` leaves
 SIZE = (480, 640)  # a Cornell-sized synthetic image
+
+
+def bundle_arguments(parser: argparse.ArgumentParser, peer: bool = True) -> None:
+    """--model (default: the demo's cascade) and, with `peer`, --peer (the demo's GR-ConvNet)."""
+    parser.add_argument("--model", type=Path, default=DEMO / "cascade")
+    if peer:
+        parser.add_argument("--peer", type=Path, default=DEMO / "grconvnet")
 
 
 def best_of(fn: Callable[[], object], repeats: int = 3) -> float:

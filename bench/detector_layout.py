@@ -11,18 +11,16 @@ from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
 
 import numpy as np
 import torch
-from common import report
+from common import bundle_arguments, report
 
 from evaluate.cascade import Cascade
 from evaluate.cli import build_parser  # imports torchvision before any EGL renderer is loaded
 from evaluate.commands.speed import simulated_images
 from graspdata.threads import one_blas_thread
 
-DEMO = Path(__file__).resolve().parents[1] / "demo" / "bundles"
 MAX_FLIPPED = 10  # mask pixels: float rounding flips a few at the threshold
 
 
@@ -58,7 +56,7 @@ def flipped(a: Found, b: Found) -> int | None:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--model", type=Path, default=DEMO / "cascade")
+    bundle_arguments(parser, peer=False)
     parser.add_argument("--repeats", type=int, default=10)
     args = parser.parse_args()
     one_blas_thread()  # as the command lines run

@@ -9,21 +9,18 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 import torch
+from common import bundle_arguments
 
 from evaluate.cli import build_parser  # imports torchvision before any EGL renderer is loaded
 from evaluate.commands.speed import simulated_images, table
 from evaluate.speed import measure
 
-DEMO = Path(__file__).resolve().parents[1] / "demo" / "bundles"
-
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--model", type=Path, default=DEMO / "cascade")
-    parser.add_argument("--peer", type=Path, default=DEMO / "grconvnet")
+    bundle_arguments(parser)
     parser.add_argument("--images", type=int, default=4)
     args = parser.parse_args()
     build_parser()

@@ -17,9 +17,9 @@ VARIABLE = "OPENBLAS_NUM_THREADS"
 
 
 def one_blas_thread() -> None:
-    """One thread for every BLAS library of the process (the command lines, and a Cascade or Peer when one is
-    made), unless the user set OPENBLAS_NUM_THREADS: those loaded now at once, and through the environment those
-    loaded later and every child process. torch's threads are left as they are."""
+    """One thread for the BLAS libraries of the process (the command lines, and a Cascade or Peer when one is
+    made), unless the user set OPENBLAS_NUM_THREADS: those loaded now at once, and through that variable the
+    OpenBLAS copies loaded later and in every child process. torch's threads are left as they are."""
     if VARIABLE in os.environ:
         return
     os.environ[VARIABLE] = "1"
