@@ -6,9 +6,10 @@ simulation only, the fine-tuned one, the peer and the depth heuristic side by si
 scene kind on test scenes, run simulated grasping trials of the four scene kinds with the baselines, time the
 models, and write the report.
 
-Every step is one graspkit command, printed before it runs, so the demo doubles as a walk-through. Outputs go
-to demo/ (a previous demo there is removed first; a folder holding anything else is refused): captures, unified
-files, training runs, the bundles (demo/bundles/cascade, the one cascade for simulated trials and real images;
+Every step is one graspkit command, printed before it runs, so the demo doubles as a walk-through; the training
+runs go two at a time, one thread each on 2 cores (`--lanes`; evaluate.schedule), each into its log under
+demo/logs. Outputs go to demo/ (a previous demo there is removed first; a folder holding anything else is
+refused): captures, unified files, training runs, the bundles (demo/bundles/cascade, the one cascade for simulated trials and real images;
 demo/bundles/grconvnet; the simulation-only ones as demo/bundles/*-sim), evaluation runs and
 demo/report/report.md. Without ../shared/realdata the demo stops after simulation training's bundles and
 evaluates on simulation only.
@@ -17,16 +18,18 @@ evaluates on simulation only.
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import sys
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+from evaluate.schedule import Job, JobFailed, Lanes
 from evaluate.steps import Steps
 
 REALDATA = Path(__file__).resolve().parents[1].parent / "shared" / "realdata"
-OUTPUTS = {"capture", "data", "runs", "bundles", "eval", "report"}
+OUTPUTS = {"capture", "data", "runs", "logs", "bundles", "eval", "report"}
 REAL = ("real-cornell.h5", "real-jacquard.h5")  # ../shared/realdata converted
 HELD = "image-2fold-seed0"  # held-out scenes: fold0 validates (checkpoint choice), fold1 tests
 REAL_SPLIT = (
@@ -71,6 +74,7 @@ class Plan:
     tunes: tuple[tuple[str, str], ...] = TUNES  # the same over real-cpu's, for the fine-tuning
     peer: str = "grconvnet"
     seed: int = 0
+    lanes: int = 2  # training runs at once, the cores shared among them (evaluate.schedule)
 
 
 TINY = "steps=4 val_every=2 val_limit=2"  # val_limit: fine-tuning validates on its training part, 32 images
@@ -88,6 +92,8 @@ class Demo:
         self.start = time.perf_counter()
         self.stage = 0
         self.steps = Steps()
+        self.lanes = Lanes(self.steps, plan.lanes, out / "logs", echo=lambda line: print(line, flush=True))
+        self.threads = max(1, _cores() // plan.lanes)  # torch's threads in each lane
 
     def heading(self, text: str) -> None:
         self.stage += 1
@@ -95,17 +101,36 @@ class Demo:
 
     def run(self, module: str, *args: str) -> None:
         """One command in a fresh process, echoed; a failure stops the demo."""
-        shown = {"graspdata": "graspdata", "train": "grasp-train", "evaluate": "grasp-eval"}[module]
+        shown = self.steps.shown(module)
         print(f"$ {shown} {' '.join(args)}", flush=True)
         code = self.steps.run(module, list(args))
         if code != 0:
             raise SystemExit(f"demo: step failed (exit {code}): {shown} {' '.join(args)}")
 
+    def side_by_side(self, jobs: list[Job]) -> None:
+        """Jobs in lanes, each echoed with its log; a failure stops the demo."""
+        try:
+            self.lanes.run(jobs)
+        except JobFailed as failed:
+            command = f"{self.steps.shown(failed.job.module)} {' '.join(failed.job.args)}"
+            raise SystemExit(
+                f"demo: step failed (exit {failed.code}): {command}; its output: {failed.log}"
+            ) from None
+
     def path(self, *parts: str) -> str:
         return str(self.out.joinpath(*parts))
 
 
-STAGES = 9
+STAGES = 8
+# The training runs, longest first among those ready (seconds on one thread of 2 cores beside another run: the
+# detector's 516, the peer's 250 and 220, Y-Net's 183, Q-Net's 122 and 113, the detector's 90, Y-Net's 76); ""
+# is the fine-tuning of the run before it on simulation plus the real training folds
+ORDER = (("detector", "-sim"), ("peer", "-sim"), ("peer", ""), ("ynet", "-sim"), ("qnet", "-sim"), ("qnet", ""),
+         ("detector", ""), ("ynet", ""))  # fmt: skip
+
+
+def _cores() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
 def capture(d: Demo) -> None:
@@ -154,18 +179,57 @@ def real_files(d: Demo) -> list[str]:
 
 
 def train(d: Demo) -> None:
-    d.heading(
-        "train the detector, Y-Net, Q-Net and the peer on simulation (demo-cpu, validated on held-out scenes)"
-    )
-    overrides = dict(d.plan.overrides)
-    held = [f"val_data=[{d.path('data', 'held-out.h5')}]", f"val_split={HELD}/fold0"]
-    for net in ("detector", "ynet", "qnet", d.plan.peer):
-        data = [d.path("data", "train.h5")] + ([d.path("data", "masks.h5")] if net == "detector" else [])
-        val = [f"val_data=[{d.path('data', 'detector-val.h5')}]"] if net == "detector" else held
-        extra = overrides.get(net, "").split()
-        d.run("train", net, "--preset", "demo-cpu", "--data", *data, "--out", d.path("runs", f"{net}-sim"),
-              "--set", *val, *extra)  # fmt: skip
+    """Every network on simulation (demo-cpu), then each from its simulation run on simulation plus the real
+    training folds (real-cpu; real fold1 tests), in lanes; the fine-tuned detector and peer keep their simulation
+    runs' BatchNorm statistics (train.initial.KEEPS_BN)."""
+    real = real_files(d)
+    tuned = " and fine-tune each on simulation + the real training folds (real-cpu; real fold1 held out)"
+    d.heading(f"train the detector, Y-Net, Q-Net and the peer on simulation (demo-cpu, validated on held-out "
+              f"scenes){tuned if real else ''}, {d.plan.lanes} at a time")  # fmt: skip
+    d.side_by_side(training_jobs(d, real))
     bundle(d, "-sim")
+    if real:
+        bundle(d, "")
+    else:
+        for name in ("cascade", d.plan.peer):
+            shutil.copytree(d.out / "bundles" / f"{name}-sim", d.out / "bundles" / name)
+
+
+def training_jobs(d: Demo, real: list[str]) -> list[Job]:
+    """The runs in ORDER, each fine-tuning after its simulation run (none without real files)."""
+    jobs = []
+    for net, suffix in ORDER:
+        net = d.plan.peer if net == "peer" else net
+        if suffix == "-sim":
+            jobs.append(Job(net + suffix, "train", simulation_run(d, net)))
+        elif real:
+            jobs.append(Job(net, "train", finetuning_run(d, net, real), after=(f"{net}-sim",)))
+    return jobs
+
+
+def simulation_data(d: Demo, net: str) -> list[str]:
+    return [d.path("data", "train.h5")] + ([d.path("data", "masks.h5")] if net == "detector" else [])
+
+
+def simulation_run(d: Demo, net: str) -> tuple[str, ...]:
+    """`net` on simulation (demo-cpu), validated on held-out scenes (the detector on its own 80)."""
+    held = [f"val_data=[{d.path('data', 'held-out.h5')}]", f"val_split={HELD}/fold0"]
+    val = [f"val_data=[{d.path('data', 'detector-val.h5')}]"] if net == "detector" else held
+    extra = dict(d.plan.overrides).get(net, "").split()
+    return (net, "--preset", "demo-cpu", "--data", *simulation_data(d, net),
+            "--out", d.path("runs", f"{net}-sim"), "--set", *val, f"threads={d.threads}", *extra)  # fmt: skip
+
+
+def finetuning_run(d: Demo, net: str, real: list[str]) -> tuple[str, ...]:
+    """`net` from its simulation run on simulation plus the real training folds (real-cpu; nothing validates)."""
+    from train.initial import KEEPS_BN
+
+    keys = [f"init={d.path('runs', net + '-sim')}", f"extra_data=[{','.join(simulation_data(d, net))}]",
+            "extra_share=0.5", "val_fold=false", "keep_best=false", f"threads={d.threads}"]  # fmt: skip
+    if net in KEEPS_BN:
+        keys.append("freeze_bn=true")
+    return (net, "--preset", "real-cpu", "--data", *real, "--split", REAL_TEST, "--out", d.path("runs", net),
+            "--set", *keys, *dict(d.plan.tunes).get(net, "").split())  # fmt: skip
 
 
 def bundle(d: Demo, suffix: str) -> None:
@@ -174,31 +238,6 @@ def bundle(d: Demo, suffix: str) -> None:
           "-o", d.path("bundles", "cascade" + suffix))  # fmt: skip
     peer = d.plan.peer + suffix
     d.run("train", "bundle", "--generative", d.path("runs", peer), "-o", d.path("bundles", peer))
-
-
-def finetune(d: Demo) -> None:
-    """Each network from its simulation run on simulation plus the real training folds (real fold1 tests); the
-    detector and the peer keep their simulation runs' BatchNorm statistics (train.initial.KEEPS_BN)."""
-    from train.initial import KEEPS_BN
-
-    real = real_files(d)
-    if not real:
-        for name in ("cascade", d.plan.peer):
-            shutil.copytree(d.out / "bundles" / f"{name}-sim", d.out / "bundles" / name)
-        return
-    d.heading(
-        "fine-tune every network on simulation + the real training folds (real-cpu; real fold1 held out)"
-    )
-    tunes = dict(d.plan.tunes)
-    for net in ("detector", "ynet", "qnet", d.plan.peer):
-        sim = [d.path("data", "train.h5")] + ([d.path("data", "masks.h5")] if net == "detector" else [])
-        keys = [f"init={d.path('runs', net + '-sim')}", f"extra_data=[{','.join(sim)}]", "extra_share=0.5",
-                "val_fold=false", "keep_best=false"]  # fmt: skip
-        if net in KEEPS_BN:
-            keys.append("freeze_bn=true")
-        d.run("train", net, "--preset", "real-cpu", "--data", *real, "--split", REAL_TEST, "--out",
-              d.path("runs", net), "--set", *keys, *tunes.get(net, "").split())  # fmt: skip
-    bundle(d, "")
 
 
 def evaluate(d: Demo) -> None:
@@ -280,12 +319,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("-o", "--output", type=Path, default=Path("demo"), help="demo folder (default demo/)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--quick", action="store_true", help="a shrunken demo (minutes: the end-to-end test)")
+    parser.add_argument("--lanes", type=int, default=Plan.lanes,
+                        help=f"training runs at once, sharing the cores (default {Plan.lanes}; 1: one after another)")  # fmt: skip
     args = parser.parse_args(argv)
-    plan = replace(QUICK if args.quick else Plan(), seed=args.seed)
+    if args.lanes < 1:
+        parser.error(f"--lanes: at least 1, not {args.lanes}")
+    plan = replace(QUICK if args.quick else Plan(), seed=args.seed, lanes=args.lanes)
     clear(args.output)
     demo = Demo(args.output, plan)
     try:
-        for step in (capture, convert, train, finetune, evaluate, report):
+        for step in (capture, convert, train, evaluate, report):
             step(demo)
     except KeyboardInterrupt:
         print("demo: interrupted", file=sys.stderr)

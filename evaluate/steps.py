@@ -11,13 +11,17 @@ interpreter.
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import importlib.util
 import multiprocessing
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 CLIS = {"graspdata": "graspdata.cli", "train": "train.cli", "evaluate": "evaluate.cli"}
+SHOWN = {"graspdata": "graspdata", "train": "grasp-train", "evaluate": "grasp-eval"}  # the installed commands
 # imported late by the commands (train.tasks.task_class), so preloaded as well
 TASKS = ("train.tasks.detector", "train.tasks.ynet", "train.tasks.qnet", "train.tasks.generative")
 GRACE_S = 30  # after Ctrl-C, how long a step may take to stop by itself (training finishes its step)
@@ -29,10 +33,15 @@ def _program(cli: str) -> str:
     return spec.origin if spec and spec.origin else cli
 
 
-def _step(cli: str, args: list[str]) -> None:
-    """In the forked process: one command line's main, its return value the exit code. The start method goes back
-    to the platform's default, as in a new interpreter (a forked child inherits "forkserver", and DataLoader
-    workers started that way would import torch again)."""
+def _step(cli: str, args: list[str], log: str | None = None) -> None:
+    """In the forked process: one command line's main, its return value the exit code, its output into `log` if
+    given. The start method goes back to the platform's default, as in a new interpreter (a forked child inherits
+    "forkserver", and DataLoader workers started that way would import torch again)."""
+    if log is not None:
+        fd = os.open(log, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        os.dup2(fd, 1)
+        os.dup2(fd, 2)
+        os.close(fd)
     multiprocessing.set_start_method(None, force=True)
     sys.argv = [_program(cli), *args]
     raise SystemExit(importlib.import_module(cli).main(args))
@@ -41,6 +50,41 @@ def _step(cli: str, args: list[str]) -> None:
 def _shell_code(exitcode: int) -> int:
     """A process's exit code as a shell reports it: 128 + N for one killed by signal N."""
     return exitcode if exitcode >= 0 else 128 - exitcode
+
+
+class Step:
+    """One running command: a forked process, or off Linux a new interpreter."""
+
+    def __init__(self, process: multiprocessing.process.BaseProcess | subprocess.Popen) -> None:
+        self.process = process
+
+    def poll(self) -> int | None:
+        """The exit code as a shell reports it, or None while it runs."""
+        if isinstance(self.process, subprocess.Popen):
+            code = self.process.poll()
+            return None if code is None else _shell_code(code)
+        return None if self.process.exitcode is None else _shell_code(self.process.exitcode)
+
+    def join(self, timeout: float | None = None) -> None:
+        """Wait until it ends, or `timeout` seconds."""
+        if isinstance(self.process, subprocess.Popen):
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                self.process.wait(timeout)
+        else:
+            self.process.join(timeout)
+
+    def wait(self) -> int:
+        self.join()
+        code = self.poll()
+        assert code is not None
+        return code
+
+    def stop(self, grace_s: float) -> None:
+        """Let it stop by itself for `grace_s` (it got Ctrl-C too: one process group), then end it."""
+        self.join(grace_s)
+        if self.poll() is None:
+            self.process.terminate()
+            self.join()
 
 
 class Steps:
@@ -55,21 +99,33 @@ class Steps:
             self.context = multiprocessing.get_context("forkserver")
             self.context.set_forkserver_preload([*clis.values(), *preload])
 
-    def run(self, module: str, args: list[str]) -> int:
+    @staticmethod
+    def shown(module: str) -> str:
+        """The command a user would type for `module`."""
+        return SHOWN.get(module, module)
+
+    def start(self, module: str, args: list[str], log: Path | None = None) -> Step:
+        """The command started, its output into `log` if given (else this process's)."""
         sys.stdout.flush()
         sys.stderr.flush()
         cli = self.clis[module]
         if self.context is None:  # the same _step in a new interpreter
             code = "import sys; from evaluate.steps import _step; _step(sys.argv[1], sys.argv[2:])"
-            return _shell_code(subprocess.run([sys.executable, "-c", code, cli, *args]).returncode)
-        process = self.context.Process(target=_step, args=(cli, args), name=f"{module} step")
+            if log is None:
+                return Step(subprocess.Popen([sys.executable, "-c", code, cli, *args]))
+            with open(log, "wb") as out:
+                return Step(
+                    subprocess.Popen([sys.executable, "-c", code, cli, *args], stdout=out, stderr=out)
+                )
+        target = (cli, args) if log is None else (cli, args, str(log))
+        process = self.context.Process(target=_step, args=target, name=f"{module} step")
         process.start()
+        return Step(process)
+
+    def run(self, module: str, args: list[str]) -> int:
+        step = self.start(module, args)
         try:
-            process.join()
-        except KeyboardInterrupt:  # the step got Ctrl-C too (one process group): let it stop, then end it
-            process.join(self.grace_s)
-            if process.is_alive():
-                process.terminate()
-                process.join()
+            return step.wait()
+        except KeyboardInterrupt:
+            step.stop(self.grace_s)
             raise
-        return _shell_code(process.exitcode)

@@ -1,6 +1,7 @@
 """A command line for tests/evaluate/test_steps.py: `read FILE` writes what the process holds, `set` changes
 it, `exit N` returns N, `kill` ends the process by SIGKILL,
-`sleep FILE` writes its pid to FILE and sleeps, `raise` raises."""
+`sleep FILE` writes its pid to FILE and sleeps, `raise` raises, `stamp FILE S` appends its start and end times
+to FILE around S seconds of sleep and says so on stdout and stderr."""
 
 from __future__ import annotations
 
@@ -37,6 +38,13 @@ def main(args: list[str]) -> int:
         with open(args[1], "w") as f:
             f.write(str(os.getpid()))
         time.sleep(60)
+    elif what == "stamp":
+        began = time.time()
+        time.sleep(float(args[2]))
+        with open(args[1], "a") as f:
+            f.write(f"{began} {time.time()}\n")
+        print("stamped", args[1])
+        print("to stderr", file=sys.stderr)
     else:
         raise RuntimeError(what)
     return 0

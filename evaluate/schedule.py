@@ -1,0 +1,120 @@
+"""Independent demo steps side by side: on 2 cores two training runs of one thread each do more work per minute
+than one of two threads (a detector step takes 0.86 s on one thread beside another run, 0.58 s on two alone;
+GR-ConvNet 2.5 s against 1.9 s), so the demo trains its networks in lanes.
+
+A job starts as soon as every job it comes after has finished and a lane is free, the first such job in list
+order first. Each writes its output to its own log; what a job computes does not depend on which lane ran it or
+what ran beside it.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from evaluate.steps import Step, Steps
+
+POLL_S = 0.2
+TAIL_LINES = 15  # of a failed job's log, printed with the failure
+
+
+@dataclass(frozen=True)
+class Job:
+    """One command: `module`'s command line with `args`, after the jobs named in `after`."""
+
+    name: str  # unique; the log is <logs>/<name>.log
+    module: str
+    args: tuple[str, ...]
+    after: tuple[str, ...] = ()
+
+
+class JobFailed(Exception):
+    """A job exited non-zero; the others were stopped."""
+
+    def __init__(self, job: Job, code: int, log: Path):
+        super().__init__(f"{job.name} failed (exit {code}); its output: {log}")
+        self.job, self.code, self.log = job, code, log
+
+
+def check(jobs: Sequence[Job]) -> None:
+    """Names unique, and each job after earlier ones only (so the order has no cycle)."""
+    seen: set[str] = set()
+    for job in jobs:
+        if job.name in seen:
+            raise ValueError(f"job {job.name!r} twice")
+        unknown = [a for a in job.after if a not in seen]
+        if unknown:
+            raise ValueError(f"job {job.name!r} comes after {unknown}, which are not listed before it")
+        seen.add(job.name)
+
+
+class Lanes:
+    """Runs jobs at most `lanes` at once through `steps`; `echo` gets a line when each starts and ends."""
+
+    def __init__(self, steps: Steps, lanes: int, logs: Path, echo: Callable[[str], None] = print):
+        if lanes < 1:
+            raise ValueError(f"lanes must be at least 1, not {lanes}")
+        self.steps, self.lanes, self.logs, self.echo = steps, lanes, logs, echo
+
+    def run(self, jobs: Sequence[Job]) -> None:
+        check(jobs)
+        self.logs.mkdir(parents=True, exist_ok=True)
+        waiting, done = list(jobs), set()
+        running: dict[str, tuple[Job, Step, float]] = {}
+        try:
+            while waiting or running:
+                self._start_ready(waiting, done, running)
+                time.sleep(POLL_S)
+                self._reap(done, running)
+        except KeyboardInterrupt:  # the jobs got Ctrl-C too (one process group): let them stop
+            self._stop(running, self.steps.grace_s)
+            raise
+        except JobFailed:
+            self._stop(running, 0)
+            raise
+
+    @staticmethod
+    def _stop(running: dict, grace_s: float) -> None:
+        for _, step, _ in running.values():
+            step.stop(grace_s)
+
+    def _start_ready(self, waiting: list[Job], done: set[str], running: dict) -> None:
+        for job in list(waiting):
+            if len(running) >= self.lanes:
+                return
+            if all(a in done for a in job.after):
+                waiting.remove(job)
+                log = self.log(job)
+                self.echo(f"$ {self.steps.shown(job.module)} {' '.join(job.args)}  > {log}")
+                running[job.name] = (
+                    job,
+                    self.steps.start(job.module, list(job.args), log),
+                    time.perf_counter(),
+                )
+
+    def _reap(self, done: set[str], running: dict) -> None:
+        for name, (job, step, began) in list(running.items()):
+            code = step.poll()
+            if code is None:
+                continue
+            del running[name]
+            if code != 0:
+                self._fail(job, code)
+            done.add(name)
+            self.echo(f"  {name} finished in {time.perf_counter() - began:.0f} s")
+
+    def _fail(self, job: Job, code: int) -> None:
+        log = self.log(job)
+        tail = (
+            log.read_text(errors="replace").replace("\r", "\n").splitlines()[-TAIL_LINES:]
+            if log.is_file()
+            else []
+        )
+        for line in tail:
+            self.echo(f"  | {line}")
+        raise JobFailed(job, code, log)
+
+    def log(self, job: Job) -> Path:
+        return self.logs / f"{job.name}.log"

@@ -1,0 +1,129 @@
+"""evaluate.schedule: the demo's training runs side by side, each after the runs it needs, each into its own
+log; a failure or Ctrl-C stops the rest."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from evaluate import demo
+from evaluate.schedule import Job, JobFailed, Lanes, check
+from evaluate.steps import Steps
+
+CLI = {"test": "tests.evaluate.stepcli"}
+
+
+def _lanes(tmp_path, lanes: int, lines: list[str] | None = None) -> Lanes:
+    echo = lines.append if lines is not None else lambda line: None
+    return Lanes(Steps(CLI, preload=()), lanes, tmp_path / "logs", echo=echo)
+
+
+def _stamp(tmp_path, name: str, seconds: float, after: tuple[str, ...] = ()) -> Job:
+    return Job(name, "test", ("stamp", str(tmp_path / f"{name}.t"), str(seconds)), after)
+
+
+def _times(tmp_path, name: str) -> tuple[float, float]:
+    began, ended = (float(x) for x in (tmp_path / f"{name}.t").read_text().split())
+    return began, ended
+
+
+def test_independent_jobs_run_side_by_side_and_a_job_waits_for_those_it_comes_after(tmp_path):
+    jobs = [_stamp(tmp_path, "a", 1.0), _stamp(tmp_path, "b", 0.0, after=("a",)), _stamp(tmp_path, "c", 0.0)]
+    _lanes(tmp_path, 2).run(jobs)
+    a, b, c = (_times(tmp_path, n) for n in "abc")
+    assert c[1] < a[1]  # c did not wait for a: the second lane took it while b waited
+    assert b[0] >= a[1]  # b only after a ended
+
+
+def test_one_lane_runs_the_jobs_one_after_another_in_list_order(tmp_path):
+    _lanes(tmp_path, 1).run(
+        [_stamp(tmp_path, "a", 0.3), _stamp(tmp_path, "b", 0.0), _stamp(tmp_path, "c", 0.0)]
+    )
+    a, b, c = (_times(tmp_path, n) for n in "abc")
+    assert a[1] <= b[0] and b[1] <= c[0]
+
+
+def test_each_job_writes_its_output_into_its_log_and_the_echo_names_it(tmp_path, capfd):
+    lines: list[str] = []
+    _lanes(tmp_path, 2, lines).run([_stamp(tmp_path, "a", 0.0)])
+    log = (tmp_path / "logs" / "a.log").read_text()
+    assert "stamped" in log and "to stderr" in log
+    assert "stamped" not in capfd.readouterr().out
+    assert lines[0].startswith("$ test stamp") and lines[0].endswith(str(tmp_path / "logs" / "a.log"))
+    assert lines[1].startswith("  a finished in")
+
+
+def test_a_failed_job_stops_the_others_and_those_after_it_never_start(tmp_path):
+    pid_file = tmp_path / "pid"
+    jobs = [Job("sleeper", "test", ("sleep", str(pid_file))), Job("broken", "test", ("exit", "3")),
+            _stamp(tmp_path, "later", 0.0, after=("broken",))]  # fmt: skip
+    lines: list[str] = []
+    with pytest.raises(JobFailed, match=r"broken failed \(exit 3\)") as failed:
+        _lanes(tmp_path, 2, lines).run(jobs)
+    assert failed.value.log == tmp_path / "logs" / "broken.log"
+    assert not (tmp_path / "later.t").exists()
+    with pytest.raises(ProcessLookupError):
+        os.kill(int(pid_file.read_text()), 0)  # the sleeper, which ignores SIGINT, was ended
+
+
+def test_a_failed_demo_job_gives_one_line_with_its_command_and_log(tmp_path):
+    d = demo.Demo(tmp_path / "out", demo.Plan())
+    d.steps = Steps(CLI, preload=())
+    d.lanes = _lanes(tmp_path, 2)
+    with pytest.raises(SystemExit, match=r"step failed \(exit 4\): test exit 4; its output: .*logs/x\.log$"):
+        d.side_by_side([Job("x", "test", ("exit", "4"))])
+
+
+@pytest.mark.parametrize(
+    ("jobs", "message"),
+    [([Job("a", "test", ()), Job("a", "test", ())], "twice"),
+     ([Job("a", "test", (), after=("b",)), Job("b", "test", ())], "not listed before"),
+     ([Job("a", "test", (), after=("a",))], "not listed before")],
+)  # fmt: skip
+def test_duplicate_names_and_jobs_after_later_or_unknown_ones_are_refused(jobs, message):
+    with pytest.raises(ValueError, match=message):
+        check(jobs)
+
+
+def test_ctrl_c_stops_every_running_job(tmp_path):
+    pids = [tmp_path / "p1", tmp_path / "p2"]
+    script = ("import signal, pathlib; signal.signal(signal.SIGINT, signal.default_int_handler); "
+              "from evaluate.steps import Steps; from evaluate.schedule import Lanes, Job; "
+              f"steps = Steps({CLI!r}, preload=(), grace_s=1); "
+              f"Lanes(steps, 2, pathlib.Path({str(tmp_path / 'logs')!r}), echo=lambda l: None).run("
+              f"[Job('p1', 'test', ('sleep', {str(pids[0])!r})), Job('p2', 'test', ('sleep', {str(pids[1])!r}))])")  # fmt: skip
+    parent = subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE, text=True)
+    for _ in range(600):
+        if all(p.is_file() and p.read_text() for p in pids):
+            break
+        time.sleep(0.05)
+    parent.send_signal(signal.SIGINT)
+    assert parent.wait(timeout=30) != 0 and "KeyboardInterrupt" in parent.stderr.read()
+    for p in pids:
+        with pytest.raises(ProcessLookupError):
+            os.kill(int(p.read_text()), 0)
+
+
+def test_the_demo_fine_tunes_each_network_after_its_simulation_run_with_the_lanes_share_of_the_cores(
+    tmp_path,
+):
+    d = demo.Demo(tmp_path, demo.Plan())
+    jobs = demo.training_jobs(d, ["real.h5"])
+    check(jobs)
+    nets = ("detector", "ynet", "qnet", "grconvnet")
+    assert sorted(j.name for j in jobs) == sorted([*nets, *(f"{n}-sim" for n in nets)])
+    assert all(j.after == (f"{j.name}-sim",) for j in jobs if not j.name.endswith("-sim"))
+    threads = max(1, len(os.sched_getaffinity(0)) // 2)
+    assert all(f"threads={threads}" in j.args for j in jobs)
+    assert [j.name for j in demo.training_jobs(d, [])] == [
+        "detector-sim",
+        "grconvnet-sim",
+        "ynet-sim",
+        "qnet-sim",
+    ]
+    assert demo.Demo(tmp_path, demo.Plan(lanes=1)).threads == len(os.sched_getaffinity(0))
