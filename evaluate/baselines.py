@@ -44,11 +44,11 @@ def heuristic_candidates(mask: np.ndarray) -> list[tuple[float, float, float]]:
     """(u, v, theta) of 24 candidates as the cascade has (6 points x 4 angles), the mask heuristic's first: its
     point, four more along the minimum-area rectangle's long side and the mask's most interior pixel, each with
     the short side's angle, 20 degrees either side of it and the long side's; points snap to the mask."""
-    found = mask_heuristic_grasp(mask)
-    if found is None:
+    rect = min_area_rect(mask)
+    if rect is None:
         return []
-    u0, v0, theta = found
-    length = float(min_area_rect(mask)[4])
+    u0, v0, theta = mask_heuristic_grasp(mask, rect)  # not None: the mask has pixels
+    length = float(rect[4])
     inner_u, inner_v = most_interior(mask)
     along = np.array([np.sin(theta), np.cos(theta)])  # the long side: perpendicular to the closing axis
     points = [np.array([u0, v0]) + t * length * along for t in STEPS] + [np.array([inner_u, inner_v], float)]

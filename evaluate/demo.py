@@ -92,8 +92,9 @@ class Demo:
         self.start = time.perf_counter()
         self.stage = 0
         self.steps = Steps()
-        self.lanes = Lanes(self.steps, plan.lanes, out / "logs", echo=lambda line: print(line, flush=True))
-        self.threads = max(1, _cores() // plan.lanes)  # torch's threads in each lane
+        lanes = min(plan.lanes, _cores())  # one core: one lane
+        self.lanes = Lanes(self.steps, lanes, out / "logs", echo=lambda line: print(line, flush=True))
+        self.threads = _cores() // lanes  # torch's threads in each lane: the figures depend on this count
 
     def heading(self, text: str) -> None:
         self.stage += 1
@@ -185,7 +186,7 @@ def train(d: Demo) -> None:
     real = real_files(d)
     tuned = " and fine-tune each on simulation + the real training folds (real-cpu; real fold1 held out)"
     d.heading(f"train the detector, Y-Net, Q-Net and the peer on simulation (demo-cpu, validated on held-out "
-              f"scenes){tuned if real else ''}, {d.plan.lanes} at a time")  # fmt: skip
+              f"scenes){tuned if real else ''}, {d.lanes.lanes} at a time")  # fmt: skip
     d.side_by_side(training_jobs(d, real))
     bundle(d, "-sim")
     if real:

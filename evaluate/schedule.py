@@ -71,14 +71,19 @@ class Lanes:
         except KeyboardInterrupt:  # the jobs got Ctrl-C too (one process group): let them stop
             self._stop(running, self.steps.grace_s)
             raise
-        except JobFailed:
+        except BaseException:  # a job failed, or this process could not go on: end the others now
             self._stop(running, 0)
             raise
 
     @staticmethod
     def _stop(running: dict, grace_s: float) -> None:
+        """Every running job stopped within one shared grace, even if interrupted again meanwhile."""
+        deadline = time.monotonic() + grace_s
         for _, step, _ in running.values():
-            step.stop(grace_s)
+            try:
+                step.stop(max(0.0, deadline - time.monotonic()))
+            except KeyboardInterrupt:
+                step.stop(0)
 
     def _start_ready(self, waiting: list[Job], done: set[str], running: dict) -> None:
         for job in list(waiting):
@@ -87,6 +92,7 @@ class Lanes:
             if all(a in done for a in job.after):
                 waiting.remove(job)
                 log = self.log(job)
+                log.write_bytes(b"")  # a job that dies before writing shows no earlier run's output
                 self.echo(f"$ {self.steps.shown(job.module)} {' '.join(job.args)}  > {log}")
                 running[job.name] = (
                     job,

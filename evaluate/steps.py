@@ -42,6 +42,9 @@ def _step(cli: str, args: list[str], log: str | None = None) -> None:
         os.dup2(fd, 1)
         os.dup2(fd, 2)
         os.close(fd)
+        for stream in (sys.stdout, sys.stderr):  # the log fills as the step runs
+            if hasattr(stream, "reconfigure"):
+                stream.reconfigure(line_buffering=True)
     multiprocessing.set_start_method(None, force=True)
     sys.argv = [_program(cli), *args]
     raise SystemExit(importlib.import_module(cli).main(args))

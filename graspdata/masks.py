@@ -60,12 +60,15 @@ def points_rect(points: np.ndarray, pad: float = 0.0) -> np.ndarray:
     return np.array([cx, cy, theta, lengths.min() + pad, lengths.max() + pad])
 
 
-def mask_heuristic_grasp(mask: np.ndarray) -> tuple[float, float, float] | None:
+def mask_heuristic_grasp(
+    mask: np.ndarray, rect: np.ndarray | None = None
+) -> tuple[float, float, float] | None:
     """(u, v, theta): the centroid snapped to the nearest mask pixel, closing across the short side; None if empty.
+    `rect` is the mask's `min_area_rect` where the caller has it already.
 
     The baseline of Y-Net's validation and of the simulated trials (a centroid can fall outside a bent object).
     """
-    rect = min_area_rect(mask)
+    rect = min_area_rect(mask) if rect is None else rect
     if rect is None:
         return None
     rows, cols = pixels(mask)

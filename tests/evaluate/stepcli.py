@@ -1,7 +1,7 @@
-"""A command line for tests/evaluate/test_steps.py: `read FILE` writes what the process holds, `set` changes
-it, `exit N` returns N, `kill` ends the process by SIGKILL,
-`sleep FILE` writes its pid to FILE and sleeps, `raise` raises, `stamp FILE S` appends its start and end times
-to FILE around S seconds of sleep and says so on stdout and stderr."""
+"""A command line for tests/evaluate/test_steps.py and test_schedule.py: `read FILE` writes what the process
+holds, `set` changes it, `exit N` returns N, `exit-after FILE N` returns N once FILE holds something, `kill` ends
+the process by SIGKILL, `sleep FILE` writes its pid to FILE and sleeps, `raise` raises, `stamp FILE S` appends its
+start and end times to FILE around S seconds of sleep and says so on stdout and stderr."""
 
 from __future__ import annotations
 
@@ -31,6 +31,10 @@ def main(args: list[str]) -> int:
         torch.use_deterministic_algorithms(True)
     elif what == "exit":
         return int(args[1])
+    elif what == "exit-after":
+        while not (os.path.isfile(args[1]) and os.path.getsize(args[1])):
+            time.sleep(0.01)
+        return int(args[2])
     elif what == "kill":
         os.kill(os.getpid(), signal.SIGKILL)
     elif what == "sleep":

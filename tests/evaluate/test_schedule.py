@@ -48,19 +48,44 @@ def test_one_lane_runs_the_jobs_one_after_another_in_list_order(tmp_path):
     assert a[1] <= b[0] and b[1] <= c[0]
 
 
-def test_each_job_writes_its_output_into_its_log_and_the_echo_names_it(tmp_path, capfd):
+@pytest.mark.parametrize("forked", [True, False], ids=["forked", "new interpreter"])
+def test_each_job_writes_its_output_into_its_log_and_the_echo_names_it(tmp_path, capfd, forked):
     lines: list[str] = []
-    _lanes(tmp_path, 2, lines).run([_stamp(tmp_path, "a", 0.0)])
+    lanes = _lanes(tmp_path, 2, lines)
+    if not forked:
+        lanes.steps.context = None  # as off Linux
+    (tmp_path / "logs").mkdir()
+    (tmp_path / "logs" / "a.log").write_text("an earlier run's output\n")
+    lanes.run([_stamp(tmp_path, "a", 0.0)])
     log = (tmp_path / "logs" / "a.log").read_text()
-    assert "stamped" in log and "to stderr" in log
+    assert "stamped" in log and "to stderr" in log and "earlier" not in log
     assert "stamped" not in capfd.readouterr().out
     assert lines[0].startswith("$ test stamp") and lines[0].endswith(str(tmp_path / "logs" / "a.log"))
     assert lines[1].startswith("  a finished in")
 
 
+def test_a_job_that_cannot_start_stops_the_running_ones(tmp_path, monkeypatch):
+    pid_file = tmp_path / "pid"
+    lanes = _lanes(tmp_path, 2)
+    start = lanes.steps.start
+
+    def second_fails(module, args, log=None):
+        if args[0] == "exit":
+            while not (pid_file.is_file() and pid_file.read_text()):
+                time.sleep(0.01)
+            raise OSError("fork: out of memory")
+        return start(module, args, log)
+
+    monkeypatch.setattr(lanes.steps, "start", second_fails)
+    with pytest.raises(OSError, match="out of memory"):
+        lanes.run([Job("sleeper", "test", ("sleep", str(pid_file))), Job("other", "test", ("exit", "0"))])
+    with pytest.raises(ProcessLookupError):
+        os.kill(int(pid_file.read_text()), 0)
+
+
 def test_a_failed_job_stops_the_others_and_those_after_it_never_start(tmp_path):
     pid_file = tmp_path / "pid"
-    jobs = [Job("sleeper", "test", ("sleep", str(pid_file))), Job("broken", "test", ("exit", "3")),
+    jobs = [Job("sleeper", "test", ("sleep", str(pid_file))), Job("broken", "test", ("exit-after", str(pid_file), "3")),
             _stamp(tmp_path, "later", 0.0, after=("broken",))]  # fmt: skip
     lines: list[str] = []
     with pytest.raises(JobFailed, match=r"broken failed \(exit 3\)") as failed:
@@ -68,7 +93,7 @@ def test_a_failed_job_stops_the_others_and_those_after_it_never_start(tmp_path):
     assert failed.value.log == tmp_path / "logs" / "broken.log"
     assert not (tmp_path / "later.t").exists()
     with pytest.raises(ProcessLookupError):
-        os.kill(int(pid_file.read_text()), 0)  # the sleeper, which ignores SIGINT, was ended
+        os.kill(int(pid_file.read_text()), 0)  # the sleeper was ended
 
 
 def test_a_failed_demo_job_gives_one_line_with_its_command_and_log(tmp_path):
@@ -109,16 +134,18 @@ def test_ctrl_c_stops_every_running_job(tmp_path):
             os.kill(int(p.read_text()), 0)
 
 
+@pytest.mark.parametrize(("cores", "lanes", "threads"), [(1, 1, 1), (2, 2, 1), (3, 2, 1), (16, 2, 8)])
 def test_the_demo_fine_tunes_each_network_after_its_simulation_run_with_the_lanes_share_of_the_cores(
-    tmp_path,
+    tmp_path, monkeypatch, cores, lanes, threads
 ):
+    monkeypatch.setattr(demo, "_cores", lambda: cores)
     d = demo.Demo(tmp_path, demo.Plan())
+    assert (d.lanes.lanes, d.threads) == (lanes, threads)  # one core: one lane, not two sharing it
     jobs = demo.training_jobs(d, ["real.h5"])
     check(jobs)
     nets = ("detector", "ynet", "qnet", "grconvnet")
     assert sorted(j.name for j in jobs) == sorted([*nets, *(f"{n}-sim" for n in nets)])
     assert all(j.after == (f"{j.name}-sim",) for j in jobs if not j.name.endswith("-sim"))
-    threads = max(1, len(os.sched_getaffinity(0)) // 2)
     assert all(f"threads={threads}" in j.args for j in jobs)
     assert [j.name for j in demo.training_jobs(d, [])] == [
         "detector-sim",
@@ -126,4 +153,4 @@ def test_the_demo_fine_tunes_each_network_after_its_simulation_run_with_the_lane
         "ynet-sim",
         "qnet-sim",
     ]
-    assert demo.Demo(tmp_path, demo.Plan(lanes=1)).threads == len(os.sched_getaffinity(0))
+    assert demo.Demo(tmp_path, demo.Plan(lanes=1)).threads == cores
