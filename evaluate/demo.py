@@ -123,9 +123,9 @@ class Demo:
 
 
 STAGES = 8
-# The training runs, longest first among those ready (seconds on one thread of 2 cores beside another run: the
-# detector's 516, the peer's 250 and 220, Y-Net's 183, Q-Net's 122 and 113, the detector's 90, Y-Net's 76); ""
-# is the fine-tuning of the run before it on simulation plus the real training folds
+# The training runs, longest first among those ready ("" is the fine-tuning on simulation plus the real training
+# folds). In the fifth whole demo, on one thread of 2 cores beside another run, in seconds: the detector 610 and
+# 113, the peer 325 and 261, Y-Net 178 and 84, Q-Net 123 and 128 (docs/train.md)
 ORDER = (("detector", "-sim"), ("peer", "-sim"), ("peer", ""), ("ynet", "-sim"), ("qnet", "-sim"), ("qnet", ""),
          ("detector", ""), ("ynet", ""))  # fmt: skip
 
