@@ -171,7 +171,7 @@ def test_click_a_proposal_mark_it_negative_and_browse_by_uncertainty(browser, se
     assert app.wait_for(lambda: view.index == worst, 15)
     first, second, *rest = service.get(worst).grasps  # at least two: the click must pick the second
     others = [*model.state(worst).grasps, *(Grasp(*p.params) for p in (first, *rest))]
-    assert view.proposals.current == 1
+    assert app.wait_for(lambda: view.proposals.current == 1, 15)  # the panel follows the image a moment later
     page.mouse.click(*screen_of(page, view, *free_point(second, others)))
     assert app.wait_for(lambda: view.proposals.current == second.rank and view.selected is None, 15)
     n = len(model.state(worst).grasps)
