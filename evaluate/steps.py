@@ -1,5 +1,6 @@
-"""graspkit commands run one after another, each in a fresh process forked from a server that has imported the
-command lines once (torch, torchvision and the rest cost seconds per process; the demo runs about 40 steps).
+"""graspkit commands, each in a fresh process forked from a server that has imported the command lines once
+(torch, torchvision and the rest cost seconds per process; the demo runs about 40 steps): `run` waits for one,
+`start` returns it running, its output into a log if given (evaluate.schedule runs several side by side).
 
 A forked step starts from the server's state, not from the previous step's, so nothing one step sets (torch's
 threads, its deterministic mode, an RNG) reaches the next: the same isolation as a new interpreter, with these
@@ -91,7 +92,7 @@ class Step:
 
 
 class Steps:
-    """Runs `python -m <module> <args>` for the modules named in `clis` and returns the exit code."""
+    """Runs or starts `python -m <module> <args>` for the modules named in `clis`."""
 
     def __init__(
         self, clis: dict[str, str] = CLIS, preload: tuple[str, ...] = TASKS, grace_s: float = GRACE_S
