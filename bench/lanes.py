@@ -19,10 +19,14 @@ from pathlib import Path
 from common import report
 
 from evaluate import demo
+from train.config import load_preset, parse_sets
 
-# the demo's steps (demo-cpu; TUNES for the fine-tuning), each divided by --scale; one validation at the end
-STEPS = {"detector": 600, "ynet": 200, "qnet": 150, "grconvnet": 100}
-TUNED = {"detector": 100, "ynet": 100, "qnet": 150, "grconvnet": 100}
+
+def demo_steps(preset: str, tunes: tuple[tuple[str, str], ...]) -> dict[str, int]:
+    """Each network's steps in the demo: the preset's, or those its `--set` keys in `tunes` give."""
+    nets = ("detector", "ynet", "qnet", demo.Plan.peer)
+    sections, sets = load_preset(preset), dict(tunes)
+    return {n: int(parse_sets(sets.get(n, "").split()).get("steps", sections[n]["steps"])) for n in nets}
 
 
 def scaled(steps: dict[str, int], scale: float) -> tuple[tuple[str, str], ...]:
@@ -45,7 +49,9 @@ def arm(source: Path, lanes: int, scale: float) -> float:
     with tempfile.TemporaryDirectory(prefix="bench-lanes-") as tmp:
         out = Path(tmp)
         (out / "data").symlink_to((source / "data").resolve())
-        plan = replace(demo.Plan(), lanes=lanes, overrides=scaled(STEPS, scale), tunes=scaled(TUNED, scale))
+        base = demo.Plan()
+        steps, tuned = demo_steps("demo-cpu", base.overrides), demo_steps("real-cpu", base.tunes)
+        plan = replace(base, lanes=lanes, overrides=scaled(steps, scale), tunes=scaled(tuned, scale))
         d = demo.Demo(out, plan)
         d.lanes.echo = lambda line: None
         jobs = demo.training_jobs(d, demo.real_files(d))

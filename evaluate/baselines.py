@@ -147,7 +147,8 @@ class DepthHeuristic:
         depth = arrays["depth"] if focal else flattened(support, arrays["depth"])
         grasps = []
         for rank, mask in enumerate(self.components(arrays, support)[:top]):
-            u, v, theta = mask_heuristic_grasp(mask)
-            opening = None if focal else 1.2 * float(min_area_rect(mask)[3]) + 6.0
+            rect = min_area_rect(mask)
+            u, v, theta = mask_heuristic_grasp(mask, rect)
+            opening = None if focal else 1.2 * float(rect[3]) + 6.0
             grasps.append(complete(u, v, theta, mask, depth, focal, 1.0 / (1 + rank), opening, 0.5))
         return grasps

@@ -92,9 +92,10 @@ class Demo:
         self.start = time.perf_counter()
         self.stage = 0
         self.steps = Steps()
-        lanes = min(plan.lanes, _cores())  # one core: one lane
+        cores = _cores()
+        lanes = min(plan.lanes, cores)  # one core: one lane
         self.lanes = Lanes(self.steps, lanes, out / "logs", echo=lambda line: print(line, flush=True))
-        self.threads = _cores() // lanes  # torch's threads in each lane: the figures depend on this count
+        self.threads = cores // lanes  # torch's threads in each lane: the figures depend on this count
 
     def heading(self, text: str) -> None:
         self.stage += 1
