@@ -19,14 +19,6 @@ from pathlib import Path
 from common import report
 
 from evaluate import demo
-from train.config import load_preset, parse_sets
-
-
-def demo_steps(preset: str, tunes: tuple[tuple[str, str], ...]) -> dict[str, int]:
-    """Each network's steps in the demo: the preset's, or those its `--set` keys in `tunes` give."""
-    nets = ("detector", "ynet", "qnet", demo.Plan.peer)
-    sections, sets = load_preset(preset), dict(tunes)
-    return {n: int(parse_sets(sets.get(n, "").split()).get("steps", sections[n]["steps"])) for n in nets}
 
 
 def scaled(steps: dict[str, int], scale: float) -> tuple[tuple[str, str], ...]:
@@ -50,8 +42,9 @@ def arm(source: Path, lanes: int, scale: float) -> float:
         out = Path(tmp)
         (out / "data").symlink_to((source / "data").resolve())
         base = demo.Plan()
-        steps, tuned = demo_steps("demo-cpu", base.overrides), demo_steps("real-cpu", base.tunes)
-        plan = replace(base, lanes=lanes, overrides=scaled(steps, scale), tunes=scaled(tuned, scale))
+        steps = demo.planned_steps(base)
+        simulation, tuning = ({n: s[k] for n, s in steps.items()} for k in (0, 1))
+        plan = replace(base, lanes=lanes, overrides=scaled(simulation, scale), tunes=scaled(tuning, scale))
         d = demo.Demo(out, plan)
         d.lanes.echo = lambda line: None
         jobs = demo.training_jobs(d, demo.real_files(d))

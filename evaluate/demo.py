@@ -144,6 +144,20 @@ ORDER = (("detector", "-sim"), ("peer", "-sim"), ("peer", ""), ("ynet", "-sim"),
          ("detector", ""), ("ynet", ""))  # fmt: skip
 
 
+def planned_steps(plan: Plan) -> dict[str, tuple[int, int]]:
+    """Each network's steps: (on simulation, demo-cpu's unless the plan's overrides set them; fine-tuning,
+    real-cpu's unless its tunes do)."""
+    from train.config import load_preset, parse_sets
+
+    def steps(preset: str, sets: tuple[tuple[str, str], ...]) -> list[int]:
+        sections, keys = load_preset(preset), dict(sets)
+        return [int(parse_sets(keys.get(n, "").split()).get("steps", sections[n]["steps"])) for n in nets]
+
+    nets = ("detector", "ynet", "qnet", plan.peer)
+    pairs = zip(steps("demo-cpu", plan.overrides), steps("real-cpu", plan.tunes), strict=True)
+    return dict(zip(nets, pairs, strict=True))
+
+
 def _cores() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 

@@ -351,6 +351,15 @@ def test_decode_keeps_the_best_peaks_only():
     assert empty.shape == (0, 5) and none.shape == (0,)
 
 
+def test_decoded_widths_stay_in_the_targets_range_whatever_the_width_head_gives():
+    quality = np.zeros((64, 96))
+    quality[32, 24] = quality[32, 72] = 1.0
+    width = np.where(np.arange(96) < 48, -0.3, 1.7)[None].repeat(64, 0)  # an undertrained head
+    rects, _ = decode_maps(quality, np.ones_like(quality), np.zeros_like(quality), width, width_scale=60, num_peaks=2,
+                           threshold=0.01)  # fmt: skip
+    assert sorted(rects[:, 3].tolist()) == [0.0, 60.0] and (rects[:, 4] >= 0).all()
+
+
 def test_encode_maps_targets():
     angle = np.array([[255, 0, 45, 90]], np.uint8)
     quality, cos2, sin2, width = encode_maps(

@@ -5,7 +5,8 @@ decode_maps follows GG-CNN and GR-ConvNet: Gaussian smoothing (sigma 2 on qualit
 there, skips peaks within min_distance of the border), theta = atan2(sin 2theta, cos 2theta) / 2, jaw =
 opening / 2. The angle is smoothed as its cos 2theta and sin 2theta maps, not as the angle image they
 smooth: the same Gaussian in angle space, without their error where the angle wraps (89 and -89 deg average
-to 0 there). The width is decoded as encode_maps normalised it: opening = width * width_scale.
+to 0 there). The width is decoded as encode_maps normalised it: opening = width * width_scale, the width
+clipped to the targets' [0, 1] first (an undertrained width head can go negative; theirs pass that on).
 """
 
 from __future__ import annotations
@@ -49,6 +50,6 @@ def decode_maps(
     peaks = peak_local_max(q, min_distance=min_distance, threshold_abs=threshold, num_peaks=num_peaks)
     rows, cols = peaks[np.argsort(-q[tuple(peaks.T)], kind="stable")].T
     theta = normalize_angle(0.5 * np.arctan2(s[rows, cols], c[rows, cols]))
-    opening = w[rows, cols] * width_scale
+    opening = np.clip(w[rows, cols], 0.0, 1.0) * width_scale
     rects = np.stack([cols, rows, theta, opening, opening / 2], axis=-1).astype(np.float32)
     return rects.reshape(-1, 5), q[rows, cols].astype(np.float32)
