@@ -2,7 +2,7 @@ PY := .venv/bin/python
 PIP := .venv/bin/pip
 STAMP := .venv/.installed
 
-.PHONY: install test lint format demo demo-full bench clean
+.PHONY: install test lint format demo bench clean
 
 $(STAMP): pyproject.toml
 	test -d .venv || python3 -m venv .venv
@@ -28,9 +28,6 @@ format: $(STAMP)
 
 demo: $(STAMP)
 	$(PY) -m evaluate.demo
-
-demo-full: $(STAMP)
-	$(PY) -m evaluate.demo --full
 
 bench: $(STAMP)
 	status=0; for b in bench/*.py; do [ $$b = bench/common.py ] || $(PY) $$b || status=1; done; exit $$status

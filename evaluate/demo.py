@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import os
 import shutil
+import signal
 import sys
 import time
 from dataclasses import dataclass, replace
@@ -41,9 +42,9 @@ DEVELOPMENT = (
     "depth heuristic (docs/crossval.md); only folds of the full datasets give real-image results."
 )
 SIM_SEED = 1000  # test scenes' seeds from here: 0-5 tuned the protocol and the labels (docs/sim-eval.md)
-# Scenes of test objects take seeds nothing decided on: the held-out scenes' 1002 and the detector test scenes'
-# 1004 were looked at in choosing freeze_bn (docs/sim-eval.md), so they are 1012 and 1014 now
-CAPTURE_SEEDS = {"train": 0, "masks": 1, "held-out": 1012, "detector-val": 1003, "detector-test": 1014}
+# Scenes of test objects take seeds nothing decided on (docs/sim-eval.md, "Seeds and folds"): 1002 and 1004 were
+# looked at in choosing freeze_bn, 1012 and 1014 in turning down a shorter plan, so they are 1022 and 1024 now
+CAPTURE_SEEDS = {"train": 0, "masks": 1, "held-out": 1022, "detector-val": 1003, "detector-test": 1024}
 RANDOMIZE = (
     "--randomize",
     "all",
@@ -53,41 +54,28 @@ RANDOMIZE = (
 )  # the training scenes' domain randomisation
 
 
-# The full plan's fine-tuning (`--full`): half of real-cpu's detector steps
-FULL_TUNES = (("detector", "steps=100 warmup_steps=10 checkpoint_every=50"),
-              ("ynet", "steps=100 checkpoint_every=50"), ("qnet", "steps=150 checkpoint_every=75"),
-              ("grconvnet", "steps=100 checkpoint_every=50"))  # fmt: skip
-# `make demo`'s 20 minutes on a 2-core AVX2-only CPU: about 0.6 of the full plan's steps for every network, the
-# peer alike (Y-Net's validation scored the same at 100 steps as at 200 in the fifth whole demo; docs/train.md)
-STEPS = (("detector", "steps=400 val_every=200 checkpoint_every=200"),
-         ("ynet", "steps=100 val_every=50 checkpoint_every=50"), ("qnet", "steps=100 val_every=50 checkpoint_every=50"),
-         ("grconvnet", "steps=70 val_every=35 checkpoint_every=35"))  # fmt: skip
-TUNES = (("detector", "steps=60 warmup_steps=6 checkpoint_every=30"), ("ynet", "steps=60 checkpoint_every=30"),
-         ("qnet", "steps=100 checkpoint_every=50"), ("grconvnet", "steps=60 checkpoint_every=30"))  # fmt: skip
+TUNES = (("detector", "steps=100 warmup_steps=10 checkpoint_every=50"),  # half of real-cpu's steps: the demo's time
+         ("ynet", "steps=100 checkpoint_every=50"), ("qnet", "steps=150 checkpoint_every=75"),
+         ("grconvnet", "steps=100 checkpoint_every=50"))  # fmt: skip
 
 
 @dataclass(frozen=True)
 class Plan:
-    """How much the demo captures, trains and evaluates: `make demo`'s 20-minute plan by default, FULL with
-    `--full`, QUICK with `--quick` (the end-to-end test)."""
+    """How much the demo captures, trains and evaluates (`--quick` shrinks it for the end-to-end test)."""
 
-    labelled: int = 90  # labelled scenes of train objects (every network)
-    masks_only: int = 120  # occluded and cluttered scenes of train objects, no grasp trials (detector data)
+    labelled: int = 120  # labelled scenes of train objects (every network)
+    masks_only: int = 160  # occluded and cluttered scenes of train objects, no grasp trials (detector data)
     held_out: int = 40  # labelled scenes of test objects: validation and test
-    detector_val: int = 60  # mask-only scenes of test objects: the detector's validation (20 are too few)
+    detector_val: int = 80  # mask-only scenes of test objects: the detector's validation (20 are too few)
     detector_test: int = 80  # mask-only scenes of test objects nothing chose on: the detector's AP by kind
     sim_scenes: int = 20  # simulated trials per scene kind
     expand_sources: int = 4  # source samples that Y-Net's 1-degree rotation expansion takes
     speed_images: int = 4  # images `grasp-eval speed` times
-    overrides: tuple[tuple[str, str], ...] = STEPS  # (network, "key=value ...") set over demo-cpu's
+    overrides: tuple[tuple[str, str], ...] = ()  # (network, "key=value ...") set over the preset's
     tunes: tuple[tuple[str, str], ...] = TUNES  # the same over real-cpu's, for the fine-tuning
     peer: str = "grconvnet"
     seed: int = 0
     lanes: int = 2  # training runs at once, the cores shared among them (evaluate.schedule)
-
-
-# The fifth whole demo's plan (29.3 minutes here): demo-cpu's own steps, more scenes
-FULL = Plan(labelled=120, masks_only=160, detector_val=80, overrides=(), tunes=FULL_TUNES)
 
 
 TINY = "steps=4 val_every=2 val_limit=2"  # val_limit: fine-tuning validates on its training part, 32 images
@@ -332,6 +320,14 @@ def report(d: Demo) -> None:
     print(f"  bundles       {d.path('bundles', 'cascade')}, {d.path('bundles', d.plan.peer)} (and *-sim)")
 
 
+class Terminated(Exception):
+    """SIGTERM reached the demo (`kill`, a job scheduler's stop): its steps are ended at once."""
+
+
+def _terminated(signum: int, frame: object) -> None:
+    raise Terminated
+
+
 def clear(out: Path) -> None:
     """Remove a previous demo's outputs; refuse a folder holding anything else (it is not the demo's)."""
     if out.is_dir():
@@ -347,25 +343,27 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m evaluate.demo", description=__doc__.splitlines()[0])
     parser.add_argument("-o", "--output", type=Path, default=Path("demo"), help="demo folder (default demo/)")
     parser.add_argument("--seed", type=int, default=0)
-    size = parser.add_mutually_exclusive_group()
-    size.add_argument("--quick", action="store_true", help="a shrunken demo (minutes: the end-to-end test)")
-    size.add_argument(
-        "--full", action="store_true", help="more scenes and demo-cpu's own steps (about 30 minutes)"
-    )
+    parser.add_argument("--quick", action="store_true", help="a shrunken demo (minutes: the end-to-end test)")
     parser.add_argument("--lanes", type=int, default=Plan.lanes,
                         help=f"training runs at once, sharing the cores (default {Plan.lanes}; 1: one after another)")  # fmt: skip
     args = parser.parse_args(argv)
     if args.lanes < 1:
         parser.error(f"--lanes: at least 1, not {args.lanes}")
-    plan = replace(QUICK if args.quick else FULL if args.full else Plan(), seed=args.seed, lanes=args.lanes)
+    plan = replace(QUICK if args.quick else Plan(), seed=args.seed, lanes=args.lanes)
     clear(args.output)
     demo = Demo(args.output, plan)
+    previous = signal.signal(signal.SIGTERM, _terminated)  # the steps only hear of it from here
     try:
         for step in (capture, convert, train, evaluate, report):
             step(demo)
     except KeyboardInterrupt:
         print("demo: interrupted", file=sys.stderr)
         return 130
+    except Terminated:
+        print("demo: terminated; its running steps were ended", file=sys.stderr)
+        return 143
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     return 0
 
 

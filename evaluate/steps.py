@@ -130,6 +130,6 @@ class Steps:
         step = self.start(module, args)
         try:
             return step.wait()
-        except KeyboardInterrupt:
-            step.stop(self.grace_s)
+        except BaseException as stopped:  # Ctrl-C reached the step too: a grace; anything else ends it now
+            step.stop(self.grace_s if isinstance(stopped, KeyboardInterrupt) else 0)
             raise

@@ -1,4 +1,4 @@
-"""`python -m evaluate.demo`: its plans, and it never deletes a folder that is not a previous demo's output."""
+"""`python -m evaluate.demo`: its steps, and it never deletes a folder that is not a previous demo's output."""
 
 from __future__ import annotations
 
@@ -25,28 +25,11 @@ def test_a_previous_demo_is_cleared(tmp_path):
     demo.clear(out)  # nothing there: nothing to do
 
 
-def test_make_demo_trains_every_network_the_peer_alike_on_a_share_of_the_full_plans_steps():
-    short, full = demo.planned_steps(demo.Plan()), demo.planned_steps(demo.FULL)
-    assert full == {"detector": (600, 100), "ynet": (200, 100), "qnet": (150, 150), "grconvnet": (100, 100)}
-    shares = {n: [s / f for s, f in zip(short[n], full[n], strict=True)] for n in full}
-    assert all(0.5 <= x < 1 for pair in shares.values() for x in pair)
-    cascade = [x for n in ("detector", "ynet", "qnet") for x in shares[n]]
-    assert min(shares["grconvnet"]) >= min(
-        cascade
-    )  # the peer's training is not cut deeper than the cascade's
-
-
-def test_the_plan_follows_the_flags(tmp_path, monkeypatch):
-    chosen = []
-
-    def stop(d):
-        chosen.append(d.plan)
-        raise KeyboardInterrupt
-
-    monkeypatch.setattr(demo, "capture", stop)
-    for flags, plan in (([], demo.Plan()), (["--full"], demo.FULL), (["--quick"], demo.QUICK)):
-        assert demo.main(["-o", str(tmp_path / "d"), *flags]) == 130
-        assert chosen.pop() == plan
-    with pytest.raises(SystemExit) as refused:
-        demo.main(["-o", str(tmp_path / "d"), "--quick", "--full"])
-    assert refused.value.code == 2
+def test_the_demo_trains_each_network_for_its_presets_steps_or_its_tunes():
+    assert demo.planned_steps(demo.Plan()) == {
+        "detector": (600, 100),  # demo-cpu's; TUNES' (real-cpu: 200)
+        "ynet": (200, 100),
+        "qnet": (150, 150),
+        "grconvnet": (100, 100),
+    }
+    assert demo.planned_steps(demo.QUICK) == dict.fromkeys(("detector", "ynet", "qnet", "grconvnet"), (4, 4))

@@ -154,3 +154,23 @@ def test_the_demo_fine_tunes_each_network_after_its_simulation_run_with_the_lane
         "qnet-sim",
     ]
     assert demo.Demo(tmp_path, demo.Plan(lanes=1)).threads == cores
+
+
+def test_sigterm_ends_the_demos_running_step_at_once_and_exits_143(tmp_path):
+    pid = tmp_path / "pid"
+    script = ("import sys; from evaluate import demo; from evaluate.steps import Steps; "
+              f"demo.Steps = lambda: Steps({CLI!r}, preload=(), grace_s=600); "  # no step gets Ctrl-C's grace here
+              f"demo.capture = lambda d: d.run('test', 'sleep', {str(pid)!r}); "
+              f"sys.exit(demo.main(['-o', {str(tmp_path / 'demo')!r}]))")  # fmt: skip
+    parent = subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE, text=True)
+    for _ in range(600):
+        if pid.is_file() and pid.read_text():
+            break
+        time.sleep(0.05)
+    parent.send_signal(signal.SIGTERM)
+    try:  # the step sleeps 60 s: a demo that waited for it would not be back in 30
+        assert parent.wait(timeout=30) == 143 and "demo: terminated" in parent.stderr.read()
+    finally:
+        parent.kill()
+    with pytest.raises(ProcessLookupError):
+        os.kill(int(pid.read_text()), 0)  # the step that ignores Ctrl-C was ended, not left running
