@@ -320,11 +320,13 @@ def report(d: Demo) -> None:
     print(f"  bundles       {d.path('bundles', 'cascade')}, {d.path('bundles', d.plan.peer)} (and *-sim)")
 
 
-class Terminated(Exception):
-    """SIGTERM reached the demo (`kill`, a job scheduler's stop): its steps are ended at once."""
+class Terminated(BaseException):
+    """SIGTERM reached the demo (`kill`, a job scheduler's stop): its steps are ended at once. A BaseException,
+    as KeyboardInterrupt is, so that no `except Exception` swallows it."""
 
 
 def _terminated(signum: int, frame: object) -> None:
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # a second SIGTERM must not cut the stopping short
     raise Terminated
 
 
@@ -352,7 +354,9 @@ def main(argv: list[str] | None = None) -> int:
     plan = replace(QUICK if args.quick else Plan(), seed=args.seed, lanes=args.lanes)
     clear(args.output)
     demo = Demo(args.output, plan)
-    previous = signal.signal(signal.SIGTERM, _terminated)  # the steps only hear of it from here
+    previous = signal.signal(
+        signal.SIGTERM, _terminated
+    )  # before this (clear), SIGTERM ends the demo outright
     try:
         for step in (capture, convert, train, evaluate, report):
             step(demo)
@@ -360,10 +364,10 @@ def main(argv: list[str] | None = None) -> int:
         print("demo: interrupted", file=sys.stderr)
         return 130
     except Terminated:
-        print("demo: terminated; its running steps were ended", file=sys.stderr)
+        print("demo: terminated; any running step was ended", file=sys.stderr)
         return 143
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
     return 0
 
 

@@ -9,6 +9,7 @@ what ran beside it.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -77,13 +78,12 @@ class Lanes:
 
     @staticmethod
     def _stop(running: dict, grace_s: float) -> None:
-        """Every running job stopped within one shared grace, even if interrupted again meanwhile."""
+        """Every running job stopped within one shared grace, even if interrupted again meanwhile (Step.stop
+        ends its step then, and the others are still stopped)."""
         deadline = time.monotonic() + grace_s
         for _, step, _ in running.values():
-            try:
+            with contextlib.suppress(BaseException):
                 step.stop(max(0.0, deadline - time.monotonic()))
-            except KeyboardInterrupt:
-                step.stop(0)
 
     def _start_ready(self, waiting: list[Job], done: set[str], running: dict) -> None:
         for job in list(waiting):

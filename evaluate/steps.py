@@ -26,6 +26,7 @@ SHOWN = {"graspdata": "graspdata", "train": "grasp-train", "evaluate": "grasp-ev
 # imported late by the commands (train.tasks.task_class), so preloaded as well
 TASKS = ("train.tasks.detector", "train.tasks.ynet", "train.tasks.qnet", "train.tasks.generative")
 GRACE_S = 30  # after Ctrl-C, how long a step may take to stop by itself (training finishes its step)
+KILL_AFTER_S = 10  # after SIGTERM, how long a step may take to clean up before SIGKILL
 
 
 def _program(cli: str) -> str:
@@ -84,11 +85,18 @@ class Step:
         return code
 
     def stop(self, grace_s: float) -> None:
-        """Let it stop by itself for `grace_s` (it got Ctrl-C too: one process group), then end it."""
-        self.join(grace_s)
-        if self.poll() is None:
-            self.process.terminate()
-            self.join()
+        """Let it stop by itself for `grace_s` (after Ctrl-C, which the whole process group got), then end it:
+        SIGTERM (a graspkit command then removes its unfinished outputs and ends its workers), SIGKILL after
+        KILL_AFTER_S."""
+        try:
+            self.join(grace_s)
+        finally:  # interrupted again while it had its grace: it is ended all the same
+            if self.poll() is None:
+                self.process.terminate()
+                self.join(KILL_AFTER_S)
+            if self.poll() is None:
+                self.process.kill()
+                self.join()
 
 
 class Steps:

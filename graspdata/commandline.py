@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import multiprocessing
 import os
 import pkgutil
 import signal
@@ -26,11 +27,13 @@ def add_commands(sub: argparse._SubParsersAction, package: ModuleType) -> None:
 
 def run(prog: str, build_parser: Callable[[], argparse.ArgumentParser], argv: list[str] | None) -> int:
     """Parse and run one command: user errors print one line and give their exit code, Ctrl-C exits 130, and
-    SIGTERM removes the unfinished outputs and exits at once (an exception raised from the handler could be
-    swallowed by a callback running inside h5py, and the run would go on)."""
+    SIGTERM removes the unfinished outputs, ends the worker processes and exits at once (an exception raised from
+    the handler could be swallowed by a callback running inside h5py, and the run would go on)."""
 
     def terminate(signum: int, frame: object) -> None:
         remove_temporaries()
+        for child in multiprocessing.active_children():  # worker pools: os._exit skips their shutdown
+            child.terminate()
         print(f"{prog}: terminated; unfinished outputs were removed", file=sys.stderr)
         os._exit(128 + signum)
 

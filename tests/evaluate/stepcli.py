@@ -1,10 +1,13 @@
 """A command line for tests/evaluate/test_steps.py and test_schedule.py: `read FILE` writes what the process
 holds, `set` changes it, `exit N` returns N, `exit-after FILE N` returns N once FILE holds something, `kill` ends
-the process by SIGKILL, `sleep FILE` writes its pid to FILE and sleeps, `raise` raises, `stamp FILE S` appends its
-start and end times to FILE around S seconds of sleep and says so on stdout and stderr."""
+the process by SIGKILL, `sleep FILE` writes its pid to FILE and sleeps, `pool FILE` does so in a worker pool's
+process (forkserver, as graspkit's pools) while it sleeps too, `raise` raises, `stamp FILE S` appends its start and
+end times to FILE around S seconds of sleep and says so on stdout and stderr. `command` runs it as a graspkit
+command line (graspdata.commandline.run: its SIGTERM handling)."""
 
 from __future__ import annotations
 
+import argparse
 import json
 import multiprocessing
 import os
@@ -42,6 +45,10 @@ def main(args: list[str]) -> int:
         with open(args[1], "w") as f:
             f.write(str(os.getpid()))
         time.sleep(60)
+    elif what == "pool":
+        with multiprocessing.get_context("forkserver").Pool(1) as pool:
+            pool.apply_async(write_pid_and_sleep, (args[1],))
+            time.sleep(60)
     elif what == "stamp":
         began = time.time()
         time.sleep(float(args[2]))
@@ -52,3 +59,22 @@ def main(args: list[str]) -> int:
     else:
         raise RuntimeError(what)
     return 0
+
+
+def write_pid_and_sleep(path: str) -> None:
+    with open(path, "w") as f:
+        f.write(str(os.getpid()))
+    time.sleep(60)
+
+
+def command(args: list[str]) -> int:
+    """main as a graspkit command line: `python -c` a script that calls this, or a Steps CLI of its module."""
+    from graspdata.commandline import run
+
+    def parser() -> argparse.ArgumentParser:
+        p = argparse.ArgumentParser(prog="stepcli")
+        p.add_argument("args", nargs="+")
+        p.set_defaults(func=lambda a: main(a.args))
+        return p
+
+    return run("stepcli", parser, args)

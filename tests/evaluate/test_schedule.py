@@ -14,6 +14,7 @@ import pytest
 from evaluate import demo
 from evaluate.schedule import Job, JobFailed, Lanes, check
 from evaluate.steps import Steps
+from tests.processes import alive
 
 CLI = {"test": "tests.evaluate.stepcli"}
 
@@ -156,11 +157,13 @@ def test_the_demo_fine_tunes_each_network_after_its_simulation_run_with_the_lane
     assert demo.Demo(tmp_path, demo.Plan(lanes=1)).threads == cores
 
 
-def test_sigterm_ends_the_demos_running_step_at_once_and_exits_143(tmp_path):
+@pytest.mark.parametrize("what", ["sleep", "pool"])  # the step itself; a worker pool's process under it
+def test_sigterm_ends_the_demos_running_step_at_once_and_exits_143(tmp_path, what):
     pid = tmp_path / "pid"
+    cli = {"test": "tests.evaluate.stepcommand"}  # a graspkit command line, as the demo's steps are
     script = ("import sys; from evaluate import demo; from evaluate.steps import Steps; "
-              f"demo.Steps = lambda: Steps({CLI!r}, preload=(), grace_s=600); "  # no step gets Ctrl-C's grace here
-              f"demo.capture = lambda d: d.run('test', 'sleep', {str(pid)!r}); "
+              f"demo.Steps = lambda: Steps({cli!r}, preload=(), grace_s=600); "  # no step gets Ctrl-C's grace here
+              f"demo.capture = lambda d: d.run('test', {what!r}, {str(pid)!r}); "
               f"sys.exit(demo.main(['-o', {str(tmp_path / 'demo')!r}]))")  # fmt: skip
     parent = subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE, text=True)
     for _ in range(600):
@@ -168,9 +171,13 @@ def test_sigterm_ends_the_demos_running_step_at_once_and_exits_143(tmp_path):
             break
         time.sleep(0.05)
     parent.send_signal(signal.SIGTERM)
-    try:  # the step sleeps 60 s: a demo that waited for it would not be back in 30
-        assert parent.wait(timeout=30) == 143 and "demo: terminated" in parent.stderr.read()
+    try:  # each sleeps 60 s: a demo that waited for it would not be back in 30
+        assert parent.wait(timeout=30) == 143
+        for _ in range(200):
+            if not alive(int(pid.read_text())):
+                break
+            time.sleep(0.05)
+        assert not alive(int(pid.read_text()))  # ended, not left running
+        assert "demo: terminated" in parent.stderr.read()  # only now: a live process would hold the pipe
     finally:
         parent.kill()
-    with pytest.raises(ProcessLookupError):
-        os.kill(int(pid.read_text()), 0)  # the step that ignores Ctrl-C was ended, not left running
