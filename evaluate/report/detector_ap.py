@@ -42,7 +42,7 @@ def section(runs: list[DetectorAPRun], figures: plot.Figures) -> list[str]:
         "Box and mask AP (COCO's, pycocotools) of each bundle's detector on the images named, through its own "
         "input path, per scene kind: the occluded scenes show whether it separates a target from what lies "
         "on it. These are test figures only on images that chose nothing; on the detector's validation data "
-        "they are selection figures (the demo scores its own test scenes, seed 1024, apart from the "
+        "they are selection figures (the demo scores its own test scenes, captured apart from the "
         "validation scenes that picked the checkpoint).",
     ]
     for run in runs:

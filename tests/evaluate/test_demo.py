@@ -33,3 +33,18 @@ def test_the_demo_trains_each_network_for_its_presets_steps_or_its_tunes():
         "grconvnet": (100, 100),
     }
     assert demo.planned_steps(demo.QUICK) == dict.fromkeys(("detector", "ynet", "qnet", "grconvnet"), (4, 4))
+
+
+def test_the_demos_test_scenes_take_seeds_no_decision_has_looked_at():
+    seen = {
+        0,
+        1,
+        2,
+        3,
+        1002,
+        1004,
+        1012,
+        1014,
+    }  # capture seeds of test objects (docs/sim-eval.md, "Seeds and folds")
+    test = {demo.CAPTURE_SEEDS["held-out"], demo.CAPTURE_SEEDS["detector-test"]}
+    assert test.isdisjoint(seen) and len(test) == 2
