@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import shutil
+import sys
 import tempfile
 import time
 from dataclasses import replace
@@ -49,7 +50,8 @@ def arm(source: Path, lanes: int, scale: float) -> float:
         d.lanes.echo = lambda line: None
         jobs = demo.training_jobs(d, demo.real_files(d))
         start = time.perf_counter()
-        d.side_by_side(jobs)
+        with demo.sigterm_stops():  # `kill` ends the running runs too
+            d.side_by_side(jobs)
         seconds = time.perf_counter() - start
         shutil.rmtree(out / "runs", ignore_errors=True)
     return seconds
@@ -68,10 +70,14 @@ def main() -> int:
             f"bench/lanes.py: {args.demo}/data/train.h5 not found; run `make demo` first or pass --demo"
         )
     times: dict[int, list[float]] = {1: [], 2: []}
-    for r in range(args.rounds):
-        for lanes in (2, 1) if r % 2 else (1, 2):
-            times[lanes].append(arm(args.demo, lanes, args.scale))
-            print(f"round {r + 1}: {lanes} lane(s) {times[lanes][-1]:.0f} s", flush=True)
+    try:
+        for r in range(args.rounds):
+            for lanes in (2, 1) if r % 2 else (1, 2):
+                times[lanes].append(arm(args.demo, lanes, args.scale))
+                print(f"round {r + 1}: {lanes} lane(s) {times[lanes][-1]:.0f} s", flush=True)
+    except demo.Terminated:
+        print("bench/lanes.py: terminated; the running runs were ended", file=sys.stderr)
+        return 143
     serial, side = min(times[1]), min(times[2])
     ok = report(
         "two lanes, one thread each", 3600 / side, "one lane, every core", 3600 / serial, "stages/h", 1.0

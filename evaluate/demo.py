@@ -18,11 +18,13 @@ evaluates on simulation only.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import shutil
 import signal
 import sys
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -330,6 +332,17 @@ def _terminated(signum: int, frame: object) -> None:
     raise Terminated
 
 
+@contextlib.contextmanager
+def sigterm_stops() -> Iterator[None]:
+    """Within the block SIGTERM raises Terminated, so the running steps are ended (Steps.run, Lanes.run); the
+    previous handler afterwards."""
+    previous = signal.signal(signal.SIGTERM, _terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
+
+
 def clear(out: Path) -> None:
     """Remove a previous demo's outputs; refuse a folder holding anything else (it is not the demo's)."""
     if out.is_dir():
@@ -354,20 +367,16 @@ def main(argv: list[str] | None = None) -> int:
     plan = replace(QUICK if args.quick else Plan(), seed=args.seed, lanes=args.lanes)
     clear(args.output)
     demo = Demo(args.output, plan)
-    previous = signal.signal(
-        signal.SIGTERM, _terminated
-    )  # before this (clear), SIGTERM ends the demo outright
     try:
-        for step in (capture, convert, train, evaluate, report):
-            step(demo)
+        with sigterm_stops():  # before it (clear), SIGTERM ends the demo outright
+            for step in (capture, convert, train, evaluate, report):
+                step(demo)
     except KeyboardInterrupt:
         print("demo: interrupted", file=sys.stderr)
         return 130
     except Terminated:
         print("demo: terminated; any running step was ended", file=sys.stderr)
         return 143
-    finally:
-        signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
     return 0
 
 
