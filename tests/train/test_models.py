@@ -112,6 +112,33 @@ def test_from_scratch_has_no_frozen_batchnorm(backbone, norm):
     assert all(m.num_channels % m.num_groups == 0 for m in groups)
 
 
+def test_a_narrower_resnet18_has_its_widths_a_quarter_of_the_weights_and_trains():
+    full, narrow = (
+        build_detector("resnet18_fpn", backbone_width=w, in_channels=4, returned_layers=(1, 2, 3), fpn_channels=64,
+                       min_size=128, max_size=160)
+        for w in (0, 32)
+    )  # fmt: skip
+    features = narrow.backbone.body(torch.rand(1, 4, 128, 160))
+    assert [f.shape[1] for f in features.values()] == [32, 64, 128]
+    assert narrow.backbone.body.conv1.weight.shape == (32, 4, 7, 7)
+    count = [sum(p.numel() for p in m.backbone.body.parameters()) for m in (full, narrow)]
+    assert 0.2 < count[1] / count[0] < 0.3  # conv weights scale with the width squared
+    narrow.train()
+    target = {"boxes": torch.tensor([[20.0, 30.0, 80.0, 90.0]]), "labels": torch.tensor([1]),
+              "masks": torch.zeros(1, 128, 160, dtype=torch.uint8)}  # fmt: skip
+    target["masks"][0, 30:90, 20:80] = 1
+    sum(narrow([torch.rand(4, 128, 160)], [target]).values()).backward()
+    assert narrow.backbone.body.layer1[0].conv1.weight.grad.abs().sum() > 0
+
+
+@pytest.mark.parametrize(
+    ("backbone", "width"), [("resnet50_fpn", 32), ("mobilenet_v3_fpn", 32), ("resnet18_fpn", 4)]
+)
+def test_backbone_width_is_refused_where_it_does_not_apply(backbone, width):
+    with pytest.raises(ModelConfigError, match="backbone_width"):
+        build_detector(backbone, backbone_width=width, min_size=128, max_size=160)
+
+
 def test_mobilenet_has_three_feature_maps_and_runs():
     model = build_detector("mobilenet_v3_fpn", min_size=128, max_size=160, box_detections_per_img=20)
     assert list(model.backbone(torch.rand(1, 3, 128, 160))) == ["0", "1", "pool"]

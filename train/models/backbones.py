@@ -13,12 +13,14 @@ from collections.abc import Callable
 from torch import nn
 from torchvision.models import mobilenet_v3_large, resnet18, resnet34, resnet50
 from torchvision.models.detection.backbone_utils import BackboneWithFPN
+from torchvision.models.resnet import BasicBlock, ResNet
 from torchvision.ops.misc import FrozenBatchNorm2d
 
 from train.models.errors import ModelConfigError
 
 RESNETS = {"resnet18_fpn": resnet18, "resnet34_fpn": resnet34, "resnet50_fpn": resnet50}
 BACKBONES = (*RESNETS, "mobilenet_v3_fpn")
+NARROWS = ("resnet18_fpn", "resnet34_fpn")  # BasicBlock ResNets: backbone_width applies
 NORMS = ("batch", "group", "frozen")
 
 
@@ -43,14 +45,18 @@ def build_backbone(
     returned_layers: tuple[int, ...] | None,
     fpn_channels: int,
     pretrained: bool,
+    width: int = 0,
 ) -> BackboneWithFPN:
     """The named backbone with an FPN on `returned_layers` (plus a max-pooled top level, "pool").
 
     trainable_layers counts stages from the top (a ResNet has 5, MobileNetV3-Large 6); None trains all.
-    Freezing random weights is refused: only `pretrained` (loaded afterwards) weights may be frozen.
+    Freezing random weights is refused: only `pretrained` (loaded afterwards) weights may be frozen. width: a
+    ResNet-18 or -34's base width (its stages width, 2x, 4x and 8x; 0 keeps torchvision's 64).
     """
+    if width and name not in NARROWS:
+        raise ModelConfigError(f"backbone_width: {' and '.join(NARROWS)} only, not {name}")
     if name in RESNETS:
-        body, stages, names, channels = _resnet(name, norm_layer(norm), in_channels, returned_layers)
+        body, stages, names, channels = _resnet(name, norm_layer(norm), in_channels, returned_layers, width)
     elif name == "mobilenet_v3_fpn":
         body, stages, names, channels = _mobilenet(name, norm_layer(norm), in_channels, returned_layers)
     else:
@@ -59,9 +65,13 @@ def build_backbone(
     return BackboneWithFPN(body, {n: str(i) for i, n in enumerate(names)}, channels, fpn_channels)
 
 
-def _resnet(name: str, norm: Callable, in_channels: int, returned: tuple[int, ...] | None) -> tuple:
+def _resnet(
+    name: str, norm: Callable, in_channels: int, returned: tuple[int, ...] | None, width: int
+) -> tuple:
     """The ResNet, its 5 stages, the names of the returned layers and their channels."""
     net = RESNETS[name](weights=None, norm_layer=norm)
+    if width:
+        _narrow(net, width)
     net.conv1 = _first_conv(net.conv1, in_channels)
     layers = _check_layers(name, returned or (1, 2, 3, 4), range(1, 5))
     channels = [net.inplanes // 8 * 2 ** (k - 1) for k in layers]  # inplanes = layer4's width
@@ -77,6 +87,27 @@ def _mobilenet(name: str, norm: Callable, in_channels: int, returned: tuple[int,
     layers = _check_layers(name, returned or (len(starts) - 2, len(starts) - 1), range(len(starts)))
     stages = [body[a:b] for a, b in zip(starts, [*starts[1:], len(body)], strict=True)]
     return body, stages, [str(starts[k]) for k in layers], [body[starts[k]].out_channels for k in layers]
+
+
+def _narrow(net: ResNet, width: int) -> None:
+    """Rebuild a BasicBlock ResNet's stem and four stages at base `width` (torchvision's BasicBlock takes any
+    width; its ResNet fixes 64), initialised as torchvision initialises them."""
+    if width < 8:
+        raise ModelConfigError(f"backbone_width {width}: at least 8 (or 0: torchvision's 64)")
+    depths = [len(getattr(net, f"layer{k}")) for k in range(1, 5)]
+    net.inplanes = width
+    net.conv1 = nn.Conv2d(3, width, 7, 2, 3, bias=False)
+    net.bn1 = net._norm_layer(width)
+    for k, depth in enumerate(depths, 1):
+        stage = net._make_layer(BasicBlock, width << (k - 1), depth, stride=1 if k == 1 else 2)
+        setattr(net, f"layer{k}", stage)
+    net.fc = nn.Linear(8 * width, net.fc.out_features)
+    for m in net.modules():
+        if isinstance(m, nn.Conv2d):
+            nn.init.kaiming_normal_(m.weight, mode="fan_out", nonlinearity="relu")
+        elif isinstance(m, nn.BatchNorm2d | nn.GroupNorm):
+            nn.init.ones_(m.weight)
+            nn.init.zeros_(m.bias)
 
 
 def _check_layers(name: str, layers: tuple[int, ...], valid: range) -> tuple[int, ...]:

@@ -35,6 +35,7 @@ _PREDICTORS = ("roi_heads.box_predictor.", "roi_heads.mask_predictor.mask_fcn_lo
 def build_detector(
     backbone: str = "resnet18_fpn",
     *,
+    backbone_width: int = 0,
     in_channels: int = 3,
     norm: str = "batch",
     trainable_layers: int | None = None,
@@ -67,6 +68,7 @@ def build_detector(
     narrower trains faster on the CPU, but COCO weights fit only 256. box_head_width: the two fully connected
     layers of the box head (torchvision's 1024; COCO weights fit only 1024). roi_sampling_ratio: RoIAlign's
     sampling points per bin and axis (torchvision's 2); 1 makes RoIAlign's backward four times cheaper.
+    backbone_width: a ResNet-18 or -34's base width (0: torchvision's 64; narrower is cheaper).
     """
     if norm == "frozen" and weights is None:
         raise ModelConfigError("norm 'frozen' on random weights is no normalisation: use 'batch' or 'group'")
@@ -84,6 +86,7 @@ def build_detector(
         returned_layers=returned_layers,
         fpn_channels=fpn_channels,
         pretrained=weights is not None,
+        width=backbone_width,
     )
     names = list(body.body.return_layers.values())
     mean, std = _normalisation(in_channels, image_mean, image_std)

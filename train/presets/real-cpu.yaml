@@ -4,6 +4,9 @@
 # development samples' image-wise split (docs/crossval.md, "What the development samples decided").
 detector:
   backbone: resnet18_fpn
+  # Half of ResNet-18's width (stages 32-64-128): 600 steps train 1.5x faster and the detector infers about
+  # 2x faster on 2 AVX2 cores, for box AP@0.5 0.754 against 0.768 on the 80 validation scenes (docs/train.md)
+  backbone_width: 32
   input: rgbd
   image_size: [240, 320]
   norm: batch

@@ -29,6 +29,7 @@ AP_KEYS = {"box_ap50": "bbox_map_50", "box_ap": "bbox_map", "mask_ap50": "segm_m
 @dataclass
 class DetectorConfig(RunConfig):
     backbone: str = "resnet50_fpn"
+    backbone_width: int = 0
     input: str = "rgb"
     image_size: list[int] = field(default_factory=list)
     norm: str = "batch"
@@ -115,6 +116,7 @@ class DetectorTask(Task):
         min_size, max_size = input_sizes(c.image_size, c.train_scales)
         return build_detector(
             c.backbone,
+            backbone_width=c.backbone_width,
             in_channels=4 if c.input == "rgbd" else 3,
             norm=c.norm,
             trainable_layers=c.trainable_layers,
