@@ -81,3 +81,19 @@ def test_a_broken_yaml_file_names_its_line(tmp_path, capsys):
     bad.write_text("lr: 0.1\nsteps: [1,\n")
     assert main(["show-config", "ynet", "--config", str(bad)]) == 2
     assert f"{bad}:" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("net", ["detector", "ynet", "qnet", "ggcnn2", "grconvnet"])
+def test_real_cpu_builds_the_networks_of_demo_cpu_so_its_fine_tuning_takes_their_weights(net):
+    shapes = []
+    for preset in ("demo-cpu", "real-cpu"):
+        config = build(task_class(net).Config, section(load_preset(preset), net, tuple(NETS)))
+        shapes.append({k: v.shape for k, v in task_class(net)(config).model().state_dict().items()})
+    assert shapes[0] == shapes[1]
+
+
+@pytest.mark.parametrize("keys", [{"backbone_width": 4}, {"backbone_width": 32, "backbone": "resnet50_fpn"}])
+def test_a_backbone_width_that_cannot_apply_is_refused_with_the_config(keys):
+    values = {**section(load_preset("demo-cpu"), "detector", tuple(NETS)), **keys}
+    with pytest.raises(ConfigError, match="backbone_width"):
+        build(task_class("detector").Config, values)

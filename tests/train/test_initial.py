@@ -123,3 +123,18 @@ def test_the_training_stream_draws_its_share_from_the_extra_files(tmp_path):
     rows = trainer.train_set.rows
     drawn = [rows[k][0] for batch in sampler for k, _ in batch]  # the file of every drawn item
     assert len(drawn) == 40 and drawn.count(1) == 10  # a quarter from sim.h5 (file 1), though it holds 3/4
+
+
+def test_a_detector_init_of_another_width_names_the_keys_that_size_it(tmp_path):
+    from safetensors.torch import save_file
+
+    from graspdata.errors import GraspDataError
+    from train.initial import initialise
+    from train.models.detector import build_detector
+
+    small = {"returned_layers": (1,), "fpn_channels": 16, "mask_head_channels": 16, "box_head_width": 32,
+             "anchor_sizes": ((32,), (64,))}  # fmt: skip
+    save_file(build_detector("resnet18_fpn", **small).state_dict(), tmp_path / "w64.safetensors")
+    narrow = build_detector("resnet18_fpn", backbone_width=16, **small)
+    with pytest.raises(GraspDataError, match=r"\(64,\) != \(16,\).*backbone_width=0"):
+        initialise(narrow, "detector", tmp_path / "w64.safetensors")

@@ -119,7 +119,7 @@ def test_a_narrower_resnet18_has_its_widths_a_quarter_of_the_weights_and_trains(
         for w in (0, 32)
     )  # fmt: skip
     features = narrow.backbone.body(torch.rand(1, 4, 128, 160))
-    assert [f.shape[1] for f in features.values()] == [32, 64, 128]
+    assert [tuple(f.shape[1:]) for f in features.values()] == [(32, 32, 40), (64, 16, 20), (128, 8, 10)]
     assert narrow.backbone.body.conv1.weight.shape == (32, 4, 7, 7)
     count = [sum(p.numel() for p in m.backbone.body.parameters()) for m in (full, narrow)]
     assert 0.2 < count[1] / count[0] < 0.3  # conv weights scale with the width squared
@@ -131,8 +131,15 @@ def test_a_narrower_resnet18_has_its_widths_a_quarter_of_the_weights_and_trains(
     assert narrow.backbone.body.layer1[0].conv1.weight.grad.abs().sum() > 0
 
 
+def test_backbone_width_64_is_torchvisions_own_resnet():
+    ours = build_detector("resnet18_fpn", backbone_width=64).state_dict()
+    theirs = build_detector("resnet18_fpn").state_dict()
+    assert {k: v.shape for k, v in ours.items()} == {k: v.shape for k, v in theirs.items()}
+
+
 @pytest.mark.parametrize(
-    ("backbone", "width"), [("resnet50_fpn", 32), ("mobilenet_v3_fpn", 32), ("resnet18_fpn", 4)]
+    ("backbone", "width"),
+    [("resnet50_fpn", 32), ("mobilenet_v3_fpn", 32), ("resnet18_fpn", 4), ("resnet18_fpn", -8)],
 )
 def test_backbone_width_is_refused_where_it_does_not_apply(backbone, width):
     with pytest.raises(ModelConfigError, match="backbone_width"):

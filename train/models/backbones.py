@@ -2,7 +2,8 @@
 
 torchvision's helpers (`resnet_fpn_backbone`, `mobilenet_backbone`) default to FrozenBatchNorm2d, which with
 random weights is no normalisation at all, and fix the FPN at 256 channels; this module builds the same
-`BackboneWithFPN` from torchvision's public parts with the norm and the FPN width as arguments.
+`BackboneWithFPN` from torchvision's public parts with the norm and the FPN width as arguments (and, for a
+narrower ResNet-18 or -34, ResNet's private `_make_layer`).
 """
 
 from __future__ import annotations
@@ -70,7 +71,7 @@ def _resnet(
 ) -> tuple:
     """The ResNet, its 5 stages, the names of the returned layers and their channels."""
     net = RESNETS[name](weights=None, norm_layer=norm)
-    if width:
+    if width not in (0, 64):
         _narrow(net, width)
     net.conv1 = _first_conv(net.conv1, in_channels)
     layers = _check_layers(name, returned or (1, 2, 3, 4), range(1, 5))
@@ -91,7 +92,10 @@ def _mobilenet(name: str, norm: Callable, in_channels: int, returned: tuple[int,
 
 def _narrow(net: ResNet, width: int) -> None:
     """Rebuild a BasicBlock ResNet's stem and four stages at base `width` (torchvision's BasicBlock takes any
-    width; its ResNet fixes 64), initialised as torchvision initialises them."""
+    width; its ResNet fixes 64), initialised as torchvision initialises them. This uses ResNet's private
+    `_make_layer` and `_norm_layer` (tests/train/test_models.py pins the result against torchvision's own net)."""
+    if not isinstance(width, int):
+        raise ModelConfigError(f"backbone_width: a whole number, not {width!r}")
     if width < 8:
         raise ModelConfigError(f"backbone_width {width}: at least 8 (or 0: torchvision's 64)")
     depths = [len(getattr(net, f"layer{k}")) for k in range(1, 5)]

@@ -14,11 +14,12 @@ from torchmetrics.detection import MeanAveragePrecision
 
 from graspdata.errors import GraspDataError
 from graspdata.format import mask_method
-from train.config import RunConfig
+from train.config import ConfigError, RunConfig
 from train.data.detector import HEIGHT_CLAMP, DetectorScenes
 from train.data.height import HEIGHT_RULE, HEIGHT_SCALE
 from train.data.items import samples_of
 from train.data.reader import Reader
+from train.models.backbones import NARROWS
 from train.models.detector import build_detector
 from train.tasks.base import Task
 
@@ -60,6 +61,14 @@ class DetectorConfig(RunConfig):
         "norm": ("batch", "group"),
         "backbone": ("resnet50_fpn", "resnet18_fpn", "resnet34_fpn", "mobilenet_v3_fpn"),
     }
+
+    def check(self) -> None:
+        super().check()
+        if self.backbone_width and (self.backbone_width < 8 or self.backbone not in NARROWS):
+            raise ConfigError(
+                f"backbone_width: {self.backbone_width} needs {' or '.join(NARROWS)} and at least 8 "
+                f"(0: torchvision's 64); the backbone is {self.backbone}"
+            )
 
 
 def input_sizes(box: list[int], scales: list[float]) -> tuple[tuple[int, ...], int]:
