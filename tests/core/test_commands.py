@@ -3,7 +3,6 @@ import json
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import cv2
@@ -11,7 +10,7 @@ import numpy as np
 
 from graspdata.cli import main
 from tests.factories import make_file
-from tests.processes import alive
+from tests.processes import ends, wait_for_pids
 
 
 def test_info_json(tmp_path, capsys):
@@ -70,29 +69,17 @@ def test_merge_and_expand_take_the_shared_output_helpers_from_below_the_converte
         assert not any(m.startswith("graspdata.convert") for m in imported), name
 
 
-def _wait_for_pid(path: Path, proc: subprocess.Popen) -> int:
-    for _ in range(600):
-        if (path.is_file() and path.read_text()) or proc.poll() is not None:
-            break
-        time.sleep(0.05)
-    return int(path.read_text())
-
-
 def test_sigterm_ends_a_commands_worker_pool_too(tmp_path):
     pid = tmp_path / "worker"
     script = (
         f"import sys; from tests.evaluate.stepcli import command; sys.exit(command(['pool', {str(pid)!r}]))"
     )
     proc = subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE, text=True)
-    worker = _wait_for_pid(pid, proc)
+    (worker,) = wait_for_pids(pid, proc=proc)
     proc.send_signal(signal.SIGTERM)
     try:
         assert proc.wait(timeout=30) == 143
-        for _ in range(200):  # the pool's worker sleeps 60 s unless ended
-            if not alive(worker):
-                break
-            time.sleep(0.05)
-        assert not alive(worker)
+        assert ends(worker)  # the pool's worker sleeps 60 s unless ended
         assert "terminated" in proc.stderr.read()  # only now: a live worker would hold the pipe open
     finally:
         proc.kill()

@@ -14,7 +14,7 @@ import pytest
 from evaluate import demo
 from evaluate.schedule import Job, JobFailed, Lanes, check
 from evaluate.steps import Steps
-from tests.processes import alive
+from tests.processes import ends, wait_for_pids
 
 CLI = {"test": "tests.evaluate.stepcli"}
 
@@ -124,10 +124,7 @@ def test_ctrl_c_stops_every_running_job(tmp_path):
               f"Lanes(steps, 2, pathlib.Path({str(tmp_path / 'logs')!r}), echo=lambda l: None).run("
               f"[Job('p1', 'test', ('sleep', {str(pids[0])!r})), Job('p2', 'test', ('sleep', {str(pids[1])!r}))])")  # fmt: skip
     parent = subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE, text=True)
-    for _ in range(600):
-        if all(p.is_file() and p.read_text() for p in pids):
-            break
-        time.sleep(0.05)
+    wait_for_pids(*pids)
     parent.send_signal(signal.SIGINT)
     assert parent.wait(timeout=30) != 0 and "KeyboardInterrupt" in parent.stderr.read()
     for p in pids:
@@ -166,18 +163,11 @@ def test_sigterm_ends_the_demos_running_step_at_once_and_exits_143(tmp_path, wha
               f"demo.capture = lambda d: d.run('test', {what!r}, {str(pid)!r}); "
               f"sys.exit(demo.main(['-o', {str(tmp_path / 'demo')!r}]))")  # fmt: skip
     parent = subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE, text=True)
-    for _ in range(600):
-        if pid.is_file() and pid.read_text():
-            break
-        time.sleep(0.05)
+    (child,) = wait_for_pids(pid)
     parent.send_signal(signal.SIGTERM)
     try:  # each sleeps 60 s: a demo that waited for it would not be back in 30
         assert parent.wait(timeout=30) == 143
-        for _ in range(200):
-            if not alive(int(pid.read_text())):
-                break
-            time.sleep(0.05)
-        assert not alive(int(pid.read_text()))  # ended, not left running
+        assert ends(child)  # ended, not left running
         assert "demo: terminated" in parent.stderr.read()  # only now: a live process would hold the pipe
     finally:
         parent.kill()

@@ -9,11 +9,11 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import pytest
 
 from evaluate.steps import CLIS, TASKS, Steps, _program
+from tests.processes import wait_for_pids
 
 CLI = {"test": "tests.evaluate.stepcli"}
 
@@ -67,10 +67,7 @@ def test_ctrl_c_of_the_demo_ends_a_step_that_does_not_stop_by_itself(tmp_path):
               "from evaluate.steps import Steps; "
               f"Steps({CLI!r}, preload=(), grace_s=1).run('test', ['sleep', {str(pid_file)!r}])")  # fmt: skip
     parent = subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE, text=True)
-    for _ in range(600):
-        if pid_file.is_file() and pid_file.read_text():
-            break
-        time.sleep(0.05)
+    wait_for_pids(pid_file)
     parent.send_signal(signal.SIGINT)
     assert parent.wait(timeout=30) != 0 and "KeyboardInterrupt" in parent.stderr.read()
     with pytest.raises(ProcessLookupError):
