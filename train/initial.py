@@ -37,19 +37,16 @@ def initial_state(net: str, source: str | Path) -> dict[str, Tensor]:
     raise GraspDataError("init: neither a bundle, a run directory nor a weights file", path)
 
 
-DETECTOR_SHAPES = "backbone_width, fpn_channels, box_head_width, mask_head_channels"  # what sizes its weights
+SHAPE_HINTS = {  # what sizes a network's weights, for an init of other shapes
+    "detector": "set this run's backbone_width, fpn_channels, box_head_width, mask_head_channels to the init's "
+    "(older presets: backbone_width=0)"
+}
 
 
 def initialise(model: nn.Module, net: str, source: str | Path) -> None:
     """Load the `net` weights of `source` into `model` (strictly); a detector whose shapes differ is told which
     keys size them (the presets' backbone_width is 32 since the half-width ResNet-18, 0 before)."""
-    try:
-        load_weights(model, initial_state(net, source), source)
-    except GraspDataError as exc:
-        if net != "detector" or "!=" not in exc.message:
-            raise
-        hint = f"; set this run's {DETECTOR_SHAPES} to the init's (older presets: backbone_width=0)"
-        raise GraspDataError(exc.message + hint, exc.path) from None
+    load_weights(model, initial_state(net, source), source, shape_hint=SHAPE_HINTS.get(net, ""))
 
 
 def _from_bundle(net: str, path: Path) -> dict[str, Tensor]:

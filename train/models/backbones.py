@@ -54,8 +54,7 @@ def build_backbone(
     Freezing random weights is refused: only `pretrained` (loaded afterwards) weights may be frozen. width: a
     ResNet-18 or -34's base width (its stages width, 2x, 4x and 8x; 0 keeps torchvision's 64).
     """
-    if width and name not in NARROWS:
-        raise ModelConfigError(f"backbone_width: {' and '.join(NARROWS)} only, not {name}")
+    check_width(name, width)
     if name in RESNETS:
         body, stages, names, channels = _resnet(name, norm_layer(norm), in_channels, returned_layers, width)
     elif name == "mobilenet_v3_fpn":
@@ -90,14 +89,22 @@ def _mobilenet(name: str, norm: Callable, in_channels: int, returned: tuple[int,
     return body, stages, [str(starts[k]) for k in layers], [body[starts[k]].out_channels for k in layers]
 
 
+def check_width(name: str, width: int) -> None:
+    """backbone_width's rule (the model's and the config's): 0 (torchvision's 64), or a whole number of at least 8
+    on a BasicBlock ResNet."""
+    if width == 0:
+        return
+    if not isinstance(width, int) or width < 8 or name not in NARROWS:
+        raise ModelConfigError(
+            f"backbone_width {width!r}: 0 (torchvision's 64) or a whole number of at least 8, on "
+            f"{' or '.join(NARROWS)} (the backbone is {name})"
+        )
+
+
 def _narrow(net: ResNet, width: int) -> None:
     """Rebuild a BasicBlock ResNet's stem and four stages at base `width` (torchvision's BasicBlock takes any
     width; its ResNet fixes 64), initialised as torchvision initialises them. This uses ResNet's private
     `_make_layer` and `_norm_layer` (tests/train/test_models.py pins the result against torchvision's own net)."""
-    if not isinstance(width, int):
-        raise ModelConfigError(f"backbone_width: a whole number, not {width!r}")
-    if width < 8:
-        raise ModelConfigError(f"backbone_width {width}: at least 8 (or 0: torchvision's 64)")
     depths = [len(getattr(net, f"layer{k}")) for k in range(1, 5)]
     net.inplanes = width
     net.conv1 = nn.Conv2d(3, width, 7, 2, 3, bias=False)

@@ -32,9 +32,14 @@ def read_state_dict(path: str | Path) -> dict[str, Tensor]:
 
 
 def load_weights(
-    model: nn.Module, state: Mapping[str, Tensor], source: str | Path, missing_ok: Iterable[str] = ()
+    model: nn.Module,
+    state: Mapping[str, Tensor],
+    source: str | Path,
+    missing_ok: Iterable[str] = (),
+    shape_hint: str = "",
 ) -> None:
-    """Load `state` into `model` strictly, or raise one line saying what does not fit.
+    """Load `state` into `model` strictly, or raise one line saying what does not fit (and, where shapes differ,
+    `shape_hint`: what to set).
 
     Keys starting with a prefix in `missing_ok` and BatchNorm's num_batches_tracked may be absent.
     """
@@ -48,7 +53,8 @@ def load_weights(
     if missing or unexpected or shaped:
         raise GraspDataError(
             f"weights do not fit the {type(model).__name__}: {_few(missing)} missing, {_few(unexpected)} unexpected,"
-            f" {_few([f'{k} {tuple(state[k].shape)} != {tuple(own[k].shape)}' for k in shaped])} of another shape",
+            f" {_few([f'{k} {tuple(state[k].shape)} != {tuple(own[k].shape)}' for k in shaped])} of another shape"
+            + (f"; {shape_hint}" if shaped and shape_hint else ""),
             source,
         )
     model.load_state_dict(state, strict=False)

@@ -19,8 +19,9 @@ from train.data.detector import HEIGHT_CLAMP, DetectorScenes
 from train.data.height import HEIGHT_RULE, HEIGHT_SCALE
 from train.data.items import samples_of
 from train.data.reader import Reader
-from train.models.backbones import NARROWS
+from train.models.backbones import check_width
 from train.models.detector import build_detector
+from train.models.errors import ModelConfigError
 from train.tasks.base import Task
 
 LOSSES = ("loss_classifier", "loss_box_reg", "loss_mask", "loss_objectness", "loss_rpn_box_reg")
@@ -64,11 +65,10 @@ class DetectorConfig(RunConfig):
 
     def check(self) -> None:
         super().check()
-        if self.backbone_width and (self.backbone_width < 8 or self.backbone not in NARROWS):
-            raise ConfigError(
-                f"backbone_width: {self.backbone_width} needs {' or '.join(NARROWS)} and at least 8 "
-                f"(0: torchvision's 64); the backbone is {self.backbone}"
-            )
+        try:
+            check_width(self.backbone, self.backbone_width)
+        except ModelConfigError as exc:
+            raise ConfigError(exc.message) from None
 
 
 def input_sizes(box: list[int], scales: list[float]) -> tuple[tuple[int, ...], int]:
