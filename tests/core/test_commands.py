@@ -83,3 +83,18 @@ def test_sigterm_ends_a_commands_worker_pool_too(tmp_path):
         assert "terminated" in proc.stderr.read()  # only now: a live worker would hold the pipe open
     finally:
         proc.kill()
+
+
+def test_the_command_lines_leave_torchmetrics_to_the_ap_computation():
+    """torchmetrics takes as long to import as torchvision; only the detector's AP needs it."""
+    probe = (
+        "import sys\n"
+        "from evaluate.cli import build_parser as e\n"
+        "from train.cli import build_parser as t\n"
+        "import train.tasks.detector\n"
+        "e(); t()\n"
+        "assert not [m for m in sys.modules if m.startswith('torchmetrics')], 'torchmetrics imported'\n"
+        "train.tasks.detector.ap_metric()\n"
+        "assert 'torchmetrics' in sys.modules\n"
+    )
+    subprocess.run([sys.executable, "-c", probe], check=True, timeout=120)

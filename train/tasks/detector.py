@@ -10,7 +10,6 @@ from dataclasses import dataclass, field
 
 import torch
 from torch import nn
-from torchmetrics.detection import MeanAveragePrecision
 
 from graspdata.errors import GraspDataError
 from graspdata.format import mask_method
@@ -23,6 +22,9 @@ from train.models.backbones import check_width
 from train.models.detector import build_detector
 from train.models.errors import ModelConfigError
 from train.tasks.base import Task
+
+if typing.TYPE_CHECKING:
+    from torchmetrics.detection import MeanAveragePrecision
 
 LOSSES = ("loss_classifier", "loss_box_reg", "loss_mask", "loss_objectness", "loss_rpn_box_reg")
 AP_KEYS = {"box_ap50": "bbox_map_50", "box_ap": "bbox_map", "mask_ap50": "segm_map_50", "mask_ap": "segm_map"}
@@ -103,7 +105,10 @@ def metric_truth(target: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
 
 
 def ap_metric() -> MeanAveragePrecision:
-    """COCO box and mask AP, pycocotools' (what validation and `grasp-eval detector-ap` compute)."""
+    """COCO box and mask AP, pycocotools' (what validation and `grasp-eval detector-ap` compute). Imported here:
+    torchmetrics takes as long to import as torchvision, and most commands never compute AP."""
+    from torchmetrics.detection import MeanAveragePrecision
+
     return MeanAveragePrecision(iou_type=("bbox", "segm"), backend="pycocotools")
 
 
