@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from graspdata.sim import scenes
+from graspdata.sim import objects, scenes
 from graspdata.sim.camera import Camera, CameraConfig, DepthNoise
 from graspdata.sim.gripper import Gripper, TrialConfig
 from graspdata.sim.labels import LabelConfig
@@ -87,6 +87,7 @@ class Stage:
     camera: Camera
     gripper: Gripper
     bodies: dict[int, int]  # mask id -> body id, for the objects still in the scene
+    rest: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)  # each object's pose as built
 
     def observe(self, attempt: int = 0) -> Observation:
         """Render the scene as it is now; depth noise and the click on the target drawn for this attempt."""
@@ -109,6 +110,19 @@ class Stage:
     def remove(self, k: int) -> None:
         """Take object k out of the world (a grasped object leaves the scene)."""
         self.world.bc.removeBody(self.bodies.pop(k))
+
+    def restart(self) -> None:
+        """The scene as built, in a fresh simulation: its objects reloaded at rest where the build left them.
+        Every method's round starts from here, so none inherits the solver caches of the rounds before it (a
+        restored PyBullet state keeps them), and the scene is built once (its drop and settling cost 0.3-0.4 s)."""
+        self.world.reset()
+        for obj, (position, orientation) in zip(self.scene.objects, self.rest, strict=True):
+            obj.body = objects.load(
+                self.world, objects.by_name(obj.name), position.tolist(), orientation.tolist()
+            )
+        self.bodies = {k: obj.body for k, obj in enumerate(self.scene.objects, 1)}
+        self.gripper = Gripper(self.world, self.config.trial)
+        self.gripper.snapshot()
 
     def settle(self) -> None:
         """After an attempt: park the gripper, let the pile come to rest, drop objects that left the table."""
@@ -145,7 +159,8 @@ def stage(world: World, key: SceneKey, config: SceneConfig) -> Stage:
     bodies = {k: obj.body for k, obj in enumerate(scene.objects, 1)}
     gripper = Gripper(world, config.trial)
     gripper.snapshot()
-    return Stage(world, key, config, scene, camera, gripper, bodies)
+    rest = [world.pose(obj.body) for obj in scene.objects]
+    return Stage(world, key, config, scene, camera, gripper, bodies, rest)
 
 
 def _trim(world: World, scene: scenes.Scene, count: int) -> None:

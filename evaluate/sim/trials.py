@@ -4,8 +4,9 @@ clutter-removal rounds (cluttered).
 An image grasp becomes a gripper pose through graspdata.sim.planar.planar_to_pose with the camera the grasp
 is placed by: the true one, or the hand-eye calibrated one (the scene is always rendered by the true camera).
 Single, multiple: every method gets the same render and its first grasp runs from the same saved state (trials
-are independent of their order). Occluded and cluttered: each method works on its own copy of the scene, and
-a lifted object is removed and the world continues (re-rendered) from the state the attempt left it in.
+are independent of their order). Occluded and cluttered: each method works on its own copy of the scene (built
+once, and restarted from the state it was built in for each method), and a lifted object is removed and the world
+continues (re-rendered) from the state the attempt left it in.
 Occluded: attempts at the clicked target go on until it is lifted, the method proposes nothing, or the budget
 (the objects in the scene plus one) is spent. Cluttered, as ethz-asl/vgn runs clutter removal: until the table
 is clear, the method proposes nothing, or MAX_FAILURES grasps fail in a row.
@@ -14,7 +15,6 @@ is clear, the method proposes nothing, or MAX_FAILURES grasps fail in a row.
 from __future__ import annotations
 
 import itertools
-import statistics
 import time
 import warnings
 from collections import Counter
@@ -160,7 +160,7 @@ def _step(st: Stage, method: Method, placement: Placement, t: int, placed: int) 
 
 
 def clutter_round(st: Stage, method: Method, placement: Placement) -> list[dict]:
-    """One clutter-removal round of `method` on a freshly built scene; the records of its attempts."""
+    """One clutter-removal round of `method` on a restarted scene; the records of its attempts."""
     placed, failures, t, records = len(st.bodies), 0, 0, []
     while st.bodies and failures < MAX_FAILURES:
         record = _step(st, method, placement, t, placed)
@@ -175,7 +175,7 @@ def clutter_round(st: Stage, method: Method, placement: Placement) -> list[dict]
 
 
 def retrieval_round(st: Stage, method: Method, placement: Placement) -> list[dict]:
-    """Target retrieval of `method` on a freshly built occluded scene: attempts until the target is lifted, the
+    """Target retrieval of `method` on a restarted occluded scene: attempts until the target is lifted, the
     method proposes nothing, the target leaves the table, or the objects in the scene plus one were made."""
     placed, records = len(st.bodies), []
     for t in range(placed + 1):
@@ -202,20 +202,21 @@ def rounds_scene(
     places: Placements,
     play: Round,
 ) -> tuple[list[dict], dict]:
-    """Every method's round (`play`, one per placement), each on its own build of the same scene.
+    """Every method's round (`play`, one per placement), each on its own copy of the scene: built once, and
+    restarted from the state it was built in for every round (Stage.restart).
 
-    A method's seconds are its primary placement's round without its build; `setup` is the mean build."""
-    records, builds, seconds = [], [], {}
+    A method's seconds are its primary placement's round, its restart included; `setup` is the build."""
+    start = time.perf_counter()
+    st, warning = _stage(world, key, config)
+    records, seconds = [], {"setup": time.perf_counter() - start}
     for method in methods:
         for n, placement in enumerate(places.of(method.name)):
             start = time.perf_counter()
-            st, warning = _stage(world, key, config)
-            built = time.perf_counter()
+            st.restart()
             records += play(st, method, placement)
-            builds.append(built - start)
             if n == 0:
-                seconds[method.name] = time.perf_counter() - built
-    return records, _scene_record(key, st, {"setup": statistics.fmean(builds), **seconds}, warning)
+                seconds[method.name] = time.perf_counter() - start
+    return records, _scene_record(key, st, seconds, warning)
 
 
 ROUNDS: dict[str, Round] = {"occluded": retrieval_round, "cluttered": clutter_round}

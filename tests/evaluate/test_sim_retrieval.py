@@ -1,4 +1,5 @@
-"""Occluded scenes in PyBullet: every method gets the same click on the target, and a round ends by the rules."""
+"""Rounds in PyBullet: every method gets the same click on an occluded target, a round ends by the rules, and
+every method's round starts from the scene as built, which is built once."""
 
 from __future__ import annotations
 
@@ -8,7 +9,8 @@ import cv2
 import numpy as np
 import pytest
 
-from evaluate.sim.methods import Method
+from evaluate.sim import scene as sim_scene
+from evaluate.sim.methods import Method, heuristic_grasps, random_grasps
 from evaluate.sim.scene import CLICK_MARGIN, SceneConfig, SceneKey
 from evaluate.sim.trials import NO_GRASP, Placements, run_scene
 from graspdata.sim.world import World
@@ -48,3 +50,39 @@ def test_every_method_gets_the_same_click_inside_the_targets_visible_part(world)
         ("b", NO_GRASP, 0),
     ]
     assert scene["target"] == 1
+
+
+def _renders(seen: list) -> Method:
+    def propose(obs, rng):
+        seen.append((obs.rgb.copy(), obs.mask.copy()))
+        return heuristic_grasps(obs, rng)
+
+    return Method("h", propose)
+
+
+def test_a_clutter_round_after_another_methods_starts_from_the_scene_as_built(world):
+    key, config = SceneKey("cluttered", 0, 3), SceneConfig(objects_per_round=3)
+    alone: list = []
+    records_alone, _ = run_scene(world, key, config, [_renders(alone)], Placements())
+    assert any(
+        r["lifted"] for r in records_alone
+    )  # the round took objects off: the next copy must have them back
+    after: list = []
+    records, scene = run_scene(
+        world, key, config, [Method("first", heuristic_grasps), _renders(after)], Placements()
+    )
+    assert [r for r in records if r["method"] == "h"] == records_alone
+    assert len(after) == len(alone) and np.array_equal(after[0][0], alone[0][0])
+    assert np.array_equal(after[0][1], alone[0][1]) and set(np.unique(after[0][1])) == {0, 1, 2, 3}
+    assert set(scene["seconds"]) == {"setup", "first", "h"}
+
+
+def test_a_round_builds_its_scene_once_for_every_method(world, monkeypatch):
+    builds = []
+    build = sim_scene.scenes.build
+    monkeypatch.setattr(sim_scene.scenes, "build", lambda *a, **k: builds.append(a[1]) or build(*a, **k))
+    methods = [Method(name, random_grasps) for name in ("a", "b", "c")]
+    records, _ = run_scene(
+        world, SceneKey("cluttered", 1, 3), SceneConfig(objects_per_round=2), methods, Placements()
+    )
+    assert builds == ["cluttered"] and {r["method"] for r in records} == {"a", "b", "c"}

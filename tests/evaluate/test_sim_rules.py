@@ -225,6 +225,10 @@ class FakeStage:
         self.scene = type("S", (), {"target": self.target, "objects": []})()
         self.gripper = self
         self.names = {k: f"obj{k}" for k in self.bodies}
+        self.built, self.restarts = dict(self.bodies), 0
+
+    def restart(self):
+        self.bodies, self.restarts = dict(self.built), self.restarts + 1
 
     def trial(self, pose, opening):
         self.executed += 1
