@@ -35,6 +35,7 @@ from graspdata.atomic import write_text
 from graspdata.errors import GraspDataError
 from graspdata.format import GraspFile, mask_method
 from train.bundle import CASCADE, GENERATIVE, Bundle
+from train.config import load_preset
 from train.initial import KEEPS_BN
 
 NETS = ("cascade", *GENERATIVE)
@@ -127,8 +128,7 @@ def _init_of(plan: Plan, net: str) -> str | None:
 def frozen_bn(plan: Plan) -> list[str]:
     """The networks whose fold runs keep their init's BatchNorm statistics: those of KEEPS_BN that start from
     another run and train beside extra data (two domains, whose averaged statistics would fit neither)."""
-    trained = [n for method in plan.nets for n in (CASCADE if method == "cascade" else (method,))]
-    return [n for n in trained if plan.extra and n in KEEPS_BN and _init_of(plan, n)]
+    return [n for n in trained_networks(plan) if plan.extra and n in KEEPS_BN and _init_of(plan, n)]
 
 
 def _sets_for(plan: Plan, net: str) -> list[str]:
@@ -244,10 +244,23 @@ def score_fold(plan: Plan, fold: int, root: Path, bundles: dict[str, Path]) -> l
     return rows
 
 
+def trained_networks(plan: Plan) -> list[str]:
+    """The networks a fold trains: the cascade's three for "cascade", else the method itself."""
+    return [n for method in plan.nets for n in (CASCADE if method == "cascade" else (method,))]
+
+
+def preset_keys(plan: Plan) -> dict[str, dict[str, Any]]:
+    """Each trained network's keys in the preset as it reads now: a preset edited between a crossval's start and
+    its resume (a new default such as `backbone_width`) would otherwise train the remaining folds another way."""
+    sections = load_preset(plan.preset)
+    return {net: sections.get(net) or {} for net in trained_networks(plan)}
+
+
 def plan_record(plan: Plan) -> dict[str, Any]:
     """Everything that decides a crossval's numbers, as JSON (plan.json)."""
-    record = {"split": plan.split, "preset": plan.preset, "nets": list(plan.nets), "sets": plan.sets,
-              "data": [str(p.resolve()) for p in plan.data], "extra_data": [str(p.resolve()) for p in plan.extra],
+    record = {"split": plan.split, "preset": plan.preset, "preset_keys": preset_keys(plan), "nets": list(plan.nets),
+              "sets": plan.sets, "data": [str(p.resolve()) for p in plan.data],
+              "extra_data": [str(p.resolve()) for p in plan.extra],
               "init": plan.init, "compare": {k: str(v.resolve()) for k, v in plan.compare.items()},
               "selection_folds": list(plan.selection)}  # fmt: skip
     frozen = frozen_bn(plan)
@@ -262,6 +275,12 @@ def claim(plan: Plan, out: Path) -> None:
     path, record = out / "plan.json", plan_record(plan)
     if path.is_file():
         old = json.loads(path.read_text(encoding="utf-8"))
+        if "preset_keys" not in old:
+            raise GraspDataError(
+                "holds a crossval whose plan.json predates the record of the preset's keys, so its runs may follow "
+                "another recipe; choose another -o",
+                out,
+            )
         changed = sorted(k for k in record if old.get(k) != record[k])
         if changed:
             raise GraspDataError(
