@@ -120,6 +120,8 @@ class Stage:
             obj.body = objects.load(
                 self.world, objects.by_name(obj.name), position.tolist(), orientation.tolist()
             )
+            # the pose read is the centre of mass's, and loadURDF places the link frame there: move the centre of mass
+            self.world.bc.resetBasePositionAndOrientation(obj.body, position.tolist(), orientation.tolist())
         self.bodies = {k: obj.body for k, obj in enumerate(self.scene.objects, 1)}
         self.gripper = Gripper(self.world, self.config.trial)
         self.gripper.snapshot()

@@ -86,3 +86,17 @@ def test_a_round_builds_its_scene_once_for_every_method(world, monkeypatch):
         world, SceneKey("cluttered", 1, 3), SceneConfig(objects_per_round=2), methods, Placements()
     )
     assert builds == ["cluttered"] and {r["method"] for r in records} == {"a", "b", "c"}
+
+
+def test_a_restarted_scene_renders_as_built_even_with_an_object_whose_centre_of_mass_is_off_its_origin(world):
+    key = SceneKey("cluttered", 35, 0)  # keeps the teddy, whose centre of mass lies 9 cm from its link frame
+    st = sim_scene.stage(world, key, SceneConfig())
+    assert "teddy" in [obj.name for obj in st.scene.objects]
+    built = st.observe()
+    poses = [world.pose(body) for body in st.bodies.values()]
+    st.restart()
+    again = st.observe()
+    assert np.array_equal(again.mask, built.mask) and np.array_equal(again.clean, built.clean)
+    for (p, q), body in zip(poses, st.bodies.values(), strict=True):
+        assert np.allclose(world.pose(body)[0], p, rtol=0, atol=1e-12)
+        assert np.allclose(world.pose(body)[1], q, rtol=0, atol=1e-12)  # a quaternion's round trip: a few ulp
