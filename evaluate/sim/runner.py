@@ -29,8 +29,9 @@ from graspdata.atomic import claim_record, write_text
 from graspdata.errors import GraspDataError
 from graspdata.sim.world import World
 
-FORMAT, VERSION = "graspkit-sim-eval", 3  # 2: occluded scenes are target retrievals from a click; 3: with a
-# calibration, its placement is each method's primary one (the true camera's beside it for true_camera)
+FORMAT, VERSION = "graspkit-sim-eval", 4  # 2: occluded scenes are target retrievals from a click; 3: with a
+# calibration, its placement is each method's primary one (the true camera's beside it for true_camera); 4: an
+# occluded or cluttered scene is built once and reloaded for each method's round (Stage.restart)
 RUN, TRIALS = "run.json", "trials.jsonl"
 
 

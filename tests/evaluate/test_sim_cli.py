@@ -126,15 +126,16 @@ def test_a_run_directory_with_other_settings_is_refused(tmp_path, capsys):
     assert code == 2 and "other settings" in err and len(err.strip().splitlines()) == 1
 
 
-def test_a_run_directory_of_the_former_placement_rule_is_refused(baseline_run, tmp_path, capsys):
+def test_run_directories_of_the_former_rules_are_refused(baseline_run, tmp_path, capsys):
     record = json.loads((baseline_run[0] / "run.json").read_text())
-    assert record["version"] == 3 and "true_camera" in record
-    del record["true_camera"]
-    (tmp_path / "run.json").write_text(
-        json.dumps({**record, "version": 2})
-    )  # placed by the true camera first
-    code, _, err = _run(capsys, *BASE, "--workers", "1", "-o", str(tmp_path))
-    assert code == 2 and "other settings" in err and not (tmp_path / "trials.jsonl").exists()
+    assert record["version"] == 4 and "true_camera" in record
+    rebuilt = {**record, "version": 3}  # a scene rebuilt for every method's round
+    placed = {k: v for k, v in record.items() if k != "true_camera"} | {"version": 2}  # the true camera first
+    for n, old in enumerate((rebuilt, placed)):
+        (tmp_path / str(n)).mkdir()
+        (tmp_path / str(n) / "run.json").write_text(json.dumps(old))
+        code, _, err = _run(capsys, *BASE, "--workers", "1", "-o", str(tmp_path / str(n)))
+        assert code == 2 and "other settings" in err and not (tmp_path / str(n) / "trials.jsonl").exists()
 
 
 def test_single_scenes_place_by_the_true_camera_only_the_methods_named(tmp_path, capsys):
