@@ -168,28 +168,49 @@ def capture(d: Demo) -> None:
 
 def convert(d: Demo) -> None:
     d.heading("convert to the unified format, split the held-out scenes, expand, validate")
-    for name in ("train", "masks", "held-out", "detector-val", "detector-test"):  # central-third labels
-        d.run("graspdata", "convert", "sim", d.path("capture", name), "-o", d.path("data", f"{name}.h5"),
-              "--quality-mode", "center-third", "--quiet")  # fmt: skip
-    d.run(
-        "graspdata", "split", d.path("data", "held-out.h5"), "--kind", "image", "--folds", "2", "--seed", "0"
-    )
-    d.run("graspdata", "expand", d.path("data", "train.h5"), "--scheme", "ynet-1deg", "--positive-only", "--lazy",
-          "--limit", str(d.plan.expand_sources), "-o", d.path("data", "train-ynet-1deg.h5"), "--quiet")  # fmt: skip
-    for name in ("train", "held-out", "train-ynet-1deg"):
-        d.run("graspdata", "validate", d.path("data", f"{name}.h5"), "--quiet")
-    if REALDATA.is_dir():
-        plate = str(REALDATA / "cornell" / "backgrounds" / "pcdb0002r.png")
-        ids = str(Path(__file__).resolve().parents[1] / "datasets" / "cornell-dev-z.txt")
-        d.run("graspdata", "convert", "cornell", str(REALDATA / "cornell"), "-o", d.path("data", "real-cornell.h5"),
-              "--background", plate, "--z-txt", ids, "--quality-mode", "center-third", "--quiet")  # fmt: skip
-        d.run("graspdata", "convert", "jacquard", str(REALDATA / "jacquard"), "-o",
-              d.path("data", "real-jacquard.h5"), "--size", "480", "480", "--quality-mode", "center-third",
-              "--quiet")  # fmt: skip
-        for name in REAL:
-            d.run(
-                "graspdata", "split", d.path("data", name), "--kind", "image", "--folds", "5", "--seed", "0"
-            )
+    d.side_by_side(conversion_jobs(d))
+
+
+def conversion_jobs(d: Demo) -> list[Job]:
+    """The conversions and the steps on their files, in lanes: one conversion, split or validation alone leaves a
+    core idle (the stage used 0.54-0.78 of the two cores when run one step at a time). The Y-Net expansion and its
+    validation, the longest chain, come first."""
+
+    def sim(name: str) -> Job:  # central-third labels
+        args = ("convert", "sim", d.path("capture", name), "-o", d.path("data", f"{name}.h5"), "--quality-mode",
+                "center-third", "--quiet")  # fmt: skip
+        return Job(f"convert-{name}", "graspdata", args)
+
+    def validate(name: str, after: str) -> Job:
+        return Job(
+            f"validate-{name}", "graspdata", ("validate", d.path("data", f"{name}.h5"), "--quiet"), (after,)
+        )
+
+    expand = ("expand", d.path("data", "train.h5"), "--scheme", "ynet-1deg", "--positive-only", "--lazy", "--limit",
+              str(d.plan.expand_sources), "-o", d.path("data", "train-ynet-1deg.h5"), "--quiet")  # fmt: skip
+    split = ("split", d.path("data", "held-out.h5"), "--kind", "image", "--folds", "2", "--seed", "0")
+    jobs = [sim("train"), Job("expand", "graspdata", expand, ("convert-train",)), validate("train-ynet-1deg", "expand"),
+            *(sim(name) for name in ("masks", "held-out", "detector-val", "detector-test")),
+            Job("split-held-out", "graspdata", split, ("convert-held-out",)), validate("train", "convert-train"),
+            validate("held-out", "split-held-out")]  # fmt: skip
+    return jobs + (real_conversion_jobs(d) if REALDATA.is_dir() else [])
+
+
+def real_conversion_jobs(d: Demo) -> list[Job]:
+    """../shared/realdata's Cornell and Jacquard samples converted, each split into five image-wise folds."""
+    plate = str(REALDATA / "cornell" / "backgrounds" / "pcdb0002r.png")
+    ids = str(Path(__file__).resolve().parents[1] / "datasets" / "cornell-dev-z.txt")
+    cornell = ("convert", "cornell", str(REALDATA / "cornell"), "-o", d.path("data", REAL[0]), "--background", plate,
+               "--z-txt", ids, "--quality-mode", "center-third", "--quiet")  # fmt: skip
+    jacquard = ("convert", "jacquard", str(REALDATA / "jacquard"), "-o", d.path("data", REAL[1]), "--size", "480",
+                "480", "--quality-mode", "center-third", "--quiet")  # fmt: skip
+    jobs = []
+    for name, args in zip(REAL, (cornell, jacquard), strict=True):
+        stem = name.removesuffix(".h5")
+        jobs.append(Job(f"convert-{stem}", "graspdata", args))
+        split = ("split", d.path("data", name), "--kind", "image", "--folds", "5", "--seed", "0")
+        jobs.append(Job(f"split-{stem}", "graspdata", split, after=(f"convert-{stem}",)))
+    return jobs
 
 
 def real_files(d: Demo) -> list[str]:

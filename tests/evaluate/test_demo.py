@@ -48,3 +48,26 @@ def test_the_demos_test_scenes_take_seeds_no_decision_has_looked_at():
     }  # capture seeds of test objects (docs/sim-eval.md, "Seeds and folds")
     test = {demo.CAPTURE_SEEDS["held-out"], demo.CAPTURE_SEEDS["detector-test"]}
     assert test.isdisjoint(seen) and len(test) == 2
+
+
+def test_every_conversion_step_comes_after_the_steps_that_write_its_files(tmp_path):
+    from evaluate.schedule import check
+
+    jobs = demo.conversion_jobs(demo.Demo(tmp_path, demo.QUICK))
+    check(jobs)  # unique names, and each job after earlier ones only
+    by_name = {job.name: job for job in jobs}
+
+    def before(job):  # the jobs that have finished whenever `job` starts
+        return set(job.after).union(*(before(by_name[name]) for name in job.after))
+
+    writer = {}  # data file -> the job that wrote it last (a split rewrites the file it splits)
+    for job in jobs:
+        args = list(job.args)
+        out = args[args.index("-o") + 1] if "-o" in args else None
+        for path in (a for a in args if a.startswith(str(tmp_path / "data")) and a != out):
+            assert writer.get(path) in before(job), f"{job.name} reads {path} before it is written"
+            if args[0] == "split":
+                writer[path] = job.name
+        if out:
+            writer[out] = job.name
+    assert {"expand", "validate-train-ynet-1deg", "validate-held-out", "split-real-jacquard"} <= set(by_name)
