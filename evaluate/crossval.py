@@ -35,8 +35,10 @@ from graspdata.atomic import write_text
 from graspdata.errors import GraspDataError
 from graspdata.format import GraspFile, mask_method
 from train.bundle import CASCADE, GENERATIVE, Bundle
-from train.config import load_preset
+from train.config import build, load_preset, section
 from train.initial import KEEPS_BN
+from train.tasks import NETS as TRAINED
+from train.tasks import task_class
 
 NETS = ("cascade", *GENERATIVE)
 ORACLE = "(oracle detector)"
@@ -249,22 +251,24 @@ def trained_networks(plan: Plan) -> list[str]:
     return [n for method in plan.nets for n in (CASCADE if method == "cascade" else (method,))]
 
 
-def preset_keys(plan: Plan) -> dict[str, dict[str, Any]]:
-    """Each trained network's keys in the preset as it reads now: a preset edited between a crossval's start and
-    its resume (a new default such as `backbone_width`) would otherwise train the remaining folds another way."""
+def configs(plan: Plan) -> dict[str, dict[str, Any]]:
+    """Each trained network's config as the preset and the code's defaults give it now, before a fold's own keys:
+    a preset or a default changed between a crossval's start and its resume (`backbone_width`, say) would
+    otherwise train the remaining folds another way."""
     sections = load_preset(plan.preset)
-    return {net: sections.get(net) or {} for net in trained_networks(plan)}
+    return {net: build(task_class(net).Config, section(sections, net, tuple(TRAINED))).to_dict()
+            for net in trained_networks(plan)}  # fmt: skip
 
 
 def plan_record(plan: Plan) -> dict[str, Any]:
     """Everything that decides a crossval's numbers, as JSON (plan.json)."""
-    record = {"split": plan.split, "preset": plan.preset, "preset_keys": preset_keys(plan), "nets": list(plan.nets),
+    record = {"split": plan.split, "preset": plan.preset, "configs": configs(plan), "nets": list(plan.nets),
               "sets": plan.sets, "data": [str(p.resolve()) for p in plan.data],
               "extra_data": [str(p.resolve()) for p in plan.extra],
               "init": plan.init, "compare": {k: str(v.resolve()) for k, v in plan.compare.items()},
               "selection_folds": list(plan.selection)}  # fmt: skip
     frozen = frozen_bn(plan)
-    if frozen:  # absent where nothing is frozen, so that plans written before the rule still resume
+    if frozen:  # absent where nothing is frozen
         record["freeze_bn"] = frozen
     return record
 
@@ -275,13 +279,13 @@ def claim(plan: Plan, out: Path) -> None:
     path, record = out / "plan.json", plan_record(plan)
     if path.is_file():
         old = json.loads(path.read_text(encoding="utf-8"))
-        if "preset_keys" not in old:
+        if "configs" not in old:
             raise GraspDataError(
-                "holds a crossval whose plan.json predates the record of the preset's keys, so its runs may follow "
-                "another recipe; choose another -o",
+                "holds a crossval whose plan.json predates the record of its networks' configs, so its runs may "
+                "follow another recipe; choose another -o",
                 out,
             )
-        changed = sorted(k for k in record if old.get(k) != record[k])
+        changed = sorted(k for k in set(record) | set(old) if old.get(k) != record.get(k))
         if changed:
             raise GraspDataError(
                 f"holds a crossval of another plan ({', '.join(changed)} differ); choose another -o", out

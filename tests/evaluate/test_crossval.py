@@ -144,7 +144,7 @@ def test_leaks_and_changed_plans_are_refused_before_any_training(tiny, tmp_path,
     assert not (tmp_path / "cv").exists()
     (tmp_path / "cv").mkdir()
     (tmp_path / "cv" / "plan.json").write_text(
-        json.dumps({"split": "image-2fold-seed0", "preset": "paper", "preset_keys": {}})
+        json.dumps({"split": "image-2fold-seed0", "preset": "paper", "configs": {}})
     )
     assert eval_main([*base, "-o", str(tmp_path / "cv")]) == 2
     assert "another plan (" in capsys.readouterr().err
@@ -181,22 +181,23 @@ def test_an_interrupted_fold_run_resumes_from_its_checkpoint_and_one_without_is_
         crossval.train_fold(plan, 1, tmp_path / "fold1")
 
 
-def test_a_preset_that_changed_since_the_plan_was_written_is_refused(tmp_path, monkeypatch):
+def test_a_config_that_changed_since_the_plan_was_written_is_refused(tmp_path, monkeypatch):
     from evaluate import crossval as cv
 
     plan = Plan([tmp_path / "d.h5"], "image", 2, 0, ("cascade", "grconvnet"), "demo-cpu")
     out = tmp_path / "cv"
     cv.claim(plan, out)
-    recorded = json.loads((out / "plan.json").read_text())["preset_keys"]
+    recorded = json.loads((out / "plan.json").read_text())["configs"]
     assert set(recorded) == {"detector", "ynet", "qnet", "grconvnet"}
     assert recorded["detector"]["backbone_width"] == 32
+    assert recorded["grconvnet"]["zoom_min"] == 0.5  # a default of the code, which the preset does not set
     cv.claim(plan, out)  # the same preset: the run resumes
     edited = cv.load_preset("demo-cpu")
     edited["detector"]["backbone_width"] = 64
     monkeypatch.setattr(cv, "load_preset", lambda name: edited)
-    with pytest.raises(GraspDataError, match=r"another plan \(preset_keys differ\)"):
+    with pytest.raises(GraspDataError, match=r"another plan \(configs differ\)"):
         cv.claim(plan, out)
-    old = {k: v for k, v in json.loads((out / "plan.json").read_text()).items() if k != "preset_keys"}
+    old = {k: v for k, v in json.loads((out / "plan.json").read_text()).items() if k != "configs"}
     (out / "plan.json").write_text(json.dumps(old))
-    with pytest.raises(GraspDataError, match="predates the record of the preset's keys"):
+    with pytest.raises(GraspDataError, match="predates the record of its networks' configs"):
         cv.claim(plan, out)
