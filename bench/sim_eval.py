@@ -1,9 +1,10 @@
 """Simulated-trial cost: seconds per scene per method, against the scene's own build and render (same run).
 
 One process, one torch thread (as a `grasp-eval sim` worker). For each kind, N scenes run through the same
-code as the command (evaluate.sim.trials.run_scene); the baseline is the scene's setup (build + first render)
-measured in the same scenes; clutter rounds include each method's own build of the scene, so their baseline
-is the single-attempt kinds' setup. Models join with --model / --peer.
+code as the command (evaluate.sim.trials.run_scene); the baseline is the scene's setup measured in the same
+scenes: for single and multiple scenes its build and first render, for occluded and cluttered ones its one build
+(each method's round then starts from a reload of it, which its seconds include). Models join with --model /
+--peer.
 Run: .venv/bin/python bench/sim_eval.py [--scenes N] [--model BUNDLE] [--peer BUNDLE ...]
 """
 
@@ -37,7 +38,6 @@ def main() -> None:
     names = [*(MODEL_METHODS if args.model else ()), *BASELINES]
     methods = load_methods(names, args.model, args.peer)
     world = World("auto")
-    setup = []
     print(f"seconds per scene, {args.scenes} scenes per kind, one process ({world.renderer} renderer)")
     for kind in KINDS:
         rows = []
@@ -46,9 +46,7 @@ def main() -> None:
             for i in range(args.scenes):
                 rows.append(run_scene(world, SceneKey(kind, i, 0), SceneConfig(), methods, Placements())[1])
         times = {m.name: statistics.fmean(r["seconds"][m.name] for r in rows) for m in methods}
-        if kind != "cluttered":
-            setup.append(statistics.fmean(r["seconds"]["setup"] for r in rows))
-        base = setup[-1] if kind != "cluttered" else statistics.fmean(setup)
+        base = statistics.fmean(r["seconds"]["setup"] for r in rows)
         cells = "  ".join(f"{name} {s:.2f} s ({s / base:.2f}x)" for name, s in times.items())
         print(f"{kind:<10} setup {base:.2f} s  |  {cells}")
 

@@ -114,7 +114,8 @@ class Stage:
     def restart(self) -> None:
         """The scene as built, in a fresh simulation: its objects reloaded at rest where the build left them.
         Every method's round starts from here, so none inherits the solver caches of the rounds before it (a
-        restored PyBullet state keeps them), and the scene is built once (its drop and settling cost 0.3-0.4 s)."""
+        restored PyBullet state keeps them), and the scene is built once (its drop and settling cost 0.3-0.4 s, more
+        for an occluded scene's retries)."""
         self.world.reset()
         for obj, (position, orientation) in zip(self.scene.objects, self.rest, strict=True):
             obj.body = objects.load(
