@@ -121,7 +121,7 @@ class Stage:
             obj.body = objects.load(
                 self.world, objects.by_name(obj.name), position.tolist(), orientation.tolist()
             )
-            # the pose read is the centre of mass's, and loadURDF places the link frame there: move the centre of mass
+            # the pose read was the centre of mass's; loadURDF put the link frame there (the teddy's lie 9 cm apart)
             self.world.bc.resetBasePositionAndOrientation(obj.body, position.tolist(), orientation.tolist())
         self.bodies = {k: obj.body for k, obj in enumerate(self.scene.objects, 1)}
         self.gripper = Gripper(self.world, self.config.trial)

@@ -399,10 +399,11 @@ class _Clock:
 
 @pytest.mark.parametrize("kind, trials_a_round", [("single", 1), ("cluttered", 2)])
 def test_a_method_s_seconds_are_its_primary_placement_s(monkeypatch, kind, trials_a_round):
-    clock = _Clock()
+    clock, built = _Clock(), []
 
     def build(world, key, config):
         st = FakeStage([Outcome(False, "slipped")] * 8, bodies={1: 11})
+        built.append(st)
         st.scene.visible = None
         scripted = st.trial
 
@@ -418,6 +419,9 @@ def test_a_method_s_seconds_are_its_primary_placement_s(monkeypatch, kind, trial
     records, scene = run_scene(None, SceneKey(kind, 0, 0), None, [_method()], Placements(np.eye(4)))
     assert [r["camera"] for r in records] == ["calibrated"] * trials_a_round + ["true"] * trials_a_round
     assert scene["seconds"]["m"] == trials_a_round  # the calibrated placement's trials, not both placements'
+    assert len(built) == 1 and built[0].restarts == (
+        2 if kind == "cluttered" else 0
+    )  # one build, a restart a round
 
 
 def test_a_calibrated_placement_moves_the_camera_by_the_error():
