@@ -19,7 +19,7 @@ from graspdata.rawcapture import CAPTURE, write
 from graspdata.sim.camera import CameraConfig
 from graspdata.sim.capture import CAPTURE_KINDS, CaptureConfig, capture_scene, parse_kinds
 from graspdata.sim.labels import LabelConfig
-from graspdata.sim.objects import SPLITS
+from graspdata.sim.objects import CATALOG_VERSION, SPLITS
 from graspdata.sim.randomize import COMPONENTS, Randomization, parse_components
 from graspdata.sim.viewpoint import ViewConfig, draw_view
 from graspdata.sim.world import RENDERERS, World, resolve_renderer
@@ -169,7 +169,10 @@ def run(args: argparse.Namespace) -> int:
     config = config_from(args)
     out: Path = args.output
     renderer = resolve_renderer(args.renderer)
-    _claim(out, {"scenes": args.scenes, "config": config.to_json(), "renderer": renderer})
+    _claim(
+        out,
+        {"scenes": args.scenes, "config": config.to_json(), "catalog": CATALOG_VERSION, "renderer": renderer},
+    )
     shard, shards = args.shard
     mine = range(shard, args.scenes, shards)  # this shard's scenes
     todo = [i for i in mine if not (out / config.folder_name(i)).is_dir()]

@@ -12,6 +12,10 @@ from graspdata.sim.world import World, pybullet
 SPLITS = ("train", "test")
 RANDOM_URDFS = 1000
 RANDOM_SCALE = 0.7  # random_urdfs are ~10 cm blobs; at 0.7 most fit an 85 mm stroke one way or another
+# random_urdfs whose mesh is broken: every vertex of 168.obj is NaN, and PyBullet's AABB of it came out as 1.7e30 in
+# about one process in six, which dropped it through the table or left it in a pile (docs/capture.md)
+BROKEN = frozenset({168})
+CATALOG_VERSION = 2  # 2: without BROKEN (capture.json records it, so no capture mixes catalogues)
 
 
 @dataclass(frozen=True)
@@ -50,7 +54,7 @@ def catalog(split: str) -> list[ObjectSpec]:
     if split not in SPLITS:
         raise ValueError(f"objects must be one of {SPLITS}, not {split!r}")
     named = [ObjectSpec(name, urdf, scale) for name, (urdf, scale, part) in NAMED.items() if part == split]
-    randoms = [random_urdf(i) for i in range(RANDOM_URDFS) if split_of_random(i) == split]
+    randoms = [random_urdf(i) for i in range(RANDOM_URDFS) if split_of_random(i) == split and i not in BROKEN]
     return named + randoms
 
 

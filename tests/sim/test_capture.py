@@ -11,6 +11,7 @@ from graspdata.errors import SampleError
 from graspdata.format import GraspFile
 from graspdata.info import file_info
 from graspdata.rawcapture import read
+from graspdata.sim.objects import CATALOG_VERSION
 from graspdata.validate import validate_file
 
 CAPTURE = ["capture", "--scenes", "4", "--seed", "3", "--size", "48", "64", "--candidates", "2", "--quiet"]
@@ -125,6 +126,7 @@ def test_invalid_json_names_the_line(capture, tmp_path):
 def test_capture_json_records_the_renderer_and_a_resume_keeps_it(capture, capsys):
     record = json.loads((capture / "capture.json").read_text())
     assert record["renderer"] in ("egl", "tiny")  # "auto" resolved to what drew the scenes
+    assert record["catalog"] == CATALOG_VERSION  # a folder of another catalogue is another capture
     for folder in capture.iterdir():
         if folder.is_dir():
             assert json.loads((folder / "scene.json").read_text())["renderer"] == record["renderer"]

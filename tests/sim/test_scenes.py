@@ -19,6 +19,28 @@ def test_object_split_is_fixed_by_index_and_disjoint():
     assert objects.by_name("random_urdfs/042").urdf == "random_urdfs/042/042.urdf"
 
 
+def test_the_catalogue_leaves_out_exactly_the_objects_whose_meshes_are_not_finite():
+    """Scans every random_urdfs mesh: a mesh with a NaN or infinite vertex has no usable collision shape."""
+    import pathlib
+
+    import pybullet_data
+
+    root = pathlib.Path(pybullet_data.getDataPath()) / "random_urdfs"
+    broken = set()
+    for i in range(objects.RANDOM_URDFS):
+        for mesh in (root / f"{i:03d}").glob("*.obj"):
+            rows = [
+                line.split()[1:4]
+                for line in mesh.read_text(errors="replace").splitlines()
+                if line.startswith("v ")
+            ]
+            if not rows or not np.isfinite(np.array(rows, dtype=float)).all():
+                broken.add(i)
+    assert broken == set(objects.BROKEN) == {168}
+    names = {spec.name for split in objects.SPLITS for spec in objects.catalog(split)}
+    assert "random_urdfs/168" not in names and len(names) == objects.RANDOM_URDFS - 1 + len(objects.NAMED)
+
+
 @pytest.mark.parametrize(
     ("kind", "low", "high"), [("single", 1, 1), ("multiple", 2, 5), ("occluded", 2, 2), ("cluttered", 4, 10)]
 )
