@@ -83,11 +83,11 @@ def test_the_camera_component_moves_the_view_within_its_ranges(world, plain):
 
 @pytest.mark.slow
 def test_projected_positive_grasp_centres_land_on_their_object_as_often_with_random_views(world):
-    """Tilted, turned, zoomed views label grasps as exactly as the top-down camera (6 scenes, 320x240)."""
+    """Tilted, turned, zoomed views label grasps as exactly as the top-down camera (12 scenes, 320x240)."""
     rates = {}
     for components in ((), ("camera",)):
         hits = total = 0
-        for index in range(6):
+        for index in range(12):
             raw = capture(
                 world, components, index, seed=7, camera=CameraConfig(width=320, height=240), candidates=5
             )
