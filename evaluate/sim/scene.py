@@ -123,7 +123,7 @@ class Stage:
             )
             # the pose read was the centre of mass's; loadURDF put the link frame there (the teddy's lie 9 cm apart)
             self.world.bc.resetBasePositionAndOrientation(obj.body, position.tolist(), orientation.tolist())
-        self.bodies = {k: obj.body for k, obj in enumerate(self.scene.objects, 1)}
+        self.bodies = self.scene.bodies()
         self.gripper = Gripper(self.world, self.config.trial)
         self.gripper.snapshot()
 
@@ -159,11 +159,10 @@ def stage(world: World, key: SceneKey, config: SceneConfig) -> Stage:
     scene = scenes.build(world, key.kind, key.rng("scene"), "test", camera)
     if key.kind == "cluttered":
         _trim(world, scene, config.objects_per_round)
-    bodies = {k: obj.body for k, obj in enumerate(scene.objects, 1)}
     gripper = Gripper(world, config.trial)
     gripper.snapshot()
     rest = [world.pose(obj.body) for obj in scene.objects]
-    return Stage(world, key, config, scene, camera, gripper, bodies, rest)
+    return Stage(world, key, config, scene, camera, gripper, scene.bodies(), rest)
 
 
 def _trim(world: World, scene: scenes.Scene, count: int) -> None:

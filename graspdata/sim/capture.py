@@ -92,7 +92,7 @@ def capture_scene(world: World, index: int, config: CaptureConfig) -> Captured:
     mask = np.zeros(frame.seg.shape, np.uint16)
     for k, obj in enumerate(scene.objects, 1):
         mask[frame.seg == obj.body] = k
-    bodies = {k: obj.body for k, obj in enumerate(scene.objects, 1)}
+    bodies = scene.bodies()
     gripper = Gripper(world, config.trial)
     gripper.snapshot()
     labels = randomizer.labels(config.labels)

@@ -49,6 +49,10 @@ class Scene:
     target: int | None = None
     visible: float | None = None
 
+    def bodies(self) -> dict[int, int]:
+        """Mask id -> body id of every object."""
+        return {k: obj.body for k, obj in enumerate(self.objects, 1)}
+
 
 def random_orientation(rng: np.random.Generator) -> list[float]:
     q = rng.normal(size=4)
