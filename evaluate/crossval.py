@@ -8,7 +8,8 @@ weights are bundled. Then every method predicts the test fold of every data file
 scores it: the trained cascade and peers, bundles given for comparison (e.g. the simulation-only cascade that
 initialised the fine-tuning), each cascade also with the oracle detector (the true masks), and the baselines
 that need no training (the depth heuristic; the mask heuristic on the true masks where the file has them). Each step is skipped when its output is complete, so an
-interrupted run resumes where it stopped. docs/crossval.md describes the protocol.
+interrupted run resumes where it stopped. Every fold's runs train first, `--lanes` of them at a time (each into
+its log under OUT/logs), then each fold is bundled and scored. docs/crossval.md describes the protocol.
 """
 
 from __future__ import annotations
@@ -30,7 +31,9 @@ from evaluate.cascade import CascadeOptions
 from evaluate.models import Predictor, load_predictor
 from evaluate.predict import folder_name, predict
 from evaluate.rectmetric import score_files
+from evaluate.schedule import Job, JobFailed, Lanes, share
 from evaluate.stats import wilson_interval
+from evaluate.steps import Steps
 from graspdata.atomic import write_text
 from graspdata.errors import GraspDataError
 from graspdata.format import GraspFile, mask_method
@@ -63,6 +66,7 @@ class Plan:
     selection: tuple[int, ...] = ()  # folds a decision looked at (tuning): shown apart, out of the mean
     device: str = "auto"
     quiet: bool = False
+    lanes: int = 1  # training runs at once (evaluate.schedule); not part of the plan's record
 
     @property
     def split(self) -> str:
@@ -164,31 +168,82 @@ def _finished(run: Path) -> bool:
     return record.get("step") == record.get("steps")
 
 
-def train_fold(plan: Plan, fold: int, root: Path) -> dict[str, Path]:
-    """Train and bundle every planned method on the training folds of `fold`; method -> bundle."""
+def fold_runs(plan: Plan, fold: int, root: Path, threads: int = 0) -> list[tuple[str, list[str]]]:
+    """(network, grasp-train arguments) of every run of `fold` still to train: a new run, or one interrupted going
+    on from its last checkpoint; a run folder without a checkpoint is refused. `threads` (0: torch's default)
+    goes to new runs."""
     split = f"{plan.split}/fold{fold}"
+    runs = []
+    for net in trained_networks(plan):
+        run = root / "runs" / net
+        if _finished(run):
+            continue
+        if (run / "checkpoints" / "last.pt").is_file():
+            runs.append((net, [net, "--resume", str(run)]))
+            continue
+        if run.exists():
+            raise GraspDataError("holds a run without a checkpoint; remove it to train this fold again", run)
+        sets = ([f"threads={threads}"] if threads else []) + _sets_for(plan, net)  # a user's threads= wins
+        args = [
+            net,
+            "--preset",
+            plan.preset,
+            "--data",
+            *map(str, plan.data),
+            "--split",
+            split,
+            "--out",
+            str(run),
+        ]
+        runs.append((net, [*args, "--device", plan.device, "--set", *sets]))
+    return runs
+
+
+# The order the runs start in, longest first so that the lanes end together; with real-cpu on one core of two
+# (docs/crossval.md): GR-ConvNet's 300 steps about 12 minutes, Q-Net's 300 about 4, Y-Net's 200 about 3, the
+# detector's 200 about 2
+ORDER = (*GENERATIVE, "qnet", "ynet", "detector")
+
+
+def training_jobs(plan: Plan, out: Path, threads: int = 0) -> list[Job]:
+    """Every fold's runs still to train, in ORDER of network and then of fold."""
+    runs = [(net, fold, args) for fold in range(plan.folds)
+            for net, args in fold_runs(plan, fold, out / f"fold{fold}", threads)]  # fmt: skip
+    runs.sort(key=lambda r: (ORDER.index(r[0]), r[1]))
+    return [Job(f"fold{fold}-{net}", "train", tuple(args)) for net, fold, args in runs]
+
+
+def train_folds(plan: Plan, out: Path) -> None:
+    """Train every fold's networks, `plan.lanes` runs at a time (one core of two each: more work a minute than
+    one run on both; evaluate.schedule), each into its log under OUT/logs."""
+    lanes, threads = share(plan.lanes)
+    jobs = training_jobs(plan, out, threads if lanes > 1 else 0)
+    if not jobs:
+        return
+    if not plan.quiet:
+        print(
+            f"\n[crossval] {len(jobs)} training runs over {plan.folds} folds, {lanes} at a time", flush=True
+        )
+    echo = (lambda line: None) if plan.quiet else (lambda line: print(line, flush=True))
+    try:
+        Lanes(Steps(), lanes, out / "logs", echo).run(jobs)
+    except JobFailed as failed:
+        shown = f"grasp-train {' '.join(failed.job.args)}"
+        raise GraspDataError(
+            f"crossval: step failed (exit {failed.code}): {shown}; its output: {failed.log}"
+        ) from None
+
+
+def bundle_fold(plan: Plan, root: Path) -> dict[str, Path]:
+    """Every planned method of a trained fold as a bundle of its last weights; method -> bundle."""
     bundles = {}
     for method in plan.nets:
         networks = CASCADE if method == "cascade" else (method,)
-        for net in networks:
-            run = root / "runs" / net
-            if _finished(run):
-                continue
-            if (run / "checkpoints" / "last.pt").is_file():  # interrupted: on from its last checkpoint
-                _run("train", [net, "--resume", str(run)], plan.quiet)
-                continue
-            if run.exists():
-                raise GraspDataError(
-                    "holds a run without a checkpoint; remove it to train this fold again", run
-                )
-            data = [str(p) for p in plan.data]
-            args = [net, "--preset", plan.preset, "--data", *data, "--split", split, "--out", str(run)]
-            _run("train", [*args, "--device", plan.device, "--set", *_sets_for(plan, net)], plan.quiet)
         bundle = root / "bundles" / method
         if not (bundle / "bundle.json").is_file():
-            runs = [f"--{n}" if method == "cascade" else "--generative" for n in networks]
+            flags = [f"--{n}" if method == "cascade" else "--generative" for n in networks]
             pairs = [
-                x for flag, n in zip(runs, networks, strict=True) for x in (flag, str(root / "runs" / n))
+                x for flag, n in zip(flags, networks, strict=True) for x in (flag, str(root / "runs" / n))
             ]
             _run("train", ["bundle", *pairs, "--checkpoint", "last", "-o", str(bundle)], plan.quiet)
         bundles[method] = bundle
@@ -318,13 +373,13 @@ def crossval(plan: Plan, out: Path) -> dict[str, Any]:
     check_names(plan)
     check_sources(plan)
     claim(plan, out)
+    train_folds(plan, out)
     rows: list[dict[str, Any]] = []
     for fold in range(plan.folds):
         root = out / f"fold{fold}"
         if not plan.quiet:
-            print(f"\n[crossval] fold {fold + 1}/{plan.folds} of {plan.split}", flush=True)
-        bundles = train_fold(plan, fold, root)
-        rows += score_fold(plan, fold, root, bundles)
+            print(f"\n[crossval] scoring fold {fold + 1}/{plan.folds} of {plan.split}", flush=True)
+        rows += score_fold(plan, fold, root, bundle_fold(plan, root))
     summary = {"split": plan.split, "preset": plan.preset, "nets": list(plan.nets), "sets": plan.sets,
                "data": [str(p) for p in plan.data], "extra_data": [str(p) for p in plan.extra],
                "init": plan.init, "compare": {k: str(v) for k, v in plan.compare.items()},

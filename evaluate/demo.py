@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import os
 import shutil
 import signal
 import sys
@@ -28,7 +27,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from evaluate.schedule import Job, JobFailed, Lanes
+from evaluate.schedule import Job, JobFailed, Lanes, share
 from evaluate.steps import Steps
 
 REALDATA = Path(__file__).resolve().parents[1].parent / "shared" / "realdata"
@@ -95,10 +94,8 @@ class Demo:
         self.start = time.perf_counter()
         self.stage = 0
         self.steps = Steps()
-        cores = _cores()
-        lanes = min(plan.lanes, cores)  # one core: one lane
+        lanes, self.threads = share(plan.lanes)
         self.lanes = Lanes(self.steps, lanes, out / "logs", echo=lambda line: print(line, flush=True))
-        self.threads = cores // lanes  # torch's threads in each lane: the figures depend on this count
 
     def heading(self, text: str) -> None:
         self.stage += 1
@@ -146,10 +143,6 @@ def planned_steps(plan: Plan) -> dict[str, tuple[int, int]]:
     nets = ("detector", "ynet", "qnet", plan.peer)
     pairs = zip(steps("demo-cpu", plan.overrides), steps("real-cpu", plan.tunes), strict=True)
     return dict(zip(nets, pairs, strict=True))
-
-
-def _cores() -> int:
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
 def capture(d: Demo) -> None:

@@ -10,6 +10,7 @@ what ran beside it.
 from __future__ import annotations
 
 import contextlib
+import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -29,6 +30,18 @@ class Job:
     module: str
     args: tuple[str, ...]
     after: tuple[str, ...] = ()
+
+
+def cores() -> int:
+    """The cores this process may run on."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+def share(lanes: int) -> tuple[int, int]:
+    """(lanes, torch threads in each) for `lanes` wanted on this machine's cores: one core gets one lane, not two
+    sharing it; the threads a run uses change its figures in the last digits, so each lane's run is given them."""
+    lanes = min(lanes, cores())
+    return lanes, cores() // lanes
 
 
 class JobFailed(Exception):

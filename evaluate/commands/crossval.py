@@ -42,6 +42,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--selection-folds", default="", metavar="I,J",
                    help="folds that chose settings (tuning): trained and scored, shown apart, out of the mean")  # fmt: skip
     p.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
+    p.add_argument("--lanes", type=int, default=1,
+                   help="training runs at once, sharing the cores (default 1; 2 on a 2-core CPU: docs/crossval.md)")  # fmt: skip
     p.add_argument(
         "-o", "--output", type=Path, required=True, help="output directory (resumed if it holds one)"
     )
@@ -77,6 +79,8 @@ def plan_from(args: argparse.Namespace) -> Plan:
     unknown = [n for n in nets if n not in NETS]
     if unknown or not nets:
         raise GraspDataError(f"--nets: {', '.join(unknown) or 'none'} not among {', '.join(NETS)}")
+    if args.lanes < 1:
+        raise GraspDataError(f"--lanes must be >= 1, not {args.lanes}")
     if args.folds < 2:
         raise GraspDataError(f"--folds must be >= 2, not {args.folds}")
     compare = {name: Path(path) for name, path in _pairs(args.compare, "--compare").items()}
@@ -97,7 +101,7 @@ def plan_from(args: argparse.Namespace) -> Plan:
         data=resolve_paths(args.data), kind=args.kind, folds=args.folds, seed=args.seed, nets=nets,
         preset=args.preset, sets=_sets(args.set), init=_pairs(args.init, "--init"),
         extra=resolve_paths(args.extra_data) if args.extra_data else [], compare=compare, selection=selection,
-        device=args.device, quiet=args.quiet,
+        device=args.device, quiet=args.quiet, lanes=args.lanes,
     )  # fmt: skip
 
 

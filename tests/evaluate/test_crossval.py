@@ -4,6 +4,7 @@ run over the genuine Cornell and Jacquard samples, and the refusals."""
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -161,24 +162,61 @@ def test_two_folds_train_only_without_a_validation_fold(tmp_path):
     assert parts["train"][0].tolist() == [0, 1] and parts["test"][0].tolist() == [2, 3]
 
 
-def test_an_interrupted_fold_run_resumes_from_its_checkpoint_and_one_without_is_refused(
-    tmp_path, monkeypatch
-):
+def test_an_interrupted_fold_run_resumes_from_its_checkpoint_and_one_without_is_refused(tmp_path):
     from evaluate import crossval
 
-    calls = []
-    monkeypatch.setattr(crossval, "_run", lambda module, args, quiet: calls.append(args))
     plan = crossval.Plan(
         [tmp_path / "x.h5"], kind="image", folds=5, seed=0, nets=("grconvnet",), preset="real-cpu"
     )
     run = tmp_path / "fold1" / "runs" / "grconvnet"
     (run / "checkpoints").mkdir(parents=True)
     (run / "checkpoints" / "last.pt").write_bytes(b"")
-    crossval.train_fold(plan, 1, tmp_path / "fold1")
-    assert calls[0] == ["grconvnet", "--resume", str(run)] and calls[1][0] == "bundle"
+    assert crossval.fold_runs(plan, 1, tmp_path / "fold1", threads=1) == [
+        ("grconvnet", ["grconvnet", "--resume", str(run)])
+    ]
+    (run / "summary.json").write_text(json.dumps({"step": 300, "steps": 300}))
+    assert crossval.fold_runs(plan, 1, tmp_path / "fold1") == []  # finished
+    (run / "summary.json").unlink()
     (run / "checkpoints" / "last.pt").unlink()
     with pytest.raises(GraspDataError, match="without a checkpoint"):
-        crossval.train_fold(plan, 1, tmp_path / "fold1")
+        crossval.fold_runs(plan, 1, tmp_path / "fold1")
+
+
+def test_every_folds_runs_go_into_lanes_longest_network_first_with_the_lanes_share_of_the_cores(
+    tmp_path, monkeypatch
+):
+    from evaluate import crossval, schedule
+
+    plan = crossval.Plan([tmp_path / "x.h5"], "image", 3, 0, ("cascade", "grconvnet"), "real-cpu",
+                         sets={"qnet": ["threads=4"]})  # fmt: skip
+    jobs = crossval.training_jobs(plan, tmp_path, threads=1)
+    schedule.check(jobs)
+    names = [j.name for j in jobs]
+    assert names[:3] == ["fold0-grconvnet", "fold1-grconvnet", "fold2-grconvnet"]  # the longest runs first
+    assert names[-3:] == ["fold0-detector", "fold1-detector", "fold2-detector"] and len(names) == 12
+    for job in jobs:
+        fold = job.name.split("-")[0]
+        assert f"image-3fold-seed0/{fold}" in job.args and str(tmp_path / fold / "runs") in " ".join(job.args)
+        sets = list(job.args[job.args.index("--set") + 1 :])
+        assert sets[0] == "threads=1" and ("threads=4" in sets) == job.name.endswith(
+            "qnet"
+        )  # the user's wins
+    unset = crossval.training_jobs(plan, tmp_path)  # threads 0: torch's default, only the user's set
+    assert all(("threads=" in " ".join(j.args)) == j.name.endswith("qnet") for j in unset)
+    seen = []
+
+    class Recorder:  # Lanes, recording how many and with which threads
+        def __init__(self, steps, lanes, logs, echo):
+            self.lanes = lanes
+
+        def run(self, jobs):
+            seen.append((self.lanes, {a for j in jobs for a in j.args if a.startswith("threads=")}))
+
+    monkeypatch.setattr(crossval, "Lanes", Recorder)
+    for cores in (2, 1):  # one core: one lane, and torch's default threads
+        monkeypatch.setattr(schedule, "cores", lambda n=cores: n)
+        crossval.train_folds(replace(plan, lanes=2, quiet=True), tmp_path)
+    assert seen == [(2, {"threads=1", "threads=4"}), (1, {"threads=4"})]
 
 
 def test_a_config_that_changed_since_the_plan_was_written_is_refused(tmp_path, monkeypatch):

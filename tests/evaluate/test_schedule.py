@@ -11,7 +11,7 @@ import time
 
 import pytest
 
-from evaluate import demo
+from evaluate import demo, schedule
 from evaluate.schedule import Job, JobFailed, Lanes, check
 from evaluate.steps import Steps
 from tests.processes import ends, wait_for_pids
@@ -136,7 +136,7 @@ def test_ctrl_c_stops_every_running_job(tmp_path):
 def test_the_demo_fine_tunes_each_network_after_its_simulation_run_with_the_lanes_share_of_the_cores(
     tmp_path, monkeypatch, cores, lanes, threads
 ):
-    monkeypatch.setattr(demo, "_cores", lambda: cores)
+    monkeypatch.setattr(schedule, "cores", lambda: cores)
     d = demo.Demo(tmp_path, demo.Plan())
     assert (d.lanes.lanes, d.threads) == (lanes, threads)  # one core: one lane, not two sharing it
     jobs = demo.training_jobs(d, ["real.h5"])
