@@ -38,10 +38,9 @@ from graspdata.atomic import write_text
 from graspdata.errors import GraspDataError
 from graspdata.format import GraspFile, mask_method
 from train.bundle import CASCADE, GENERATIVE, Bundle
-from train.config import build, load_preset, section
+from train.config import load_preset
 from train.initial import KEEPS_BN
-from train.tasks import NETS as TRAINED
-from train.tasks import task_class
+from train.tasks import configured
 
 NETS = ("cascade", *GENERATIVE)
 ORACLE = "(oracle detector)"
@@ -311,8 +310,7 @@ def configs(plan: Plan) -> dict[str, dict[str, Any]]:
     a preset or a default changed between a crossval's start and its resume (`backbone_width`, say) would
     otherwise train the remaining folds another way."""
     sections = load_preset(plan.preset)
-    return {net: build(task_class(net).Config, section(sections, net, tuple(TRAINED))).to_dict()
-            for net in trained_networks(plan)}  # fmt: skip
+    return {net: configured(net, sections).to_dict() for net in trained_networks(plan)}
 
 
 def plan_record(plan: Plan) -> dict[str, Any]:

@@ -21,8 +21,8 @@ import yaml
 from graspdata import __version__
 from graspdata.commandline import run
 from train.bundle import register as register_bundle
-from train.config import RunConfig, build, load_file, load_preset, parse_sets, preset_names, section
-from train.tasks import NETS, task_class
+from train.config import RunConfig, load_file, load_preset, parse_sets, preset_names
+from train.tasks import NETS, configured
 
 RESUME_KEYS = ("steps", "workers", "early_stop", "device", "threads")  # keys --set may change on --resume
 
@@ -64,19 +64,14 @@ def _config_args(p: argparse.ArgumentParser) -> None:
 
 def resolve(net: str, args: argparse.Namespace) -> tuple[RunConfig, str]:
     """The checked config of `net` from defaults, the preset or file, the flags and --set; and its origin."""
-    values: dict = {}
+    sections: dict = {}
     origin = "defaults"
     if args.preset:
-        values.update(section(load_preset(args.preset), net, tuple(NETS)))
-        origin = f"preset {args.preset}"
+        sections, origin = load_preset(args.preset), f"preset {args.preset}"
     elif args.config:
-        values.update(section(load_file(args.config), net, tuple(NETS)))
-        origin = f"config {args.config}"
-    for key in ("data", "split", "device"):
-        if getattr(args, key, None):
-            values[key] = getattr(args, key)
-    values.update(parse_sets(args.set))
-    return build(task_class(net).Config, values), origin
+        sections, origin = load_file(args.config), f"config {args.config}"
+    values = {key: getattr(args, key) for key in ("data", "split", "device") if getattr(args, key, None)}
+    return configured(net, sections, {**values, **parse_sets(args.set)}), origin
 
 
 def _presets(args: argparse.Namespace) -> int:

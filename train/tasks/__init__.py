@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import importlib
+from typing import Any
 
+from train.config import RunConfig, build, section
 from train.tasks.base import Task
 
 NETS = {
@@ -18,3 +20,9 @@ NETS = {
 def task_class(net: str) -> type[Task]:
     module, _, name = NETS[net].partition(":")
     return getattr(importlib.import_module(module), name)
+
+
+def configured(net: str, sections: dict[str, Any], values: dict[str, Any] | None = None) -> RunConfig:
+    """`net`'s checked config: the code's defaults, then its section of a preset or file (`sections`: network ->
+    keys, or flat keys), then `values`."""
+    return build(task_class(net).Config, {**section(sections, net, tuple(NETS)), **(values or {})})
