@@ -2,11 +2,14 @@
 (`evaluate.demo`'s arguments, domain randomisation included), captured once per `--workers` count, each in a
 fresh process, and every file compared by its SHA-1 (images, depth, masks, grasp labels, capture.json).
 
-A scene that comes out differently names itself; the exit code is 1 if any does. This is what found the broken
-mesh of docs/capture.md ("A broken mesh, and what it did to reproducibility"): one of 160 scenes differed in
-about one process in six. Two processes per worker count catch such a rarity more often: `--workers 2,2,1`.
+A file that comes out differently names itself; the exit code is 1 if any does, 2 if a capture fails. Each
+capture is a new interpreter (`python -m graspdata capture`), where the demo forks its steps from a server
+(evaluate.steps): the same code, another process start. The broken mesh of docs/capture.md ("A broken mesh, and
+what it did to reproducibility") made one of 160 scenes differ in about one process in six; the default three
+captures a set would pass such a rarity about 58% of the time, so a pass is evidence, not proof, and more
+entries in `--workers` make it stronger.
 
-    python bench/capture_repeat.py [--labelled 120] [--masks-only 160] [--workers 2,1]
+    python bench/capture_repeat.py [--labelled 120] [--masks-only 160] [--workers 2,2,1]
 """
 
 from __future__ import annotations
@@ -72,16 +75,22 @@ def main() -> int:
     parser.add_argument(
         "--masks-only", type=int, default=Plan.masks_only, help="occluded and cluttered scenes"
     )
-    parser.add_argument("--workers", default="2,1", help="comma list: one capture of each set per entry")
+    parser.add_argument("--workers", default="2,2,1", help="comma list: one capture of each set per entry")
     args = parser.parse_args()
     workers = [int(w) for w in args.workers.split(",")]
-    with tempfile.TemporaryDirectory() as tmp:
-        same = [
-            repeats(Path(tmp), "train", "mixed", args.labelled, (), workers),
-            repeats(
-                Path(tmp), "masks", "occluded,cluttered", args.masks_only, ("--candidates", "0"), workers
-            ),
-        ]
+    masks = ("--candidates", "0")
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            same = [
+                repeats(Path(tmp), "train", "mixed", args.labelled, (), workers),
+                repeats(Path(tmp), "masks", "occluded,cluttered", args.masks_only, masks, workers),
+            ]
+    except subprocess.CalledProcessError as failed:
+        print(
+            f"capture failed (exit {failed.returncode}): {' '.join(map(str, failed.cmd[2:]))}",
+            file=sys.stderr,
+        )
+        return 2
     return 0 if all(same) else 1
 
 

@@ -18,8 +18,7 @@ import csv
 import io
 import json
 import math
-import subprocess
-import sys
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -31,7 +30,7 @@ from evaluate.cascade import CascadeOptions
 from evaluate.models import Predictor, load_predictor
 from evaluate.predict import folder_name, predict
 from evaluate.rectmetric import score_files
-from evaluate.schedule import Job, JobFailed, Lanes, share
+from evaluate.schedule import Job, JobFailed, Lanes, cores, share
 from evaluate.stats import wilson_interval
 from evaluate.steps import Steps
 from graspdata.atomic import write_text
@@ -147,33 +146,36 @@ def _sets_for(plan: Plan, net: str) -> list[str]:
     return values + plan.sets.get("", []) + plan.sets.get(net, [])
 
 
-def _run(module: str, args: list[str], quiet: bool) -> None:
-    """One graspkit command in a fresh process; a failure is one line naming it."""
-    shown = {"train": "grasp-train", "evaluate": "grasp-eval"}[module]
+def _run(steps: Steps, module: str, args: list[str], quiet: bool) -> None:
+    """One graspkit command, forked (evaluate.steps), its output here unless `quiet`; a failure is one line."""
+    shown = f"{steps.shown(module)} {' '.join(args)}"
     if not quiet:
-        print(f"$ {shown} {' '.join(args)}", flush=True)
-    result = subprocess.run(
-        [sys.executable, "-m", module, *args], stdout=subprocess.DEVNULL if quiet else None
-    )
-    if result.returncode != 0:
-        raise GraspDataError(f"crossval: step failed (exit {result.returncode}): {shown} {' '.join(args)}")
+        print(f"$ {shown}", flush=True)
+    code = steps.run(module, args, Path(os.devnull) if quiet else None)
+    if code != 0:
+        raise GraspDataError(f"crossval: step failed (exit {code}): {shown}")
 
 
 def _finished(run: Path) -> bool:
     summary = run / "summary.json"
     if not summary.is_file():
         return False
-    record = json.loads(summary.read_text(encoding="utf-8"))
+    try:
+        record = json.loads(summary.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise GraspDataError(
+            f"unreadable run summary ({error}); remove the run to train it again", summary
+        ) from None
     return record.get("step") == record.get("steps")
 
 
-def fold_runs(plan: Plan, fold: int, root: Path, threads: int = 0) -> list[tuple[str, list[str]]]:
-    """(network, grasp-train arguments) of every run of `fold` still to train: a new run, or one interrupted going
-    on from its last checkpoint; a run folder without a checkpoint is refused. `threads` (0: torch's default)
-    goes to new runs."""
+def fold_runs(plan: Plan, fold: int, root: Path, threads: int) -> list[tuple[str, list[str]]]:
+    """(network, grasp-train arguments) of every run of `fold` still to train, in ORDER: a new run with `threads`
+    torch threads, or one interrupted going on from its last checkpoint (with the threads it recorded); a run
+    folder without a checkpoint is refused."""
     split = f"{plan.split}/fold{fold}"
     runs = []
-    for net in trained_networks(plan):
+    for net in sorted(trained_networks(plan), key=ORDER.index):
         run = root / "runs" / net
         if _finished(run):
             continue
@@ -182,7 +184,7 @@ def fold_runs(plan: Plan, fold: int, root: Path, threads: int = 0) -> list[tuple
             continue
         if run.exists():
             raise GraspDataError("holds a run without a checkpoint; remove it to train this fold again", run)
-        sets = ([f"threads={threads}"] if threads else []) + _sets_for(plan, net)  # a user's threads= wins
+        sets = [f"threads={threads}", *_sets_for(plan, net)]  # a user's threads= wins
         args = [
             net,
             "--preset",
@@ -198,26 +200,27 @@ def fold_runs(plan: Plan, fold: int, root: Path, threads: int = 0) -> list[tuple
     return runs
 
 
-# The order the runs start in, longest first so that the lanes end together; with real-cpu on one core of two
-# (docs/crossval.md): GR-ConvNet's 300 steps about 12 minutes, Q-Net's 300 about 4, Y-Net's 200 about 3, the
-# detector's 200 about 2
+# Within a fold, the runs start longest first, so that two lanes end together; with real-cpu on one core of two
+# (the development samples' crossval, docs/crossval.md): GR-ConvNet's 300 steps about 14 minutes, Q-Net's 300
+# about 4, Y-Net's 200 about 3, the detector's 200 about 2
 ORDER = (*GENERATIVE, "qnet", "ynet", "detector")
 
 
-def training_jobs(plan: Plan, out: Path, threads: int = 0) -> list[Job]:
-    """Every fold's runs still to train, in ORDER of network and then of fold."""
-    runs = [(net, fold, args) for fold in range(plan.folds)
+def training_jobs(plan: Plan, out: Path, threads: int) -> list[Job]:
+    """Every fold's runs still to train, fold by fold (an interrupted crossval has its first folds complete)."""
+    return [Job(f"fold{fold}-{net}", "train", tuple(args)) for fold in range(plan.folds)
             for net, args in fold_runs(plan, fold, out / f"fold{fold}", threads)]  # fmt: skip
-    runs.sort(key=lambda r: (ORDER.index(r[0]), r[1]))
-    return [Job(f"fold{fold}-{net}", "train", tuple(args)) for net, fold, args in runs]
 
 
-def train_folds(plan: Plan, out: Path) -> None:
-    """Train every fold's networks, `plan.lanes` runs at a time (one core of two each: more work a minute than
-    one run on both; evaluate.schedule), each into its log under OUT/logs."""
+def train_folds(plan: Plan, out: Path, steps: Steps) -> None:
+    """Train every fold's networks: one at a time with its output here, or `plan.lanes` at a time (one core of
+    two each does more work a minute than one run on both; evaluate.schedule), each into its log under OUT/logs.
+    After a failure the runs beside it go on to their end."""
     lanes, threads = share(plan.lanes)
-    jobs = training_jobs(plan, out, threads if lanes > 1 else 0)
-    if not jobs:
+    jobs = training_jobs(plan, out, threads)
+    if lanes == 1 or not jobs:
+        for job in jobs:
+            _run(steps, job.module, list(job.args), plan.quiet)
         return
     if not plan.quiet:
         print(
@@ -225,7 +228,7 @@ def train_folds(plan: Plan, out: Path) -> None:
         )
     echo = (lambda line: None) if plan.quiet else (lambda line: print(line, flush=True))
     try:
-        Lanes(Steps(), lanes, out / "logs", echo).run(jobs)
+        Lanes(steps, lanes, out / "logs", echo, drain=True).run(jobs)
     except JobFailed as failed:
         shown = f"grasp-train {' '.join(failed.job.args)}"
         raise GraspDataError(
@@ -233,7 +236,7 @@ def train_folds(plan: Plan, out: Path) -> None:
         ) from None
 
 
-def bundle_fold(plan: Plan, root: Path) -> dict[str, Path]:
+def bundle_fold(plan: Plan, root: Path, steps: Steps) -> dict[str, Path]:
     """Every planned method of a trained fold as a bundle of its last weights; method -> bundle."""
     bundles = {}
     for method in plan.nets:
@@ -244,7 +247,7 @@ def bundle_fold(plan: Plan, root: Path) -> dict[str, Path]:
             pairs = [
                 x for flag, n in zip(flags, networks, strict=True) for x in (flag, str(root / "runs" / n))
             ]
-            _run("train", ["bundle", *pairs, "--checkpoint", "last", "-o", str(bundle)], plan.quiet)
+            _run(steps, "train", ["bundle", *pairs, "--checkpoint", "last", "-o", str(bundle)], plan.quiet)
         bundles[method] = bundle
     return bundles
 
@@ -319,7 +322,7 @@ def plan_record(plan: Plan) -> dict[str, Any]:
               "sets": plan.sets, "data": [str(p.resolve()) for p in plan.data],
               "extra_data": [str(p.resolve()) for p in plan.extra],
               "init": plan.init, "compare": {k: str(v.resolve()) for k, v in plan.compare.items()},
-              "selection_folds": list(plan.selection)}  # fmt: skip
+              "selection_folds": list(plan.selection), "threads": share(plan.lanes)[1]}  # fmt: skip
     frozen = frozen_bn(plan)
     if frozen:  # absent where nothing is frozen
         record["freeze_bn"] = frozen
@@ -339,6 +342,13 @@ def claim(plan: Plan, out: Path) -> None:
                 out,
             )
         changed = sorted(k for k in set(record) | set(old) if old.get(k) != record.get(k))
+        if changed == ["threads"] and "threads" in old:
+            raise GraspDataError(
+                f"holds a crossval whose runs train with {old.get('threads')} torch threads each, not "
+                f"{record['threads']} (--lanes {plan.lanes} on {cores()} cores); resume with the --lanes that "
+                "gives its threads, or choose another -o",
+                out,
+            )
         if changed:
             raise GraspDataError(
                 f"holds a crossval of another plan ({', '.join(changed)} differ); choose another -o", out
@@ -371,13 +381,14 @@ def crossval(plan: Plan, out: Path) -> dict[str, Any]:
     check_names(plan)
     check_sources(plan)
     claim(plan, out)
-    train_folds(plan, out)
+    steps = Steps()
+    train_folds(plan, out, steps)
     rows: list[dict[str, Any]] = []
     for fold in range(plan.folds):
         root = out / f"fold{fold}"
         if not plan.quiet:
             print(f"\n[crossval] scoring fold {fold + 1}/{plan.folds} of {plan.split}", flush=True)
-        rows += score_fold(plan, fold, root, bundle_fold(plan, root))
+        rows += score_fold(plan, fold, root, bundle_fold(plan, root, steps))
     summary = {"split": plan.split, "preset": plan.preset, "nets": list(plan.nets), "sets": plan.sets,
                "data": [str(p) for p in plan.data], "extra_data": [str(p) for p in plan.extra],
                "init": plan.init, "compare": {k: str(v) for k, v in plan.compare.items()},

@@ -65,23 +65,37 @@ def check(jobs: Sequence[Job]) -> None:
 
 
 class Lanes:
-    """Runs jobs at most `lanes` at once through `steps`; `echo` gets a line when each starts and ends."""
+    """Runs jobs at most `lanes` at once through `steps`; `echo` gets a line when each starts and ends. After a
+    job fails, the others are ended at once, or with `drain` go on to their end (none starts) before the failure
+    is raised: a long training run beside the failed one keeps its work."""
 
-    def __init__(self, steps: Steps, lanes: int, logs: Path, echo: Callable[[str], None] = print):
+    def __init__(
+        self, steps: Steps, lanes: int, logs: Path, echo: Callable[[str], None] = print, drain: bool = False
+    ):
         if lanes < 1:
             raise ValueError(f"lanes must be at least 1, not {lanes}")
-        self.steps, self.lanes, self.logs, self.echo = steps, lanes, logs, echo
+        self.steps, self.lanes, self.logs, self.echo, self.drain = steps, lanes, logs, echo, drain
 
     def run(self, jobs: Sequence[Job]) -> None:
         check(jobs)
         self.logs.mkdir(parents=True, exist_ok=True)
         waiting, done = list(jobs), set()
         running: dict[str, tuple[Job, Step, float]] = {}
+        failed: JobFailed | None = None
         try:
-            while waiting or running:
-                self._start_ready(waiting, done, running)
+            while (waiting and failed is None) or running:
+                if failed is None:
+                    self._start_ready(waiting, done, running)
                 time.sleep(POLL_S)
-                self._reap(done, running)
+                try:
+                    self._reap(done, running)
+                except JobFailed as failure:
+                    if not self.drain:
+                        raise
+                    failed = failed or failure
+                    self.echo(f"  waiting for the {len(running)} running job(s) to finish; none starts")
+            if failed is not None:
+                raise failed
         except KeyboardInterrupt:  # the jobs got Ctrl-C too (one process group): let them stop
             self._stop(running, self.steps.grace_s)
             raise

@@ -134,8 +134,8 @@ class Steps:
         process.start()
         return Step(process)
 
-    def run(self, module: str, args: list[str]) -> int:
-        step = self.start(module, args)
+    def run(self, module: str, args: list[str], log: Path | None = None) -> int:
+        step = self.start(module, args, log)
         try:
             return step.wait()
         except BaseException as stopped:  # Ctrl-C reached the step too: a grace; anything else ends it now

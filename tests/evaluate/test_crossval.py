@@ -168,21 +168,23 @@ def test_an_interrupted_fold_run_resumes_from_its_checkpoint_and_one_without_is_
     plan = crossval.Plan(
         [tmp_path / "x.h5"], kind="image", folds=5, seed=0, nets=("grconvnet",), preset="real-cpu"
     )
-    run = tmp_path / "fold1" / "runs" / "grconvnet"
+    root = tmp_path / "fold1"
+    run = root / "runs" / "grconvnet"
     (run / "checkpoints").mkdir(parents=True)
     (run / "checkpoints" / "last.pt").write_bytes(b"")
-    assert crossval.fold_runs(plan, 1, tmp_path / "fold1", threads=1) == [
-        ("grconvnet", ["grconvnet", "--resume", str(run)])
-    ]
+    assert crossval.fold_runs(plan, 1, root, 1) == [("grconvnet", ["grconvnet", "--resume", str(run)])]
     (run / "summary.json").write_text(json.dumps({"step": 300, "steps": 300}))
-    assert crossval.fold_runs(plan, 1, tmp_path / "fold1") == []  # finished
+    assert crossval.fold_runs(plan, 1, root, 1) == []  # finished
+    (run / "summary.json").write_text("{")
+    with pytest.raises(GraspDataError, match="unreadable run summary"):
+        crossval.fold_runs(plan, 1, root, 1)
     (run / "summary.json").unlink()
     (run / "checkpoints" / "last.pt").unlink()
     with pytest.raises(GraspDataError, match="without a checkpoint"):
-        crossval.fold_runs(plan, 1, tmp_path / "fold1")
+        crossval.fold_runs(plan, 1, root, 1)
 
 
-def test_every_folds_runs_go_into_lanes_longest_network_first_with_the_lanes_share_of_the_cores(
+def test_every_folds_runs_go_into_lanes_fold_by_fold_longest_first_with_the_lanes_share_of_the_cores(
     tmp_path, monkeypatch
 ):
     from evaluate import crossval, schedule
@@ -191,9 +193,9 @@ def test_every_folds_runs_go_into_lanes_longest_network_first_with_the_lanes_sha
                          sets={"qnet": ["threads=4"]})  # fmt: skip
     jobs = crossval.training_jobs(plan, tmp_path, threads=1)
     schedule.check(jobs)
-    names = [j.name for j in jobs]
-    assert names[:3] == ["fold0-grconvnet", "fold1-grconvnet", "fold2-grconvnet"]  # the longest runs first
-    assert names[-3:] == ["fold0-detector", "fold1-detector", "fold2-detector"] and len(names) == 12
+    assert [j.name for j in jobs] == [
+        f"fold{k}-{n}" for k in range(3) for n in ("grconvnet", "qnet", "ynet", "detector")
+    ]
     for job in jobs:
         fold = job.name.split("-")[0]
         assert f"image-3fold-seed0/{fold}" in job.args and str(tmp_path / fold / "runs") in " ".join(job.args)
@@ -201,22 +203,54 @@ def test_every_folds_runs_go_into_lanes_longest_network_first_with_the_lanes_sha
         assert sets[0] == "threads=1" and ("threads=4" in sets) == job.name.endswith(
             "qnet"
         )  # the user's wins
-    unset = crossval.training_jobs(plan, tmp_path)  # threads 0: torch's default, only the user's set
-    assert all(("threads=" in " ".join(j.args)) == j.name.endswith("qnet") for j in unset)
     seen = []
 
-    class Recorder:  # Lanes, recording how many and with which threads
-        def __init__(self, steps, lanes, logs, echo):
-            self.lanes = lanes
+    class Recorder:  # Lanes, recording how many, the threads each job gets and the failure rule
+        def __init__(self, steps, lanes, logs, echo, drain=False):
+            self.lanes, self.logs, self.drain = lanes, logs, drain
 
         def run(self, jobs):
-            seen.append((self.lanes, {a for j in jobs for a in j.args if a.startswith("threads=")}))
+            seen.append(
+                (
+                    self.lanes,
+                    self.logs,
+                    self.drain,
+                    {a for j in jobs for a in j.args if a.startswith("threads=")},
+                )
+            )
 
     monkeypatch.setattr(crossval, "Lanes", Recorder)
-    for cores in (2, 1):  # one core: one lane, and torch's default threads
+    run = []
+    monkeypatch.setattr(crossval, "_run", lambda steps, module, args, quiet: run.append(args[0]))
+    for cores in (4, 1):  # one core: one lane, the runs one after another with their output here
         monkeypatch.setattr(schedule, "cores", lambda n=cores: n)
-        crossval.train_folds(replace(plan, lanes=2, quiet=True), tmp_path)
-    assert seen == [(2, {"threads=1", "threads=4"}), (1, {"threads=4"})]
+        crossval.train_folds(replace(plan, lanes=2, quiet=True), tmp_path, steps=None)
+    assert seen == [(2, tmp_path / "logs", True, {"threads=2", "threads=4"})]
+    assert run == [j.args[0] for j in jobs]
+
+
+def test_a_failed_run_is_one_line_naming_its_command_and_log_and_a_bad_fold_refuses_before_any_training(
+    tmp_path, monkeypatch
+):
+    from evaluate import crossval, schedule
+
+    plan = crossval.Plan([tmp_path / "x.h5"], "image", 3, 0, ("grconvnet",), "real-cpu", lanes=2)
+    monkeypatch.setattr(schedule, "cores", lambda: 2)
+    job = crossval.training_jobs(plan, tmp_path, 1)[1]
+
+    def fails(self, jobs):
+        raise schedule.JobFailed(job, 3, tmp_path / "logs" / "fold1-grconvnet.log")
+
+    monkeypatch.setattr(crossval.Lanes, "run", fails)
+    with pytest.raises(
+        GraspDataError,
+        match=r"step failed \(exit 3\): grasp-train grconvnet .*fold1.*; its output: .*fold1-grconvnet.log",
+    ):
+        crossval.train_folds(plan, tmp_path, crossval.Steps())
+    (tmp_path / "fold2" / "runs" / "grconvnet").mkdir(parents=True)  # no checkpoint
+    monkeypatch.setattr(crossval.Lanes, "run", lambda self, jobs: pytest.fail("trained"))
+    with pytest.raises(GraspDataError, match="without a checkpoint"):
+        crossval.train_folds(plan, tmp_path, crossval.Steps())
 
 
 def test_a_config_that_changed_since_the_plan_was_written_is_refused(tmp_path, monkeypatch):
@@ -239,3 +273,20 @@ def test_a_config_that_changed_since_the_plan_was_written_is_refused(tmp_path, m
     (out / "plan.json").write_text(json.dumps(old))
     with pytest.raises(GraspDataError, match="predates the record of its networks' configs"):
         cv.claim(plan, out)
+
+
+def test_a_resume_whose_lanes_would_give_its_runs_other_threads_is_refused(tmp_path, monkeypatch):
+    from evaluate import crossval as cv
+    from evaluate import schedule
+
+    monkeypatch.setattr(schedule, "cores", lambda: 2)
+    plan = Plan([tmp_path / "d.h5"], "image", 2, 0, ("grconvnet",), "demo-cpu", lanes=2)
+    cv.claim(plan, tmp_path / "cv")
+    assert json.loads((tmp_path / "cv" / "plan.json").read_text())["threads"] == 1
+    cv.claim(plan, tmp_path / "cv")
+    with pytest.raises(
+        GraspDataError, match=r"train with 1 torch threads each, not 2 \(--lanes 1 on 2 cores\)"
+    ):
+        cv.claim(replace(plan, lanes=1), tmp_path / "cv")
+    monkeypatch.setattr(schedule, "cores", lambda: 4)  # another machine: --lanes 4 gives the same threads
+    cv.claim(replace(plan, lanes=4), tmp_path / "cv")

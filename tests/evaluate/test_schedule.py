@@ -97,6 +97,22 @@ def test_a_failed_job_stops_the_others_and_those_after_it_never_start(tmp_path):
         os.kill(int(pid_file.read_text()), 0)  # the sleeper was ended
 
 
+def test_with_drain_a_failure_lets_the_running_jobs_finish_and_starts_no_other(tmp_path):
+    jobs = [
+        _stamp(tmp_path, "long", 1.0),
+        Job("broken", "test", ("exit", "3")),
+        _stamp(tmp_path, "next", 0.0),
+    ]
+    lines: list[str] = []
+    lanes = Lanes(Steps(CLI, preload=()), 2, tmp_path / "logs", echo=lines.append, drain=True)
+    with pytest.raises(JobFailed, match=r"broken failed \(exit 3\)"):
+        lanes.run(jobs)
+    began, ended = _times(tmp_path, "long")
+    assert ended - began >= 1.0  # ran to its end
+    assert not (tmp_path / "next.t").exists()  # nothing started after the failure
+    assert any("waiting for the 1 running job(s)" in line for line in lines)
+
+
 def test_a_failed_demo_job_gives_one_line_with_its_command_and_log(tmp_path):
     d = demo.Demo(tmp_path / "out", demo.Plan())
     d.steps = Steps(CLI, preload=())
