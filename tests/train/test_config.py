@@ -97,3 +97,18 @@ def test_a_backbone_width_that_cannot_apply_is_refused_with_the_config(keys):
     values = {**section(load_preset("demo-cpu"), "detector", tuple(NETS)), **keys}
     with pytest.raises(ConfigError, match="backbone_width"):
         build(task_class("detector").Config, values)
+
+
+def test_a_runs_config_is_the_codes_defaults_then_the_preset_then_the_flags_then_set():
+    from train.cli import build_parser, resolve
+    from train.tasks import configured
+
+    argv = ["qnet", "--preset", "demo-cpu", "--data", "a.h5", "--split", "s/fold0", "--device", "cpu",
+            "--set", "lr=0.5", "split=t/fold1"]  # fmt: skip
+    config, origin = resolve("qnet", build_parser().parse_args(argv))
+    assert origin == "preset demo-cpu"
+    assert (config.lr, config.split, config.device, config.data) == (0.5, "t/fold1", "cpu", ["a.h5"])
+    assert config.crop_size == 128 and config.steps == 150  # the preset's, over the code's defaults
+    defaults = configured("qnet", {})
+    assert configured("qnet", {"qnet": {"steps": 7}, "ynet": {"steps": 9}}).steps == 7 != defaults.steps
+    assert configured("qnet", {"steps": 7}, {"steps": 8}).steps == 8  # a flat file, then the values
