@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from evaluate.baselines import BASELINES, DepthHeuristic, MaskBaseline
-from evaluate.cascade import CascadeOptions
+from evaluate.cascade import ANY_SCORE, CascadeOptions
 from evaluate.models import load_predictor
 from evaluate.predict import folder_name, predict
 from evaluate.rectmetric import score_files
@@ -26,6 +26,8 @@ VARIANTS: dict[str, CascadeOptions] = {
     "sampling evaluation (no Y-Net)": CascadeOptions(angle="sampling"),
     "object crop (the paper's order)": CascadeOptions(order="object-crop"),
     "oracle detector": CascadeOptions(detector="oracle"),
+    # an image known to show an object gets a grasp, as the peers' and heuristics' always do (docs/evaluate.md)
+    "likeliest detection kept": CascadeOptions(fallback_score=ANY_SCORE),
 }
 DEPTH_HEURISTIC = "depth heuristic (no masks)"
 NEEDS_MASKS = {"oracle detector", *(f"{b} (true masks)" for b in BASELINES)}  # left out of mask-less files

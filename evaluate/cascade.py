@@ -58,6 +58,9 @@ def hole_filled(depth: np.ndarray) -> np.ndarray:
 STAGES = ("preprocess", "detector", "qnet", "ynet", "postprocess")
 RING = (5, 25)  # px: the ring around a detection that must show the support (stands_on_support)
 SUPPORT_BAND = 0.015  # m: a pixel this close to the support is support
+ANY_SCORE = (
+    0.05  # torchvision's own box score threshold: a fallback_score of it keeps the likeliest detection at all
+)
 Point = tuple[float, float, float, float]  # (u, v, Q, opening px; NaN without an opening channel)
 Mode = tuple[float, float]  # (theta, p): a candidate angle and Y-Net's probability around it
 
@@ -69,6 +72,9 @@ class CascadeOptions:
     angle: str = "ynet"  # "sampling": candidate angles scored one by one
     order: str = "point-first"  # "object-crop": Y-Net sees the object rectangle's crop (the paper's order)
     score_threshold: float = 0.5  # detections below are dropped
+    # when no detection reaches score_threshold, the best one scoring at least this is kept (0: none): for images
+    # known to show an object, where a grasp on the likeliest detection beats none (docs/evaluate.md)
+    fallback_score: float = 0.0
     min_pixels: int = 20  # objects with smaller masks are dropped
     support_ring: float = 0.2  # a detection is an object when this share of the ring around it is support
     sampling_step: float = 5.0  # degrees between the sampling baseline's candidates
@@ -118,8 +124,9 @@ class Cascade:
             else None
         )
         if self.detector is not None:  # below the threshold a detection is dropped anyway: skip its mask
+            floor = self.options.fallback_score or self.options.score_threshold
             self.detector.roi_heads.score_thresh = max(
-                self.detector.roi_heads.score_thresh, self.options.score_threshold
+                self.detector.roi_heads.score_thresh, min(floor, self.options.score_threshold)
             )
         self.ynet, self.qnet = (bundle.model(n, self.device, channels_last=True) for n in ("ynet", "qnet"))
         self.det_conv, self.y_conv = bundle.conventions("detector"), bundle.conventions("ynet")
@@ -208,14 +215,12 @@ class Cascade:
             masks = self._detect(rgb, filled)
         if region is not None:
             masks = [(mask & region, score) for mask, score in masks]
-        out = []
-        for mask, score in masks:
-            if mask.sum() < o.min_pixels or score < o.score_threshold:
-                continue
-            if self.detector is not None and not self.stands_on_support(mask):
-                continue
-            out.append(DetectedObject(mask, min_area_rect(mask), float(score)))
-        return out
+        kept = [(mask, score) for mask, score in masks if mask.sum() >= o.min_pixels and
+                (self.detector is None or self.stands_on_support(mask))]  # fmt: skip
+        out = [(mask, score) for mask, score in kept if score >= o.score_threshold]
+        if not out and o.fallback_score > 0:  # the likeliest detection above the floor, if any
+            out = sorted((d for d in kept if d[1] >= o.fallback_score), key=lambda d: -d[1])[:1]
+        return [DetectedObject(mask, min_area_rect(mask), float(score)) for mask, score in out]
 
     def stands_on_support(self, mask: np.ndarray) -> bool:
         """Whether at least `support_ring` of the ring 5-25 px around a detection lies on the fitted support

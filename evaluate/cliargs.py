@@ -30,6 +30,8 @@ def add_cascade_options(parser: argparse.ArgumentParser) -> None:
         help="object-crop: Y-Net sees the object's rectangle (the paper's order)",
     )  # fmt: skip
     g.add_argument("--score-threshold", type=float, default=0.5, help="detections below are dropped")
+    g.add_argument("--fallback-score", type=float, default=0.0,
+                   help="when no detection reaches the threshold, keep the best one scoring at least this (0: none)")  # fmt: skip
 
 
 def cascade_options(args: argparse.Namespace) -> CascadeOptions:
@@ -39,4 +41,5 @@ def cascade_options(args: argparse.Namespace) -> CascadeOptions:
         angle=args.angle,
         order=args.order,
         score_threshold=args.score_threshold,
+        fallback_score=args.fallback_score,
     )

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from evaluate.baselines import DepthHeuristic, MaskBaseline
-from evaluate.cascade import CascadeOptions
+from evaluate.cascade import ANY_SCORE, CascadeOptions
 from evaluate.models import Predictor, load_predictor
 from evaluate.predict import folder_name, predict
 from evaluate.rectmetric import score_files
@@ -44,6 +44,8 @@ from train.tasks import configured
 NETS = ("cascade", *GENERATIVE)
 ORACLE = "(oracle detector)"
 ORACLE_OPTIONS = CascadeOptions(detector="oracle")
+LIKELIEST = "(likeliest detection kept)"  # no detection reaches the threshold: the best one is kept
+LIKELIEST_OPTIONS = CascadeOptions(fallback_score=ANY_SCORE)
 FOLD_SETS = ("val_fold=false", "keep_best=false", "early_stop=0")
 
 
@@ -254,18 +256,20 @@ def bundle_fold(plan: Plan, root: Path, steps: Steps) -> dict[str, Path]:
 
 def _methods(plan: Plan, bundles: dict[str, Path]) -> list[tuple[str, Path | None, Any]]:
     """(row name, bundle or None, predictor factory) of every method scored on a fold; each cascade also with
-    the oracle detector (the true masks: what the rest of the cascade does given perfect detections)."""
+    the oracle detector (the true masks: what the rest of the cascade does given perfect detections) and with its
+    likeliest detection kept where none reaches the threshold (a grasp on every image, as the peers give)."""
     rows: list[tuple[str, Path | None, Any]] = []
     for name, bundle in [*bundles.items(), *plan.compare.items()]:
         rows.append((name, bundle, lambda b=bundle: load_predictor(b, device=_device(plan))))
         if Bundle(bundle).kind == "cascade":
-            rows.append(
-                (
-                    f"{name} {ORACLE}",
-                    bundle,
-                    lambda b=bundle: load_predictor(b, ORACLE_OPTIONS, _device(plan)),
+            for suffix, options in ((ORACLE, ORACLE_OPTIONS), (LIKELIEST, LIKELIEST_OPTIONS)):
+                rows.append(
+                    (
+                        f"{name} {suffix}",
+                        bundle,
+                        lambda b=bundle, o=options: load_predictor(b, o, _device(plan)),
+                    )
                 )
-            )
     rows.append(("depth heuristic", None, DepthHeuristic))
     rows.append(("mask heuristic (true masks)", None, lambda: MaskBaseline("heuristic")))
     return rows
@@ -364,13 +368,13 @@ def check_names(plan: Plan) -> None:
     """Refuse compared bundles whose row (or folder) would be another row's."""
     taken = {
         *plan.nets,
-        *(f"{n} {ORACLE}" for n in plan.nets),
+        *(f"{n} {suffix}" for n in plan.nets for suffix in (ORACLE, LIKELIEST)),
         "depth heuristic",
         "mask heuristic (true masks)",
     }
     folders = {folder_name(n) for n in taken}
     for name in plan.compare:
-        if name in taken or folder_name(name) in folders or name.endswith(ORACLE):
+        if name in taken or folder_name(name) in folders or name.endswith((ORACLE, LIKELIEST)):
             raise GraspDataError(f"--compare {name}=...: the name is another row's; choose another")
         folders.add(folder_name(name))
 

@@ -288,9 +288,9 @@ def evaluate(d: Demo) -> None:
         )
         sims = [f"--compare=cascade trained on simulation only={d.path('bundles', 'cascade-sim')}",
                 f"--compare={d.plan.peer} trained on simulation only={d.path('bundles', d.plan.peer + '-sim')}"]  # fmt: skip
-        d.run("evaluate", "ablate", "--model", cascade, "--peer", peer, "--data", *real, "--split",
-              REAL_TEST, "--variants", "cascade", "oracle detector", *sims, "--note", DEVELOPMENT, "-o",
-              d.path("eval", "ablate-real"), "--quiet")  # fmt: skip
+        variants = ("cascade", "oracle detector", "likeliest detection kept")
+        d.run("evaluate", "ablate", "--model", cascade, "--peer", peer, "--data", *real, "--split", REAL_TEST,
+              "--variants", *variants, *sims, "--note", DEVELOPMENT, "-o", d.path("eval", "ablate-real"), "--quiet")  # fmt: skip
     d.heading(
         "simulated grasping trials of test objects, placed by the calibrated camera (the cascade by the true one too)"
     )

@@ -16,13 +16,17 @@ from evaluate.report.runs import CrossvalRun
 from graspdata.format import GraspFile
 
 PROTOCOL = "val_fold=false keep_best=false"  # what evaluate.crossval sets on every fold's training run
-TRAINED, COMPARED, BASELINE, ORACLE = (
+TRAINED, COMPARED, BASELINE, ORACLE, LIKELIEST = (
     "trained per fold",
     "compared bundle (not trained here)",
     "baseline (no training)",
     "analysis: the same bundle given the true masks",
+    "analysis: the same bundle keeping its likeliest detection",
 )
-ORACLE_SUFFIX = " (oracle detector)"  # evaluate.crossval's row of a cascade run with the true masks
+ANALYSES = {  # evaluate.crossval's rows of a cascade run another way
+    " (oracle detector)": ORACLE,  # with the true masks
+    " (likeliest detection kept)": LIKELIEST,  # where no detection reaches the threshold
+}
 
 
 def role(run: CrossvalRun, method: str) -> str:
@@ -32,14 +36,14 @@ def role(run: CrossvalRun, method: str) -> str:
         return TRAINED
     if method in run.summary.get("compare", {}):
         return COMPARED
-    return ORACLE if method.endswith(ORACLE_SUFFIX) else BASELINE
+    return next((kind for suffix, kind in ANALYSES.items() if method.endswith(suffix)), BASELINE)
 
 
 def _colour(run: CrossvalRun, method: str) -> str:
     """The cascade blue, the trained peers red, compared bundles orange, the baselines grey."""
     if method == "cascade":
         return "C0"
-    return {TRAINED: "C3", COMPARED: "C1", BASELINE: "grey", ORACLE: "C2"}[role(run, method)]
+    return {TRAINED: "C3", COMPARED: "C1", BASELINE: "grey", ORACLE: "C2", LIKELIEST: "C4"}[role(run, method)]
 
 
 def by_data(run: CrossvalRun) -> dict[str, list[dict[str, Any]]]:

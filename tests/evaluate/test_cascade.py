@@ -253,6 +253,21 @@ def test_detections_under_the_score_threshold_are_dropped(tiny, scene):
     assert cascade.detected == [] and calls == []
 
 
+def test_with_a_fallback_score_the_likeliest_detection_is_kept_when_none_reaches_the_threshold(tiny, scene):
+    def found(scores: tuple[float, ...], **options) -> list[float]:
+        cascade = _cascade(tiny, support_ring=0.0, **options)
+        detections = [(scene.mask == k, score) for k, score in enumerate(scores, 1)]
+        cascade._detect = lambda rgb, filled: detections  # the detector's output, as given
+        cascade(scene.rgb, scene.depth)
+        return [o.score for o in cascade.detected]
+
+    assert found((0.3, 0.45)) == []  # under the threshold of 0.5: nothing
+    assert found((0.3, 0.45), fallback_score=0.2) == [0.45]  # one: the likeliest
+    assert found((0.1, 0.15), fallback_score=0.2) == []  # under the floor too
+    assert found((0.3, 0.6), fallback_score=0.2) == [0.6]  # one reaches the threshold: no fallback
+    assert _cascade(tiny, score_threshold=0.7, fallback_score=0.3).detector.roi_heads.score_thresh == 0.3
+
+
 def test_the_oracle_detector_without_an_instance_mask_is_an_error(tiny, scene):
     with pytest.raises(ValueError, match="instance mask"):
         _cascade(tiny, detector="oracle")(scene.rgb, scene.depth)

@@ -85,7 +85,8 @@ def test_the_table_has_every_method_with_mean_std_folds_and_pooled_hits(cv, tmp_
     text = write_report([cv], out, OPTIONS).read_text()
     roles = {"cascade": "trained per fold", "depth heuristic": "baseline (no training)",
              "mask heuristic (true masks)": "baseline (no training)",
-             "cascade (oracle detector)": "analysis: the same bundle given the true masks"}  # fmt: skip
+             "cascade (oracle detector)": "analysis: the same bundle given the true masks",
+             "cascade (likeliest detection kept)": "analysis: the same bundle keeping its likeliest detection"}  # fmt: skip
     cells = _expected_cells(summary)
     assert set(cells) == set(roles)
     for m in summary["methods"]:
