@@ -72,8 +72,8 @@ class CascadeOptions:
     angle: str = "ynet"  # "sampling": candidate angles scored one by one
     order: str = "point-first"  # "object-crop": Y-Net sees the object rectangle's crop (the paper's order)
     score_threshold: float = 0.5  # detections below are dropped
-    # when no detection reaches score_threshold, the best one scoring at least this is kept (0: none): for images
-    # known to show an object, where a grasp on the likeliest detection beats none (docs/evaluate.md)
+    # when no detection above score_threshold is kept (its size and support ring checked), the likeliest one scoring
+    # at least this that passes them is (0: none): for images known to show an object (docs/evaluate.md)
     fallback_score: float = 0.0
     min_pixels: int = 20  # objects with smaller masks are dropped
     support_ring: float = 0.2  # a detection is an object when this share of the ring around it is support
@@ -123,7 +123,9 @@ class Cascade:
             if self.options.detector == "model"
             else None
         )
-        if self.detector is not None:  # below the threshold a detection is dropped anyway: skip its mask
+        if (
+            self.detector is not None
+        ):  # below the threshold (or the fallback's floor) a detection is dropped: skip its mask
             floor = self.options.fallback_score or self.options.score_threshold
             self.detector.roi_heads.score_thresh = max(
                 self.detector.roi_heads.score_thresh, min(floor, self.options.score_threshold)
@@ -204,8 +206,8 @@ class Cascade:
         instance_mask: np.ndarray | None,
         region: np.ndarray | None = None,
     ) -> list[DetectedObject]:
-        """The objects of the image: the detector's (above the score threshold) or the oracle's, each cut to
-        `region` when one is given."""
+        """The objects of the image: the detector's (above the score threshold, or with `fallback_score` its
+        likeliest one where none above is kept) or the oracle's, each cut to `region` when one is given."""
         o = self.options
         if self.detector is None:
             if instance_mask is None:
@@ -215,11 +217,20 @@ class Cascade:
             masks = self._detect(rgb, filled)
         if region is not None:
             masks = [(mask & region, score) for mask, score in masks]
-        kept = [(mask, score) for mask, score in masks if mask.sum() >= o.min_pixels and
-                (self.detector is None or self.stands_on_support(mask))]  # fmt: skip
-        out = [(mask, score) for mask, score in kept if score >= o.score_threshold]
-        if not out and o.fallback_score > 0:  # the likeliest detection above the floor, if any
-            out = sorted((d for d in kept if d[1] >= o.fallback_score), key=lambda d: -d[1])[:1]
+
+        def usable(mask: np.ndarray) -> bool:  # large enough, and standing on the support (the detector's)
+            return bool(mask.sum() >= o.min_pixels) and (
+                self.detector is None or self.stands_on_support(mask)
+            )
+
+        out = [(mask, score) for mask, score in masks if score >= o.score_threshold and usable(mask)]
+        if (
+            not out and o.fallback_score > 0
+        ):  # none usable above the threshold: the likeliest usable one above the floor
+            ranked = sorted(
+                (d for d in masks if o.fallback_score <= d[1] < o.score_threshold), key=lambda d: -d[1]
+            )
+            out = next(([d] for d in ranked if usable(d[0])), [])
         return [DetectedObject(mask, min_area_rect(mask), float(score)) for mask, score in out]
 
     def stands_on_support(self, mask: np.ndarray) -> bool:

@@ -30,8 +30,8 @@ ANALYSES = {  # evaluate.crossval's rows of a cascade run another way
 
 
 def role(run: CrossvalRun, method: str) -> str:
-    """Whether a method was trained on each fold, is a bundle given for comparison, an oracle-detector analysis
-    of one of those, or a baseline."""
+    """Whether a method was trained on each fold, is a bundle given for comparison, an analysis of one of those
+    run another way (the oracle detector, the likeliest detection kept), or a baseline."""
     if method in run.summary.get("nets", []):
         return TRAINED
     if method in run.summary.get("compare", {}):
@@ -40,7 +40,8 @@ def role(run: CrossvalRun, method: str) -> str:
 
 
 def _colour(run: CrossvalRun, method: str) -> str:
-    """The cascade blue, the trained peers red, compared bundles orange, the baselines grey."""
+    """The cascade blue, the trained peers red, compared bundles orange, the baselines grey, the analyses green
+    (oracle) and purple (likeliest detection)."""
     if method == "cascade":
         return "C0"
     return {TRAINED: "C3", COMPARED: "C1", BASELINE: "grey", ORACLE: "C2", LIKELIEST: "C4"}[role(run, method)]

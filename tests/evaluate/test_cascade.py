@@ -263,9 +263,16 @@ def test_with_a_fallback_score_the_likeliest_detection_is_kept_when_none_reaches
 
     assert found((0.3, 0.45)) == []  # under the threshold of 0.5: nothing
     assert found((0.3, 0.45), fallback_score=0.2) == [0.45]  # one: the likeliest
+    assert found((0.45, 0.3), fallback_score=0.2) == [0.45]  # whatever the detector's order
+    assert found((0.3, 0.2, 0.45), fallback_score=0.1) == [
+        0.3
+    ]  # the likeliest, the 16 px speck, is too small
     assert found((0.1, 0.15), fallback_score=0.2) == []  # under the floor too
     assert found((0.3, 0.6), fallback_score=0.2) == [0.6]  # one reaches the threshold: no fallback
-    assert _cascade(tiny, score_threshold=0.7, fallback_score=0.3).detector.roi_heads.score_thresh == 0.3
+    assert found((0.6, 0.9), fallback_score=0.2) == [0.6, 0.9]  # the detector's order, as without a fallback
+    for threshold, fallback, floor in ((0.7, 0.3, 0.3), (0.5, 0.01, 0.05), (0.5, 0.8, 0.5), (0.5, 0.0, 0.5)):
+        net = _cascade(tiny, score_threshold=threshold, fallback_score=fallback).detector
+        assert net.roi_heads.score_thresh == floor  # torchvision's own 0.05 at least, the threshold at most
 
 
 def test_the_oracle_detector_without_an_instance_mask_is_an_error(tiny, scene):
