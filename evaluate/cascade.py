@@ -58,9 +58,8 @@ def hole_filled(depth: np.ndarray) -> np.ndarray:
 STAGES = ("preprocess", "detector", "qnet", "ynet", "postprocess")
 RING = (5, 25)  # px: the ring around a detection that must show the support (stands_on_support)
 SUPPORT_BAND = 0.015  # m: a pixel this close to the support is support
-ANY_SCORE = (
-    0.05  # torchvision's own box score threshold: a fallback_score of it keeps the likeliest detection at all
-)
+# torchvision's own box score threshold: a fallback_score of it keeps the likeliest detection at all
+ANY_SCORE = 0.05
 Point = tuple[float, float, float, float]  # (u, v, Q, opening px; NaN without an opening channel)
 Mode = tuple[float, float]  # (theta, p): a candidate angle and Y-Net's probability around it
 
@@ -123,9 +122,8 @@ class Cascade:
             if self.options.detector == "model"
             else None
         )
-        if (
-            self.detector is not None
-        ):  # below the threshold (or the fallback's floor) a detection is dropped: skip its mask
+        # below the threshold (or the fallback's floor) a detection is dropped: skip its mask
+        if self.detector is not None:
             floor = self.options.fallback_score or self.options.score_threshold
             self.detector.roi_heads.score_thresh = max(
                 self.detector.roi_heads.score_thresh, min(floor, self.options.score_threshold)
@@ -224,9 +222,7 @@ class Cascade:
             )
 
         out = [(mask, score) for mask, score in masks if score >= o.score_threshold and usable(mask)]
-        if (
-            not out and o.fallback_score > 0
-        ):  # none usable above the threshold: the likeliest usable one above the floor
+        if not out and o.fallback_score > 0:  # none kept above the threshold: the likeliest above the floor
             ranked = sorted(
                 (d for d in masks if o.fallback_score <= d[1] < o.score_threshold), key=lambda d: -d[1]
             )

@@ -66,7 +66,7 @@ class Plan:
     selection: tuple[int, ...] = ()  # folds a decision looked at (tuning): shown apart, out of the mean
     device: str = "auto"
     quiet: bool = False
-    lanes: int = 1  # training runs at once (evaluate.schedule); not part of the plan's record
+    lanes: int = 1  # runs at once (evaluate.schedule); the record holds the threads it gives each
 
     @property
     def split(self) -> str:
