@@ -25,8 +25,8 @@ from typing import Any
 
 import numpy as np
 
+from evaluate.ablate import VARIANTS
 from evaluate.baselines import DepthHeuristic, MaskBaseline
-from evaluate.cascade import ANY_SCORE, CascadeOptions
 from evaluate.models import Predictor, load_predictor
 from evaluate.predict import folder_name, predict
 from evaluate.rectmetric import score_files
@@ -42,10 +42,9 @@ from train.initial import KEEPS_BN
 from train.tasks import configured
 
 NETS = ("cascade", *GENERATIVE)
-ORACLE = "(oracle detector)"
-ORACLE_OPTIONS = CascadeOptions(detector="oracle")
-LIKELIEST = "(likeliest detection kept)"  # no detection reaches the threshold: the best one is kept
-LIKELIEST_OPTIONS = CascadeOptions(fallback_score=ANY_SCORE)
+ORACLE = "(oracle detector)"  # each cascade's row with the true masks, and with its likeliest detection kept
+LIKELIEST = "(likeliest detection kept)"
+ANALYSES = ((ORACLE, VARIANTS["oracle detector"]), (LIKELIEST, VARIANTS["likeliest detection kept"]))
 FOLD_SETS = ("val_fold=false", "keep_best=false", "early_stop=0")
 
 
@@ -262,7 +261,7 @@ def _methods(plan: Plan, bundles: dict[str, Path]) -> list[tuple[str, Path | Non
     for name, bundle in [*bundles.items(), *plan.compare.items()]:
         rows.append((name, bundle, lambda b=bundle: load_predictor(b, device=_device(plan))))
         if Bundle(bundle).kind == "cascade":
-            for suffix, options in ((ORACLE, ORACLE_OPTIONS), (LIKELIEST, LIKELIEST_OPTIONS)):
+            for suffix, options in ANALYSES:
                 rows.append(
                     (
                         f"{name} {suffix}",

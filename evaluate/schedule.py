@@ -40,8 +40,9 @@ def cores() -> int:
 def share(lanes: int) -> tuple[int, int]:
     """(lanes, torch threads in each) for `lanes` wanted on this machine's cores: one core gets one lane, not two
     sharing it; the threads a run uses change its figures in the last digits, so each lane's run is given them."""
-    lanes = min(lanes, cores())
-    return lanes, cores() // lanes
+    n = cores()
+    lanes = min(lanes, n)
+    return lanes, n // lanes
 
 
 class JobFailed(Exception):

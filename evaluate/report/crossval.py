@@ -10,6 +10,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from evaluate.crossval import LIKELIEST as LIKELIEST_ROW
+from evaluate.crossval import ORACLE as ORACLE_ROW
 from evaluate.report import fmt, plot, real
 from evaluate.report.options import Options
 from evaluate.report.runs import CrossvalRun
@@ -23,10 +25,10 @@ TRAINED, COMPARED, BASELINE, ORACLE, LIKELIEST = (
     "analysis: the same bundle given the true masks",
     "analysis: the same bundle keeping its likeliest detection",
 )
-ANALYSES = {  # evaluate.crossval's rows of a cascade run another way
-    " (oracle detector)": ORACLE,  # with the true masks
-    " (likeliest detection kept)": LIKELIEST,  # where no detection reaches the threshold
-}
+ANALYSES = {
+    f" {ORACLE_ROW}": ORACLE,
+    f" {LIKELIEST_ROW}": LIKELIEST,
+}  # crossval's rows of a cascade run another way
 
 
 def role(run: CrossvalRun, method: str) -> str:
