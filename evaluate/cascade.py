@@ -50,6 +50,13 @@ from train.data.ynet import crop_side
 from train.tasks.qnet import JAW_RATIO
 
 
+def proposal_keys(proposals: int) -> dict[str, int]:
+    """The detector config keys that make it keep `proposals` region proposals at inference (0: none)."""
+    return (
+        {"rpn_pre_nms_top_n_test": proposals, "rpn_post_nms_top_n_test": proposals} if proposals > 0 else {}
+    )
+
+
 def hole_filled(depth: np.ndarray) -> np.ndarray:
     """The depth with holes inpainted as the converters fill them (graspdata.labels.fill_depth)."""
     return fill_depth(depth) if not np.isfinite(depth).all() else np.asarray(depth, np.float32)
@@ -60,6 +67,8 @@ RING = (5, 25)  # px: the ring around a detection that must show the support (st
 SUPPORT_BAND = 0.015  # m: a pixel this close to the support is support
 # torchvision's own box score threshold: a fallback_score of it keeps the likeliest detection at all
 ANY_SCORE = 0.05
+# torchvision's own region proposals per image at inference (rpn_pre_nms_top_n_test per level, and after NMS)
+PROPOSALS = 1000
 Point = tuple[float, float, float, float]  # (u, v, Q, opening px; NaN without an opening channel)
 Mode = tuple[float, float]  # (theta, p): a candidate angle and Y-Net's probability around it
 
@@ -71,6 +80,9 @@ class CascadeOptions:
     angle: str = "ynet"  # "sampling": candidate angles scored one by one
     order: str = "point-first"  # "object-crop": Y-Net sees the object rectangle's crop (the paper's order)
     score_threshold: float = 0.5  # detections below are dropped
+    # region proposals the detector keeps per image, before NMS per level and after it (0: its bundle's own
+    # rpn_*_test); with 300 and 100, on Cornell the board's edges and the wall behind it take them all (docs/crossval.md)
+    proposals: int = PROPOSALS
     # when no detection above score_threshold is kept (its size and support ring checked), the likeliest one scoring
     # at least this that passes them is (0: none): for images known to show an object (docs/evaluate.md)
     fallback_score: float = 0.0
@@ -118,7 +130,9 @@ class Cascade:
         self.options = options or CascadeOptions()
         self.bundle = bundle
         self.detector = (
-            bundle.model("detector", self.device, channels_last=True)
+            bundle.model(
+                "detector", self.device, channels_last=True, inference=proposal_keys(self.options.proposals)
+            )
             if self.options.detector == "model"
             else None
         )

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from evaluate.cascade import CascadeOptions
+from evaluate.cascade import PROPOSALS, CascadeOptions
 
 
 def add_model(parser: argparse.ArgumentParser) -> None:
@@ -30,8 +30,25 @@ def add_cascade_options(parser: argparse.ArgumentParser) -> None:
         help="object-crop: Y-Net sees the object's rectangle (the paper's order)",
     )  # fmt: skip
     g.add_argument("--score-threshold", type=float, default=0.5, help="detections below are dropped")
+    g.add_argument(
+        "--proposals",
+        type=proposal_count,
+        default=PROPOSALS,
+        help=f"region proposals the detector keeps per image (default {PROPOSALS}; 0: the bundle's)",
+    )
     g.add_argument("--fallback-score", type=float, default=0.0,
                    help="when no detection reaches the threshold, keep the best one scoring at least this (0: none)")  # fmt: skip
+
+
+def proposal_count(text: str) -> int:
+    """`--proposals`: a whole number >= 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number, not {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0 (0: the bundle's own), not {value}")
+    return value
 
 
 def cascade_options(args: argparse.Namespace) -> CascadeOptions:
@@ -42,4 +59,5 @@ def cascade_options(args: argparse.Namespace) -> CascadeOptions:
         order=args.order,
         score_threshold=args.score_threshold,
         fallback_score=args.fallback_score,
+        proposals=args.proposals,
     )

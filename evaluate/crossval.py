@@ -19,7 +19,7 @@ import io
 import json
 import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +27,7 @@ import numpy as np
 
 from evaluate.ablate import VARIANTS
 from evaluate.baselines import DepthHeuristic, MaskBaseline
+from evaluate.cascade import CascadeOptions
 from evaluate.models import Predictor, load_predictor
 from evaluate.predict import folder_name, predict
 from evaluate.rectmetric import score_files
@@ -253,24 +254,27 @@ def bundle_fold(plan: Plan, root: Path, steps: Steps) -> dict[str, Path]:
     return bundles
 
 
-def _methods(plan: Plan, bundles: dict[str, Path]) -> list[tuple[str, Path | None, Any]]:
-    """(row name, bundle or None, predictor factory) of every method scored on a fold; each cascade also with
-    the oracle detector (the true masks: what the rest of the cascade does given perfect detections) and with its
-    likeliest detection kept where none reaches the threshold (a grasp on every image, as the peers give)."""
-    rows: list[tuple[str, Path | None, Any]] = []
+def _methods(plan: Plan, bundles: dict[str, Path]) -> list[tuple[str, Path | None, Any, dict | None]]:
+    """(row name, bundle or None, predictor factory, cascade options or None) of every method scored on a fold;
+    each cascade also with the oracle detector (the true masks: what the rest of the cascade does given perfect
+    detections) and with its likeliest detection kept where none reaches the threshold (a grasp on every image,
+    as the peers give)."""
+    rows: list[tuple[str, Path | None, Any, dict | None]] = []
     for name, bundle in [*bundles.items(), *plan.compare.items()]:
-        rows.append((name, bundle, lambda b=bundle: load_predictor(b, device=_device(plan))))
-        if Bundle(bundle).kind == "cascade":
-            for suffix, options in ANALYSES:
-                rows.append(
-                    (
-                        f"{name} {suffix}",
-                        bundle,
-                        lambda b=bundle, o=options: load_predictor(b, o, _device(plan)),
-                    )
+        if Bundle(bundle).kind != "cascade":
+            rows.append((name, bundle, lambda b=bundle: load_predictor(b, device=_device(plan)), None))
+            continue
+        for suffix, options in (("", CascadeOptions()), *ANALYSES):
+            rows.append(
+                (
+                    f"{name} {suffix}".strip(),
+                    bundle,
+                    lambda b=bundle, o=options: load_predictor(b, o, _device(plan)),
+                    asdict(options),
                 )
-    rows.append(("depth heuristic", None, DepthHeuristic))
-    rows.append(("mask heuristic (true masks)", None, lambda: MaskBaseline("heuristic")))
+            )
+    rows.append(("depth heuristic", None, DepthHeuristic, None))
+    rows.append(("mask heuristic (true masks)", None, lambda: MaskBaseline("heuristic"), None))
     return rows
 
 
@@ -289,18 +293,21 @@ def score_fold(plan: Plan, fold: int, root: Path, bundles: dict[str, Path]) -> l
     for path in plan.data:
         with GraspFile(path) as f:
             masked = mask_method(f) != "none"
-        for name, bundle, make in _methods(plan, bundles):
+        for name, bundle, make, options in _methods(plan, bundles):
             if (name.startswith("mask heuristic") or name.endswith(ORACLE)) and not masked:
                 continue
             folder = root / "eval" / path.stem / folder_name(name)
             score = folder / "score.json"
-            if not score.is_file():
+            result = json.loads(score.read_text(encoding="utf-8")) if score.is_file() else {}
+            if not result or result.get("cascade_options") != options:  # scored with other options: again
                 predictor: Predictor = make()
                 with GraspFile(path) as f:
                     predict(predictor, bundle, f, folder / "predictions.h5", split, 5, not plan.quiet)
-                result = score_files(folder / "predictions.h5", path, split=split)
+                result = {
+                    **score_files(folder / "predictions.h5", path, split=split),
+                    "cascade_options": options,
+                }
                 write_text(score, json.dumps(result, indent=2) + "\n")
-            result = json.loads(score.read_text(encoding="utf-8"))
             rows.append({"data": path.stem, "method": name, "fold": fold, "correct": result["correct"],
                          "scored": result["scored"], "accuracy": result["accuracy"]})  # fmt: skip
     return rows

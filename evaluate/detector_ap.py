@@ -19,6 +19,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from evaluate.cascade import PROPOSALS, proposal_keys
 from evaluate.rectmetric import split_indices
 from graspdata.errors import GraspDataError
 from graspdata.format import GraspFile, mask_method
@@ -78,11 +79,15 @@ def _score(net: nn.Module, scenes: DetectorScenes, kinds: list[str], threshold: 
     return out
 
 
-def detector_ap(model: str | Path, data: list[Path], split: str = "", device: str = "cpu") -> dict[str, Any]:
-    """{format, model, data, split, kinds: {kind: {images, objects, box_ap50, box_ap, mask_ap50, mask_ap}}}."""
+def detector_ap(
+    model: str | Path, data: list[Path], split: str = "", device: str = "cpu", proposals: int = PROPOSALS
+) -> dict[str, Any]:
+    """{format, model, data, split, proposals, kinds: {kind: {images, objects, box_ap50, box_ap, mask_ap50,
+    mask_ap}}}; `proposals` as the cascade's option."""
     bundle = Bundle(model)
     config = bundle.config("detector")
-    net = bundle.model("detector", device, channels_last=True)  # as the cascade runs it
+    # as the cascade runs it
+    net = bundle.model("detector", device, channels_last=True, inference=proposal_keys(proposals))
     files = [GraspFile(p) for p in data]
     try:
         rows, kinds = _rows(files, split)
@@ -98,5 +103,6 @@ def detector_ap(model: str | Path, data: list[Path], split: str = "", device: st
         "model": str(model),
         "data": [str(p) for p in data],
         "split": split,
+        "proposals": proposals,
         "kinds": scored,
     }

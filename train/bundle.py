@@ -8,6 +8,7 @@ Layout and keys: docs/train.md ("Bundles").
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import hashlib
 import json
 import os
@@ -97,12 +98,22 @@ class Bundle:
     def conventions(self, name: str) -> dict[str, Any]:
         return dict(self.entry(name).get("conventions", {}))
 
-    def model(self, name: str, device: str | torch.device = "cpu", channels_last: bool = False) -> nn.Module:
+    def model(
+        self,
+        name: str,
+        device: str | torch.device = "cpu",
+        channels_last: bool = False,
+        inference: dict[str, Any] | None = None,
+    ) -> nn.Module:
         """The network `name`, weights loaded, in eval mode; `channels_last` for inference: the same outputs to
         float rounding, measured 1.2-2x faster on CPU for Y-Net, Q-Net and the peers (oneDNN), and the detector's
-        stage 1.03-1.20x (its stem's max-pool alone 18x; bench/detector_layout.py)."""
+        stage 1.03-1.20x (its stem's max-pool alone 18x; bench/detector_layout.py). `inference` replaces config
+        keys that change no weight (the detector's rpn_*_test)."""
         entry = self.entry(name)
-        net = task_class(entry["net"])(self.config(name)).model()
+        config = self.config(name)
+        if inference:
+            config = dataclasses.replace(config, **inference)
+        net = task_class(entry["net"])(config).model()
         weights = self.path / entry["weights"]
         try:
             state = load_file(weights)

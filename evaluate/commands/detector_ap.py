@@ -1,4 +1,5 @@
-"""`grasp-eval detector-ap --model BUNDLE --data FILE ... [--split NAME/PART] [-o FILE.json] [--json]`."""
+"""`grasp-eval detector-ap --model BUNDLE --data FILE ... [--split NAME/PART] [--proposals N] [-o FILE.json]
+[--json]`."""
 
 from __future__ import annotations
 
@@ -6,6 +7,8 @@ import argparse
 import json
 from pathlib import Path
 
+from evaluate.cascade import PROPOSALS
+from evaluate.cliargs import proposal_count
 from evaluate.detector_ap import detector_ap
 from evaluate.report.detector_ap import table
 from graspdata.atomic import write_text
@@ -21,13 +24,21 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--split", default="", metavar="NAME/PART", help="the part to score (default: every sample)"
     )
     parser.add_argument("--device", default="cpu")
+    parser.add_argument(
+        "--proposals",
+        type=proposal_count,
+        default=PROPOSALS,
+        help=f"region proposals kept per image, as the cascade's option (default {PROPOSALS}; 0: the bundle's)",
+    )
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
     parser.add_argument("-o", "--output", type=Path, help="also write the result as JSON to this file")
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    result = detector_ap(args.model, args.data, split=args.split, device=args.device)
+    result = detector_ap(
+        args.model, args.data, split=args.split, device=args.device, proposals=args.proposals
+    )
     if args.output:
         args.output.parent.mkdir(parents=True, exist_ok=True)
         write_text(args.output, json.dumps(result, indent=2) + "\n")

@@ -11,7 +11,7 @@ import pytest
 import torch
 
 import evaluate.cascade as cascade_module
-from evaluate.cascade import STAGES, Cascade, CascadeOptions
+from evaluate.cascade import PROPOSALS, STAGES, Cascade, CascadeOptions
 from evaluate.grasps import LABELS
 from graspdata.errors import GraspDataError
 from graspdata.render import warp
@@ -344,3 +344,27 @@ def test_the_cascade_runs_its_detector_channels_last_with_the_same_detections(ti
     assert torch.allclose(a["scores"][:top], b["scores"][:top], atol=1e-4)
     assert torch.allclose(a["boxes"][:top], b["boxes"][:top], atol=1e-2)
     assert torch.allclose(a["masks"][:top], b["masks"][:top], atol=1e-3)
+
+
+def test_the_detector_keeps_the_cascades_number_of_region_proposals_and_zero_keeps_the_bundles(tiny):
+    """`proposals` sets the RPN's proposals per level before NMS and in all after it; fewer proposals give fewer
+    detections (each detection is a proposal's refined box)."""
+    configured = Bundle(tiny.bundle).config("detector")
+    counts = {}
+    for n in (1, 3, PROPOSALS):
+        net = _cascade(tiny, proposals=n).detector
+        assert net.rpn._pre_nms_top_n["testing"] == net.rpn._post_nms_top_n["testing"] == n
+        assert net.rpn._post_nms_top_n["training"] == configured.rpn_post_nms_top_n_train
+        net.roi_heads.score_thresh, net.roi_heads.nms_thresh = 0.0, 1.0  # keep every box of every proposal
+        with torch.no_grad():
+            counts[n] = len(
+                net([torch.rand((4, *SIZE), generator=torch.Generator().manual_seed(0))])[0]["boxes"]
+            )
+    assert counts[1] <= 1 < counts[3] <= 3 < counts[PROPOSALS]
+    own = _cascade(tiny, proposals=0).detector.rpn
+    assert own._post_nms_top_n["testing"] == configured.rpn_post_nms_top_n_test
+    assert own._pre_nms_top_n["testing"] == configured.rpn_pre_nms_top_n_test
+    weights = Bundle(tiny.bundle).model("detector").state_dict()
+    assert all(
+        torch.equal(weights[k], v) for k, v in _cascade(tiny, proposals=1).detector.state_dict().items()
+    )

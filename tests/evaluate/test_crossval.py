@@ -4,13 +4,14 @@ run over the genuine Cornell and Jacquard samples, and the refusals."""
 from __future__ import annotations
 
 import json
-from dataclasses import replace
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
+from evaluate.cascade import CascadeOptions
 from evaluate.cli import main as eval_main
 from evaluate.crossval import Plan, _sets_for, aggregate, plan_record
 from graspdata.cli import main as data_main
@@ -72,8 +73,22 @@ def test_a_shrunken_crossval_over_the_real_samples(dev, capsys):
             assert not set(train) & set(test)
             assert set(train) | set(test) == set(range(len(f)))
     before = (out / "cv/crossval.json").read_text()
+    # a score made with other cascade options (here: another default) is made again; the peer's is reused
+    cascade, peer = (
+        out / f"cv/fold0/eval/{files[0].stem}/{name}/score.json" for name in ("cascade", "grconvnet")
+    )
+    stale = json.loads(cascade.read_text())
+    assert (
+        stale["cascade_options"] == asdict(CascadeOptions())
+        and json.loads(peer.read_text())["cascade_options"] is None
+    )
+    cascade.write_text(
+        json.dumps({**stale, "correct": -1, "cascade_options": {**stale["cascade_options"], "proposals": 5}})
+    )
+    peer_written = peer.stat().st_mtime_ns
     assert eval_main(argv) == 0  # a finished run resumes to the same figures without training again
     assert json.loads((out / "cv/crossval.json").read_text())["methods"] == json.loads(before)["methods"]
+    assert json.loads(cascade.read_text()) == stale and peer.stat().st_mtime_ns == peer_written
 
 
 def test_a_missing_split_and_unknown_nets_are_refused(tmp_path, capsys):

@@ -10,6 +10,7 @@ import pytest
 import torch
 from torch import nn
 
+from evaluate.cascade import PROPOSALS, proposal_keys
 from evaluate.cli import main as grasp_eval
 from evaluate.detector_ap import detector_ap, scene_kind
 from evaluate.report.runs import DetectorAPRun, load_run
@@ -74,7 +75,12 @@ def _items(tiny, paths) -> list[tuple[torch.Tensor, dict]]:
 def _replaying(monkeypatch, tiny, paths, kinds, perfect) -> Replay:
     items = _items(tiny, paths)
     replay = Replay([(target, kind) for (_, target), kind in zip(items, kinds, strict=True)], perfect)
-    monkeypatch.setattr(Bundle, "model", lambda self, name, device="cpu", channels_last=False: replay)
+
+    def model(self, name, device="cpu", channels_last=False, inference=None):
+        replay.inference = inference  # the config keys the detector was built with at inference
+        return replay
+
+    monkeypatch.setattr(Bundle, "model", model)
     return replay
 
 
@@ -83,6 +89,7 @@ def test_each_kind_is_scored_on_its_own_images_of_every_file(tiny, tmp_path, mon
     b = _write(tmp_path / "b.h5", KINDS[3:], first=3)
     replay = _replaying(monkeypatch, tiny, [a, b], KINDS, {"single"})
     result = detector_ap(tiny.bundle, [a, b])
+    assert replay.inference == proposal_keys(PROPOSALS) and result["proposals"] == PROPOSALS  # as the cascade
     kinds = result["kinds"]
     assert list(kinds) == ["all", "single", "occluded", "cluttered"]
     assert [kinds[k]["images"] for k in kinds] == [6, 3, 2, 1]
