@@ -52,6 +52,8 @@ from train.tasks.qnet import JAW_RATIO
 
 def proposal_keys(proposals: int) -> dict[str, int]:
     """The detector config keys that make it keep `proposals` region proposals at inference (0: none)."""
+    if proposals < 0:
+        raise ValueError(f"proposals must be >= 0 (0: the bundle's own), not {proposals}")
     return (
         {"rpn_pre_nms_top_n_test": proposals, "rpn_post_nms_top_n_test": proposals} if proposals > 0 else {}
     )
@@ -95,6 +97,9 @@ class CascadeOptions:
     angles_per_point: int = 4  # Y-Net modes tried per point, at least 15 degrees apart
     peak_spacing: int = 8
     collision_check: bool = True  # an object's grasp is its best candidate whose fingers can descend
+
+    def __post_init__(self) -> None:
+        proposal_keys(self.proposals)  # refuses a negative count
 
 
 @dataclass

@@ -40,7 +40,7 @@ from graspdata.format import GraspFile, mask_method
 from train.bundle import CASCADE, GENERATIVE, Bundle
 from train.config import load_preset
 from train.initial import KEEPS_BN
-from train.tasks import configured
+from train.tasks import configured, task_class
 
 NETS = ("cascade", *GENERATIVE)
 ORACLE = "(oracle detector)"  # each cascade's row with the true masks, and with its likeliest detection kept
@@ -270,7 +270,7 @@ def _methods(plan: Plan, bundles: dict[str, Path]) -> list[tuple[str, Path | Non
                     f"{name} {suffix}".strip(),
                     bundle,
                     lambda b=bundle, o=options: load_predictor(b, o, _device(plan)),
-                    asdict(options),
+                    json.loads(json.dumps(asdict(options))),  # as score.json gives it back
                 )
             )
     rows.append(("depth heuristic", None, DepthHeuristic, None))
@@ -323,7 +323,16 @@ def configs(plan: Plan) -> dict[str, dict[str, Any]]:
     a preset or a default changed between a crossval's start and its resume (`backbone_width`, say) would
     otherwise train the remaining folds another way."""
     sections = load_preset(plan.preset)
-    return {net: configured(net, sections).to_dict() for net in trained_networks(plan)}
+    return trained_keys({net: configured(net, sections).to_dict() for net in trained_networks(plan)})
+
+
+def trained_keys(configs: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """The configs without the keys only validation and inference read (EVAL_ONLY): crossval's runs choose no
+    checkpoint, so those keys change none of their weights, and a resume scores with the present ones."""
+    return {
+        net: {k: v for k, v in config.items() if k not in task_class(net).Config.EVAL_ONLY}
+        for net, config in configs.items()
+    }
 
 
 def plan_record(plan: Plan) -> dict[str, Any]:
@@ -351,6 +360,7 @@ def claim(plan: Plan, out: Path) -> None:
                 "follow another recipe; choose another -o",
                 out,
             )
+        old["configs"] = trained_keys(old["configs"])  # plans written before EVAL_ONLY was left out hold them
         changed = sorted(k for k in set(record) | set(old) if old.get(k) != record.get(k))
         if changed == ["threads"] and "threads" in old:
             raise GraspDataError(

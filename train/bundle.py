@@ -108,10 +108,15 @@ class Bundle:
         """The network `name`, weights loaded, in eval mode; `channels_last` for inference: the same outputs to
         float rounding, measured 1.2-2x faster on CPU for Y-Net, Q-Net and the peers (oneDNN), and the detector's
         stage 1.03-1.20x (its stem's max-pool alone 18x; bench/detector_layout.py). `inference` replaces config
-        keys that change no weight (the detector's rpn_*_test)."""
+        keys that no training step reads (the config's EVAL_ONLY: the detector's rpn_*_test)."""
         entry = self.entry(name)
         config = self.config(name)
         if inference:
+            other = sorted(set(inference) - set(config.EVAL_ONLY))
+            if other:
+                raise ValueError(
+                    f"{name}: {', '.join(other)} change what training made; only {config.EVAL_ONLY}"
+                )
             config = dataclasses.replace(config, **inference)
         net = task_class(entry["net"])(config).model()
         weights = self.path / entry["weights"]

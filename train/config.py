@@ -69,6 +69,8 @@ class RunConfig:
         "device": ("auto", "cpu", "cuda"),
     }
     POSITIVE: typing.ClassVar[tuple[str, ...]] = ("steps", "batch_size", "log_every", "val_every")
+    # keys read only in eval mode (validation, inference), never in a training step: `Bundle.model` may replace them
+    EVAL_ONLY: typing.ClassVar[tuple[str, ...]] = ()
 
     def check(self) -> None:
         """Raise ConfigError for values outside their allowed sets or ranges."""

@@ -24,9 +24,10 @@ class QMaps:
 
 
 def cascade_options(options: Any) -> CascadeOptions:
-    """The CascadeOptions a predictions file's `options` attribute records (unknown keys ignored)."""
+    """The CascadeOptions a predictions file's `options` attribute records (unknown keys ignored; a file written
+    before `proposals` existed ran its bundle's own)."""
     names = {f.name for f in fields(CascadeOptions)}
-    given = options if isinstance(options, dict) else {}
+    given = {"proposals": 0, **options} if isinstance(options, dict) else {}
     return CascadeOptions(**{k: v for k, v in given.items() if k in names})
 
 

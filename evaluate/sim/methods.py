@@ -27,7 +27,7 @@ import cv2
 import numpy as np
 
 from evaluate.baselines import heuristic_candidates, random_grasp
-from evaluate.cascade import Cascade, CascadeOptions, DetectedObject, hole_filled
+from evaluate.cascade import PROPOSALS, Cascade, CascadeOptions, DetectedObject, hole_filled
 from evaluate.grasps import PlanarGrasp, clear_first, complete
 from evaluate.peers import Peer
 from evaluate.sim.scene import Observation
@@ -265,13 +265,14 @@ def load_methods(
     peers: list[Path],
     device: str = "cpu",
     score_threshold: float = 0.5,
+    proposals: int = PROPOSALS,
 ) -> list[Method]:
     """The methods of a run, in report order: cascade, cascade-oracle-target, centre, unchecked, the peers,
     random, heuristic, heuristic-checked, oracle."""
     out = []
     if model is not None and any(m in methods for m in MODEL_METHODS):
         bundle = check_bundle(model, "cascade", "--model")
-        full = CascadeOptions(score_threshold=score_threshold)
+        full = CascadeOptions(score_threshold=score_threshold, proposals=proposals)
         for name, options, make in (
             ("cascade", full, cascade_method),
             (ORACLE_TARGET, full, oracle_target_method),

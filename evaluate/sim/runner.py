@@ -22,6 +22,7 @@ import torch
 from tqdm import tqdm
 
 from evaluate.calibration import load_calibration
+from evaluate.cascade import PROPOSALS
 from evaluate.sim.methods import Method, load_methods
 from evaluate.sim.scene import SceneConfig, SceneKey
 from evaluate.sim.trials import Placements, run_scene
@@ -49,6 +50,7 @@ class Settings:
     )
     device: str = "cpu"
     score_threshold: float = 0.5  # the cascade's detections below are dropped
+    proposals: int = PROPOSALS  # the cascade detector's region proposals (evaluate.cascade.CascadeOptions)
     renderer: str = "auto"
     scene: SceneConfig = field(default_factory=SceneConfig)
 
@@ -146,7 +148,9 @@ def _init(job: Job) -> None:
     _SETTINGS = s
     _WORLD = World(s.renderer)
     model = Path(s.model) if s.model else None
-    _METHODS = load_methods(list(s.methods), model, [Path(p) for p in s.peers], s.device, s.score_threshold)
+    _METHODS = load_methods(
+        list(s.methods), model, [Path(p) for p in s.peers], s.device, s.score_threshold, s.proposals
+    )
     error = None if job.error is None else np.asarray(job.error, np.float64)
     _PLACES = Placements(error, s.true_camera)
 

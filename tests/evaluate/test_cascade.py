@@ -3,6 +3,8 @@ option, the world-frame grasp (the paper's eq. 9) against a hand computation, on
 
 from __future__ import annotations
 
+import json
+import shutil
 from dataclasses import dataclass
 
 import cv2
@@ -346,9 +348,11 @@ def test_the_cascade_runs_its_detector_channels_last_with_the_same_detections(ti
     assert torch.allclose(a["masks"][:top], b["masks"][:top], atol=1e-3)
 
 
-def test_the_detector_keeps_the_cascades_number_of_region_proposals_and_zero_keeps_the_bundles(tiny):
+def test_the_detector_keeps_the_cascades_number_of_region_proposals_and_zero_keeps_the_bundles(
+    tiny, tmp_path
+):
     """`proposals` sets the RPN's proposals per level before NMS and in all after it; fewer proposals give fewer
-    detections (each detection is a proposal's refined box)."""
+    detections (each detection is a proposal's refined box). 0 keeps what the bundle was trained with."""
     configured = Bundle(tiny.bundle).config("detector")
     counts = {}
     for n in (1, 3, PROPOSALS):
@@ -357,14 +361,25 @@ def test_the_detector_keeps_the_cascades_number_of_region_proposals_and_zero_kee
         assert net.rpn._post_nms_top_n["training"] == configured.rpn_post_nms_top_n_train
         net.roi_heads.score_thresh, net.roi_heads.nms_thresh = 0.0, 1.0  # keep every box of every proposal
         with torch.no_grad():
-            counts[n] = len(
-                net([torch.rand((4, *SIZE), generator=torch.Generator().manual_seed(0))])[0]["boxes"]
-            )
+            x = [torch.rand((4, *SIZE), generator=torch.Generator().manual_seed(0))]
+            counts[n] = len(net(x)[0]["boxes"])
     assert counts[1] <= 1 < counts[3] <= 3 < counts[PROPOSALS]
-    own = _cascade(tiny, proposals=0).detector.rpn
-    assert own._post_nms_top_n["testing"] == configured.rpn_post_nms_top_n_test
-    assert own._pre_nms_top_n["testing"] == configured.rpn_pre_nms_top_n_test
+    own = shutil.copytree(tiny.bundle, tmp_path / "own")  # a bundle trained with 7 and 5 of its own
+    index = json.loads((own / "bundle.json").read_text())
+    index["networks"]["detector"]["config"].update(rpn_pre_nms_top_n_test=7, rpn_post_nms_top_n_test=5)
+    (own / "bundle.json").write_text(json.dumps(index))
+    rpn = Cascade(Bundle(own), "cpu", CascadeOptions(proposals=0)).detector.rpn
+    assert (rpn._pre_nms_top_n["testing"], rpn._post_nms_top_n["testing"]) == (7, 5)
+    rpn = Cascade(Bundle(own), "cpu", CascadeOptions()).detector.rpn
+    assert (rpn._pre_nms_top_n["testing"], rpn._post_nms_top_n["testing"]) == (PROPOSALS, PROPOSALS)
     weights = Bundle(tiny.bundle).model("detector").state_dict()
     assert all(
         torch.equal(weights[k], v) for k, v in _cascade(tiny, proposals=1).detector.state_dict().items()
     )
+
+
+def test_negative_proposals_and_keys_that_training_reads_are_refused(tiny):
+    with pytest.raises(ValueError, match="proposals must be >= 0"):
+        CascadeOptions(proposals=-1)
+    with pytest.raises(ValueError, match="lr"):  # a training key would make the network another one
+        Bundle(tiny.bundle).model("detector", inference={"lr": 1.0, "rpn_post_nms_top_n_test": 3})

@@ -73,22 +73,29 @@ def test_a_shrunken_crossval_over_the_real_samples(dev, capsys):
             assert not set(train) & set(test)
             assert set(train) | set(test) == set(range(len(f)))
     before = (out / "cv/crossval.json").read_text()
-    # a score made with other cascade options (here: another default) is made again; the peer's is reused
-    cascade, peer = (
-        out / f"cv/fold0/eval/{files[0].stem}/{name}/score.json" for name in ("cascade", "grconvnet")
-    )
-    stale = json.loads(cascade.read_text())
-    assert (
-        stale["cascade_options"] == asdict(CascadeOptions())
-        and json.loads(peer.read_text())["cascade_options"] is None
-    )
-    cascade.write_text(
-        json.dumps({**stale, "correct": -1, "cascade_options": {**stale["cascade_options"], "proposals": 5}})
-    )
-    peer_written = peer.stat().st_mtime_ns
+
+    # a score made with other cascade options (another default, or before they were recorded) is made again;
+    # the peer's and the untouched cascade rows' are reused
+    def score(fold, name):
+        return out / f"cv/fold{fold}/eval/{files[0].stem}/{name}/score.json"
+
+    stale = json.loads(score(0, "cascade").read_text())
+    assert stale["cascade_options"] == asdict(CascadeOptions())
+    assert json.loads(score(0, "grconvnet").read_text())["cascade_options"] is None
+    other = {**stale, "correct": -1, "cascade_options": {**stale["cascade_options"], "proposals": 5}}
+    score(0, "cascade").write_text(json.dumps(other))
+    oracle = json.loads(score(1, "cascade--oracle-detector").read_text())
+    unrecorded = {k: v for k, v in oracle.items() if k != "cascade_options"}
+    score(1, "cascade--oracle-detector").write_text(json.dumps({**unrecorded, "correct": -1}))
+    kept = {
+        (f, n): score(f, n).stat().st_mtime_ns
+        for f, n in ((0, "grconvnet"), (1, "grconvnet"), (1, "cascade"))
+    }
     assert eval_main(argv) == 0  # a finished run resumes to the same figures without training again
     assert json.loads((out / "cv/crossval.json").read_text())["methods"] == json.loads(before)["methods"]
-    assert json.loads(cascade.read_text()) == stale and peer.stat().st_mtime_ns == peer_written
+    assert json.loads(score(0, "cascade").read_text()) == stale
+    assert json.loads(score(1, "cascade--oracle-detector").read_text()) == oracle
+    assert all(score(f, n).stat().st_mtime_ns == t for (f, n), t in kept.items())
 
 
 def test_a_missing_split_and_unknown_nets_are_refused(tmp_path, capsys):

@@ -122,6 +122,7 @@ def test_cli_writes_json_the_report_reads(tiny, tmp_path, capsys):
     assert "| all |" in printed and "mask AP@0.5" in printed
     result = json.loads(out.read_text())
     assert result["split"] == f"{SPLIT}/test" and result["format"] == "graspkit-detector-ap"
+    assert result["proposals"] == PROPOSALS
     assert list(result["kinds"]) == ["all", "other"] and result["kinds"]["all"]["images"] == 2
     assert isinstance(load_run(out), DetectorAPRun)
     report = write_report([out], tmp_path / "report").read_text()
@@ -133,6 +134,18 @@ def test_a_broken_result_file_is_one_line(tmp_path):
     path.write_text(json.dumps({"format": "graspkit-detector-ap", "kinds": {"all": {"images": 3}}}))
     with pytest.raises(GraspDataError, match="not a detector-ap result"):
         load_run(path)
+
+
+def test_the_proposals_flag_builds_the_detector_with_that_many(tiny, tmp_path, monkeypatch, capsys):
+    out = tmp_path / "ap.json"
+    argv = ["detector-ap", "--model", str(tiny.bundle), "--data", str(tiny.data), "-o", str(out)]
+    for flag, built in (("3", proposal_keys(3)), ("0", {})):  # 0: the bundle's own
+        replay = _replaying(monkeypatch, tiny, [tiny.data], ["other"] * 8, set())
+        assert grasp_eval([*argv, "--proposals", flag]) == 0
+        assert replay.inference == built and json.loads(out.read_text())["proposals"] == int(flag)
+    with pytest.raises(SystemExit) as refused:
+        grasp_eval([*argv, "--proposals", "-2"])
+    assert refused.value.code == 2 and "--proposals" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("case", ["split", "masks"])

@@ -19,6 +19,7 @@ detector:
   anchor_sizes: [[14, 20], [28, 40], [56, 80], [112, 160]]
   rpn_pre_nms_top_n_train: 600
   rpn_post_nms_top_n_train: 300
+  # torchvision's test proposals, as the cascade keeps them (evaluate.cascade.PROPOSALS; docs/crossval.md)
   rpn_pre_nms_top_n_test: 1000
   rpn_post_nms_top_n_test: 1000
   box_batch_size_per_image: 64

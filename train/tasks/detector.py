@@ -59,6 +59,7 @@ class DetectorConfig(RunConfig):
     batch_size: int = 2
     best_metric: str = "box_ap50"
 
+    EVAL_ONLY: typing.ClassVar[tuple[str, ...]] = ("rpn_pre_nms_top_n_test", "rpn_post_nms_top_n_test")
     CHOICES: typing.ClassVar[dict[str, tuple[str, ...]]] = {
         "input": ("rgb", "rgbd"),
         "norm": ("batch", "group"),
