@@ -31,6 +31,7 @@ import cv2
 import numpy as np
 import torch
 import torch.nn.functional as F
+from torch import nn
 
 from evaluate.grasps import PlanarGrasp, complete, fingers_clear
 from graspdata.errors import GraspDataError
@@ -82,9 +83,11 @@ class CascadeOptions:
     angle: str = "ynet"  # "sampling": candidate angles scored one by one
     order: str = "point-first"  # "object-crop": Y-Net sees the object rectangle's crop (the paper's order)
     score_threshold: float = 0.5  # detections below are dropped
-    # region proposals the detector keeps per image, before NMS per level and after it (0: its bundle's own
-    # rpn_*_test); with 300 and 100, on Cornell the board's edges and the wall behind it take them all (docs/crossval.md)
-    proposals: int = PROPOSALS
+    # region proposals the detector keeps per image, before NMS per level and after it (0: its bundle's own rpn_*_test)
+    proposals: int = 0
+    # where that keeps no object, the detector looks again with this many (0: never): on Cornell the board's edges
+    # and the wall behind it take the presets' 300 and 100, and none is left on the object (docs/crossval.md)
+    second_look: int = PROPOSALS
     # when no detection above score_threshold is kept (its size and support ring checked), the likeliest one scoring
     # at least this that passes them is (0: none): for images known to show an object (docs/evaluate.md)
     fallback_score: float = 0.0
@@ -99,7 +102,7 @@ class CascadeOptions:
     collision_check: bool = True  # an object's grasp is its best candidate whose fingers can descend
 
     def __post_init__(self) -> None:
-        proposal_keys(self.proposals)  # refuses a negative count
+        proposal_keys(self.proposals), proposal_keys(self.second_look)  # refuse negative counts
 
 
 @dataclass
@@ -141,12 +144,20 @@ class Cascade:
             if self.options.detector == "model"
             else None
         )
-        # below the threshold (or the fallback's floor) a detection is dropped: skip its mask
-        if self.detector is not None:
-            floor = self.options.fallback_score or self.options.score_threshold
-            self.detector.roi_heads.score_thresh = max(
-                self.detector.roi_heads.score_thresh, min(floor, self.options.score_threshold)
+        self.second = (  # the same weights with the second look's proposals
+            bundle.model(
+                "detector", self.device, channels_last=True, inference=proposal_keys(self.options.second_look)
             )
+            if self.detector is not None and self.options.second_look > 0
+            else None
+        )
+        # below the threshold (or the fallback's floor) a detection is dropped: skip its mask
+        floor = self.options.fallback_score or self.options.score_threshold
+        for net in (self.detector, self.second):
+            if net is not None:
+                net.roi_heads.score_thresh = max(
+                    net.roi_heads.score_thresh, min(floor, self.options.score_threshold)
+                )
         self.ynet, self.qnet = (bundle.model(n, self.device, channels_last=True) for n in ("ynet", "qnet"))
         self.det_conv, self.y_conv = bundle.conventions("detector"), bundle.conventions("ynet")
         self.q_conv = bundle.conventions("qnet")
@@ -155,6 +166,7 @@ class Cascade:
         self.support: Support | None = None  # the last call's support (train.data.height)
         self.height: np.ndarray = np.zeros((0, 0), np.float32)  # and the height map it gives
         self.candidates: list[list[tuple]] = []  # the last call's ranked candidates per object (`ranked`)
+        self.looked_again = False  # whether the last call's detector took its second look
         self._finishing: tuple = ([], None, None)  # the last call's objects, finishing depth and focal length
         self.heatmaps: list[
             tuple[np.ndarray, np.ndarray]
@@ -223,8 +235,9 @@ class Cascade:
         instance_mask: np.ndarray | None,
         region: np.ndarray | None = None,
     ) -> list[DetectedObject]:
-        """The objects of the image: the detector's (above the score threshold, or with `fallback_score` its
-        likeliest one where none above is kept) or the oracle's, each cut to `region` when one is given."""
+        """The objects of the image: the detector's (above the score threshold, from a second look with more
+        proposals where the first keeps none, or with `fallback_score` its likeliest one where none above is
+        kept) or the oracle's, each cut to `region` when one is given."""
         o = self.options
         if self.detector is None:
             if instance_mask is None:
@@ -232,15 +245,24 @@ class Cascade:
             masks = [(instance_mask == k, 1.0) for k in np.unique(instance_mask) if k > 0]
         else:
             masks = self._detect(rgb, filled)
-        if region is not None:
-            masks = [(mask & region, score) for mask, score in masks]
 
         def usable(mask: np.ndarray) -> bool:  # large enough, and standing on the support (the detector's)
             return bool(mask.sum() >= o.min_pixels) and (
                 self.detector is None or self.stands_on_support(mask)
             )
 
-        out = [(mask, score) for mask, score in masks if score >= o.score_threshold and usable(mask)]
+        def cut(found: list[tuple[np.ndarray, float]]) -> list[tuple[np.ndarray, float]]:
+            return found if region is None else [(mask & region, score) for mask, score in found]
+
+        def kept(found: list[tuple[np.ndarray, float]]) -> list[tuple[np.ndarray, float]]:
+            return [(mask, score) for mask, score in found if score >= o.score_threshold and usable(mask)]
+
+        masks = cut(masks)
+        out = kept(masks)
+        self.looked_again = not out and self.second is not None
+        if self.looked_again:
+            masks = cut(self._look_again(rgb, filled))
+            out = kept(masks)
         if not out and o.fallback_score > 0:  # none kept above the threshold: the likeliest above the floor
             ranked = sorted(
                 (d for d in masks if o.fallback_score <= d[1] < o.score_threshold), key=lambda d: -d[1]
@@ -266,6 +288,13 @@ class Cascade:
         return float(np.mean(np.abs(self.height[window][ring]) < SUPPORT_BAND)) >= self.options.support_ring
 
     def _detect(self, rgb: np.ndarray, filled: np.ndarray) -> list[tuple[np.ndarray, float]]:
+        return self._run(self.detector, rgb, filled)
+
+    def _look_again(self, rgb: np.ndarray, filled: np.ndarray) -> list[tuple[np.ndarray, float]]:
+        return self._run(self.second, rgb, filled)
+
+    def _run(self, net: nn.Module, rgb: np.ndarray, filled: np.ndarray) -> list[tuple[np.ndarray, float]]:
+        """(mask, score) of every detection of `net` on the image, masks at the image's size."""
         h, w = rgb.shape[:2]
         size = fit_size((h, w), self.det_conv.get("image_size") or None)
         small_rgb = (
@@ -280,7 +309,7 @@ class Cascade:
             )
             height = height_image(self.support, small)
         x = detector_image(small_rgb, height)
-        out = self.detector([x.to(self.device)])[0]
+        out = net([x.to(self.device)])[0]
         if not len(out["scores"]):
             return []
         soft = out["masks"].float()[:, 0]  # pasted at the detector's input size

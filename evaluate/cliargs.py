@@ -30,18 +30,21 @@ def add_cascade_options(parser: argparse.ArgumentParser) -> None:
         help="object-crop: Y-Net sees the object's rectangle (the paper's order)",
     )  # fmt: skip
     g.add_argument("--score-threshold", type=float, default=0.5, help="detections below are dropped")
-    g.add_argument(
-        "--proposals",
-        type=proposal_count,
-        default=PROPOSALS,
-        help=f"region proposals the detector keeps per image (default {PROPOSALS}; 0: the bundle's)",
-    )
+    add_proposal_options(g)
     g.add_argument("--fallback-score", type=float, default=0.0,
                    help="when no detection reaches the threshold, keep the best one scoring at least this (0: none)")  # fmt: skip
 
 
+def add_proposal_options(group) -> None:
+    """`--proposals` and `--second-look`: the detector's region proposals (evaluate.cascade.CascadeOptions)."""
+    group.add_argument("--proposals", type=proposal_count, default=0,
+                       help="region proposals the detector keeps per image (default 0: the bundle's own)")  # fmt: skip
+    group.add_argument("--second-look", type=proposal_count, default=PROPOSALS,
+                       help=f"where those keep no object, look again with this many (default {PROPOSALS}; 0: never)")  # fmt: skip
+
+
 def proposal_count(text: str) -> int:
-    """`--proposals`: a whole number >= 0."""
+    """`--proposals`, `--second-look`: a whole number >= 0."""
     try:
         value = int(text)
     except ValueError:
@@ -60,4 +63,5 @@ def cascade_options(args: argparse.Namespace) -> CascadeOptions:
         score_threshold=args.score_threshold,
         fallback_score=args.fallback_score,
         proposals=args.proposals,
+        second_look=args.second_look,
     )

@@ -19,7 +19,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from evaluate.cascade import PROPOSALS, proposal_keys
+from evaluate.cascade import proposal_keys
 from evaluate.rectmetric import split_indices
 from graspdata.errors import GraspDataError
 from graspdata.format import GraspFile, mask_method
@@ -80,10 +80,12 @@ def _score(net: nn.Module, scenes: DetectorScenes, kinds: list[str], threshold: 
 
 
 def detector_ap(
-    model: str | Path, data: list[Path], split: str = "", device: str = "cpu", proposals: int = PROPOSALS
+    model: str | Path, data: list[Path], split: str = "", device: str = "cpu", proposals: int = 0
 ) -> dict[str, Any]:
     """{format, model, data, split, proposals, kinds: {kind: {images, objects, box_ap50, box_ap, mask_ap50,
-    mask_ap}}}; `proposals` as the cascade's option."""
+    mask_ap}}}; `proposals` as the cascade's option (0: the bundle's own; the cascade's second look is not
+    scored: AP ranks every detection of every image, and a look taken only where the first keeps none has no
+    place in that ranking)."""
     bundle = Bundle(model)
     config = bundle.config("detector")
     # as the cascade runs it

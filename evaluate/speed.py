@@ -74,8 +74,12 @@ def measure(
     out = {
         "device": device,
         "threads": torch.get_num_threads(),
-        # the cascade detector's region proposals per image (evaluate.cascade.CascadeOptions)
-        "proposals": main.cascade.options.proposals if isinstance(main, CascadePredictor) else None,
+        # the cascade detector's region proposals and its second look's (evaluate.cascade.CascadeOptions)
+        "proposals": (
+            [main.cascade.options.proposals, main.cascade.options.second_look]
+            if isinstance(main, CascadePredictor)
+            else None
+        ),
         "images": len(images),
         "repeats": repeats,
         "warmup": warmup,

@@ -7,7 +7,6 @@ import argparse
 import json
 from pathlib import Path
 
-from evaluate.cascade import PROPOSALS
 from evaluate.cliargs import proposal_count
 from evaluate.detector_ap import detector_ap
 from evaluate.report.detector_ap import table
@@ -27,8 +26,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--proposals",
         type=proposal_count,
-        default=PROPOSALS,
-        help=f"region proposals kept per image, as the cascade's option (default {PROPOSALS}; 0: the bundle's)",
+        default=0,
+        help="region proposals kept per image, as the cascade's option (default 0: the bundle's own)",
     )
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
     parser.add_argument("-o", "--output", type=Path, help="also write the result as JSON to this file")

@@ -8,8 +8,7 @@ import json
 import os
 from pathlib import Path
 
-from evaluate.cascade import PROPOSALS
-from evaluate.cliargs import proposal_count
+from evaluate.cliargs import add_proposal_options
 from evaluate.sim.methods import BASELINES, METHODS, MODEL_METHODS, check_bundle, peer_names
 from evaluate.sim.report import markdown, scene_notes, summarise, table_csv
 from evaluate.sim.runner import Job, Settings, calibration_error, claim, run
@@ -46,12 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "the true camera, beside (default all; none)",
     )
     p.add_argument("--score-threshold", type=float, default=0.5, help="the cascade drops detections below")
-    p.add_argument(
-        "--proposals",
-        type=proposal_count,
-        default=PROPOSALS,
-        help=f"the cascade detector's region proposals per image (default {PROPOSALS}; 0: the bundle's)",
-    )
+    add_proposal_options(p)
     p.add_argument("--workers", type=int, help="scene processes (default: all cores)")
     p.add_argument("--device", default="cpu", help="torch device of the networks (default cpu)")
     p.add_argument("--renderer", choices=RENDERERS, default="auto", help="EGL plugin or tiny renderer")
@@ -127,7 +121,7 @@ def run_command(args: argparse.Namespace) -> int:
         true_camera=true_camera,
         device=args.device,
         score_threshold=args.score_threshold,
-        proposals=args.proposals,
+        proposals=(args.proposals, args.second_look),
         renderer=resolve_renderer(args.renderer),
         scene=SceneConfig(objects_per_round=args.objects_per_round),
     )

@@ -25,9 +25,9 @@ class QMaps:
 
 def cascade_options(options: Any) -> CascadeOptions:
     """The CascadeOptions a predictions file's `options` attribute records (unknown keys ignored; a file written
-    before `proposals` existed ran its bundle's own)."""
+    before `proposals` or `second_look` existed ran its bundle's own proposals and no second look)."""
     names = {f.name for f in fields(CascadeOptions)}
-    given = {"proposals": 0, **options} if isinstance(options, dict) else {}
+    given = {"proposals": 0, "second_look": 0, **options} if isinstance(options, dict) else {}
     return CascadeOptions(**{k: v for k, v in given.items() if k in names})
 
 

@@ -50,7 +50,8 @@ class Settings:
     )
     device: str = "cpu"
     score_threshold: float = 0.5  # the cascade's detections below are dropped
-    proposals: int = PROPOSALS  # the cascade detector's region proposals (evaluate.cascade.CascadeOptions)
+    # the cascade detector's region proposals and its second look's (evaluate.cascade.CascadeOptions)
+    proposals: tuple[int, int] = (0, PROPOSALS)
     renderer: str = "auto"
     scene: SceneConfig = field(default_factory=SceneConfig)
 

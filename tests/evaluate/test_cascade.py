@@ -260,6 +260,7 @@ def test_with_a_fallback_score_the_likeliest_detection_is_kept_when_none_reaches
         cascade = _cascade(tiny, support_ring=0.0, **options)
         detections = [(scene.mask == k, score) for k, score in enumerate(scores, 1)]
         cascade._detect = lambda rgb, filled: detections  # the detector's output, as given
+        cascade._look_again = lambda rgb, filled: detections  # and the same again on a second look
         cascade(scene.rgb, scene.depth)
         return [o.score for o in cascade.detected]
 
@@ -368,18 +369,44 @@ def test_the_detector_keeps_the_cascades_number_of_region_proposals_and_zero_kee
     index = json.loads((own / "bundle.json").read_text())
     index["networks"]["detector"]["config"].update(rpn_pre_nms_top_n_test=7, rpn_post_nms_top_n_test=5)
     (own / "bundle.json").write_text(json.dumps(index))
-    rpn = Cascade(Bundle(own), "cpu", CascadeOptions(proposals=0)).detector.rpn
-    assert (rpn._pre_nms_top_n["testing"], rpn._post_nms_top_n["testing"]) == (7, 5)
-    rpn = Cascade(Bundle(own), "cpu", CascadeOptions()).detector.rpn
-    assert (rpn._pre_nms_top_n["testing"], rpn._post_nms_top_n["testing"]) == (PROPOSALS, PROPOSALS)
+    default = Cascade(Bundle(own), "cpu", CascadeOptions())
+    for rpn, budget in ((default.detector.rpn, (7, 5)), (default.second.rpn, (PROPOSALS, PROPOSALS))):
+        assert (rpn._pre_nms_top_n["testing"], rpn._post_nms_top_n["testing"]) == budget
+    assert Cascade(Bundle(own), "cpu", CascadeOptions(second_look=0)).second is None
     weights = Bundle(tiny.bundle).model("detector").state_dict()
     assert all(
         torch.equal(weights[k], v) for k, v in _cascade(tiny, proposals=1).detector.state_dict().items()
     )
 
 
+def test_where_the_first_look_keeps_no_object_the_detector_looks_again_with_more_proposals(tiny, scene):
+    """The second look runs the same weights with `second_look` proposals, only where the first keeps no object
+    (none above the threshold, standing on the support, large enough); the fallback then reads its detections."""
+    blob = [(scene.mask == 1, 0.9)]
+    looks: list[str] = []
+
+    def objects(first, again, **options) -> list[float]:
+        cascade = _cascade(tiny, support_ring=0.0, **options)
+        cascade._detect = lambda rgb, filled: looks.append("first") or first
+        cascade._look_again = lambda rgb, filled: looks.append("again") or again
+        found = [o.score for o in cascade.objects(scene.rgb, scene.depth, None)]
+        assert cascade.looked_again == (looks[-1] == "again")
+        return found
+
+    assert objects(blob, [(scene.mask == 2, 0.8)]) == [0.9] and looks == ["first"]
+    assert objects([(scene.mask == 1, 0.3)], blob) == [0.9] and looks[-2:] == ["first", "again"]
+    assert objects([(scene.mask == 1, 0.3)], [(scene.mask == 2, 0.2)], fallback_score=0.1) == [0.2]
+    looks.clear()
+    assert objects([(scene.mask == 1, 0.3)], blob, second_look=0) == [] and looks == ["first"]
+    cascade = _cascade(tiny)
+    weights = cascade.detector.state_dict()
+    assert all(torch.equal(weights[k], v) for k, v in cascade.second.state_dict().items())
+
+
 def test_negative_proposals_and_keys_that_training_reads_are_refused(tiny):
     with pytest.raises(ValueError, match="proposals must be >= 0"):
         CascadeOptions(proposals=-1)
+    with pytest.raises(ValueError, match="proposals must be >= 0"):
+        CascadeOptions(second_look=-1)
     with pytest.raises(ValueError, match="lr"):  # a training key would make the network another one
         Bundle(tiny.bundle).model("detector", inference={"lr": 1.0, "rpn_post_nms_top_n_test": 3})

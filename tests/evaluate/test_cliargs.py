@@ -19,16 +19,19 @@ def parser() -> argparse.ArgumentParser:
 def test_no_flags_give_the_default_cascade_and_each_flag_reaches_its_option():
     assert cascade_options(parser().parse_args([])) == CascadeOptions()
     argv = ["--detector", "oracle", "--point", "centre", "--angle", "sampling", "--order", "object-crop",
-            "--score-threshold", "0.3", "--fallback-score", "0.05", "--proposals", "7"]  # fmt: skip
+            "--score-threshold", "0.3", "--fallback-score", "0.05", "--proposals", "7", "--second-look", "9"]  # fmt: skip
     assert cascade_options(parser().parse_args(argv)) == CascadeOptions(
         detector="oracle", point="centre", angle="sampling", order="object-crop", score_threshold=0.3,
-        fallback_score=0.05, proposals=7,
+        fallback_score=0.05, proposals=7, second_look=9,
     )  # fmt: skip
-    assert cascade_options(parser().parse_args(["--proposals", "0"])).proposals == 0 != PROPOSALS
+    defaults = cascade_options(parser().parse_args([]))
+    assert (defaults.proposals, defaults.second_look) == (0, PROPOSALS)
+    assert cascade_options(parser().parse_args(["--second-look", "0"])).second_look == 0
 
 
+@pytest.mark.parametrize("flag", ["--proposals", "--second-look"])
 @pytest.mark.parametrize("bad", ["-1", "many", "2.5"])
-def test_proposals_that_are_no_count_are_usage_errors(bad, capsys):
+def test_proposals_that_are_no_count_are_usage_errors(flag, bad, capsys):
     with pytest.raises(SystemExit) as refused:
-        parser().parse_args(["--proposals", bad])
-    assert refused.value.code == 2 and "--proposals" in capsys.readouterr().err
+        parser().parse_args([flag, bad])
+    assert refused.value.code == 2 and flag in capsys.readouterr().err

@@ -10,7 +10,7 @@ import pytest
 import torch
 from torch import nn
 
-from evaluate.cascade import PROPOSALS, proposal_keys
+from evaluate.cascade import proposal_keys
 from evaluate.cli import main as grasp_eval
 from evaluate.detector_ap import detector_ap, scene_kind
 from evaluate.report.runs import DetectorAPRun, load_run
@@ -89,7 +89,9 @@ def test_each_kind_is_scored_on_its_own_images_of_every_file(tiny, tmp_path, mon
     b = _write(tmp_path / "b.h5", KINDS[3:], first=3)
     replay = _replaying(monkeypatch, tiny, [a, b], KINDS, {"single"})
     result = detector_ap(tiny.bundle, [a, b])
-    assert replay.inference == proposal_keys(PROPOSALS) and result["proposals"] == PROPOSALS  # as the cascade
+    assert (
+        replay.inference == {} and result["proposals"] == 0
+    )  # the bundle's own, as the cascade's first look
     kinds = result["kinds"]
     assert list(kinds) == ["all", "single", "occluded", "cluttered"]
     assert [kinds[k]["images"] for k in kinds] == [6, 3, 2, 1]
@@ -122,7 +124,7 @@ def test_cli_writes_json_the_report_reads(tiny, tmp_path, capsys):
     assert "| all |" in printed and "mask AP@0.5" in printed
     result = json.loads(out.read_text())
     assert result["split"] == f"{SPLIT}/test" and result["format"] == "graspkit-detector-ap"
-    assert result["proposals"] == PROPOSALS
+    assert result["proposals"] == 0
     assert list(result["kinds"]) == ["all", "other"] and result["kinds"]["all"]["images"] == 2
     assert isinstance(load_run(out), DetectorAPRun)
     report = write_report([out], tmp_path / "report").read_text()

@@ -82,3 +82,4 @@ def patch_blob_detector(mp: pytest.MonkeyPatch) -> None:
         return [(mask, 1.0)] if mask.any() else []
 
     mp.setattr(Cascade, "_detect", detect)
+    mp.setattr(Cascade, "_look_again", detect)  # the same stand-in where the first look keeps nothing

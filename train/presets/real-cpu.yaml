@@ -20,9 +20,8 @@ detector:
   anchor_sizes: [[14, 20], [28, 40], [56, 80], [112, 160]]
   rpn_pre_nms_top_n_train: 600
   rpn_post_nms_top_n_train: 300
-  # torchvision's test proposals, as the cascade keeps them (evaluate.cascade.PROPOSALS; docs/crossval.md)
-  rpn_pre_nms_top_n_test: 1000
-  rpn_post_nms_top_n_test: 1000
+  rpn_pre_nms_top_n_test: 300
+  rpn_post_nms_top_n_test: 100
   box_batch_size_per_image: 64
   mask_head_channels: 64
   train_scales: [0.75, 1.25]
