@@ -16,7 +16,7 @@ import numpy as np
 import torch
 from common import bundle_arguments, report
 
-from evaluate.cascade import Cascade
+from evaluate.cascade import Cascade, CascadeOptions
 from evaluate.cli import build_parser  # imports torchvision before any EGL renderer is loaded
 from evaluate.commands.speed import simulated_images
 from graspdata.threads import one_blas_thread
@@ -65,8 +65,9 @@ def main() -> int:
         print(f"bench/detector_layout.py: no bundle at {args.model}; run `make demo` first (or pass --model)")
         return 0
     images = simulated_images(4)
-    last = Cascade.from_bundle(args.model)
-    plain = Cascade.from_bundle(args.model)
+    first_look = CascadeOptions(second_look=0)  # the detector alone, both sides alike
+    last = Cascade.from_bundle(args.model, options=first_look)
+    plain = Cascade.from_bundle(args.model, options=first_look)
     plain.detector.to(memory_format=torch.contiguous_format)
     sides = {"channels-last": last, "default layout": plain}
     ms: dict[str, list[float]] = {name: [] for name in sides}

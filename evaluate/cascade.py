@@ -54,7 +54,7 @@ from train.tasks.qnet import JAW_RATIO
 def proposal_keys(proposals: int) -> dict[str, int]:
     """The detector config keys that make it keep `proposals` region proposals at inference (0: none)."""
     if proposals < 0:
-        raise ValueError(f"proposals must be >= 0 (0: the bundle's own), not {proposals}")
+        raise ValueError(f"proposals must be >= 0, not {proposals}")
     return (
         {"rpn_pre_nms_top_n_test": proposals, "rpn_post_nms_top_n_test": proposals} if proposals > 0 else {}
     )
@@ -102,7 +102,8 @@ class CascadeOptions:
     collision_check: bool = True  # an object's grasp is its best candidate whose fingers can descend
 
     def __post_init__(self) -> None:
-        proposal_keys(self.proposals), proposal_keys(self.second_look)  # refuse negative counts
+        for count in (self.proposals, self.second_look):  # refuse negative counts
+            proposal_keys(count)
 
 
 @dataclass
@@ -144,20 +145,9 @@ class Cascade:
             if self.options.detector == "model"
             else None
         )
-        self.second = (  # the same weights with the second look's proposals
-            bundle.model(
-                "detector", self.device, channels_last=True, inference=proposal_keys(self.options.second_look)
-            )
-            if self.detector is not None and self.options.second_look > 0
-            else None
-        )
-        # below the threshold (or the fallback's floor) a detection is dropped: skip its mask
-        floor = self.options.fallback_score or self.options.score_threshold
-        for net in (self.detector, self.second):
-            if net is not None:
-                net.roi_heads.score_thresh = max(
-                    net.roi_heads.score_thresh, min(floor, self.options.score_threshold)
-                )
+        self._second: nn.Module | None = None  # built at the first second look (`second`)
+        if self.detector is not None:
+            self._skip_low_masks(self.detector)
         self.ynet, self.qnet = (bundle.model(n, self.device, channels_last=True) for n in ("ynet", "qnet"))
         self.det_conv, self.y_conv = bundle.conventions("detector"), bundle.conventions("ynet")
         self.q_conv = bundle.conventions("qnet")
@@ -259,10 +249,10 @@ class Cascade:
 
         masks = cut(masks)
         out = kept(masks)
-        self.looked_again = not out and self.second is not None
+        self.looked_again = not out and self.looks_again
         if self.looked_again:
-            masks = cut(self._look_again(rgb, filled))
-            out = kept(masks)
+            again = cut(self._look_again(rgb, filled))
+            out, masks = kept(again), masks + again  # the fallback ranks both looks' detections
         if not out and o.fallback_score > 0:  # none kept above the threshold: the likeliest above the floor
             ranked = sorted(
                 (d for d in masks if o.fallback_score <= d[1] < o.score_threshold), key=lambda d: -d[1]
@@ -287,11 +277,35 @@ class Cascade:
             return True
         return float(np.mean(np.abs(self.height[window][ring]) < SUPPORT_BAND)) >= self.options.support_ring
 
+    def _skip_low_masks(self, net: nn.Module) -> None:
+        """Below the threshold (or the fallback's floor) a detection is dropped: Mask R-CNN makes no mask for it."""
+        floor = self.options.fallback_score or self.options.score_threshold
+        net.roi_heads.score_thresh = max(net.roi_heads.score_thresh, min(floor, self.options.score_threshold))
+
+    @property
+    def looks_again(self) -> bool:
+        """Whether a second look would see more: `second_look` proposals above the first look's, before NMS or
+        after it (a bundle trained with torchvision's 1000 already keeps them)."""
+        if self.detector is None or self.options.second_look <= 0:
+            return False
+        first = self.options.proposals or 0
+        config = self.bundle.config("detector")
+        before, after = (first or config.rpn_pre_nms_top_n_test), (first or config.rpn_post_nms_top_n_test)
+        return self.options.second_look > min(before, after)
+
+    def second(self) -> nn.Module:
+        """The detector with the second look's proposals: the same weights, built once when first needed."""
+        if self._second is None:
+            keys = proposal_keys(self.options.second_look)
+            self._second = self.bundle.model("detector", self.device, channels_last=True, inference=keys)
+            self._skip_low_masks(self._second)
+        return self._second
+
     def _detect(self, rgb: np.ndarray, filled: np.ndarray) -> list[tuple[np.ndarray, float]]:
         return self._run(self.detector, rgb, filled)
 
     def _look_again(self, rgb: np.ndarray, filled: np.ndarray) -> list[tuple[np.ndarray, float]]:
-        return self._run(self.second, rgb, filled)
+        return self._run(self.second(), rgb, filled)
 
     def _run(self, net: nn.Module, rgb: np.ndarray, filled: np.ndarray) -> list[tuple[np.ndarray, float]]:
         """(mask, score) of every detection of `net` on the image, masks at the image's size."""

@@ -50,7 +50,7 @@ def proposal_count(text: str) -> int:
     except ValueError:
         raise argparse.ArgumentTypeError(f"must be a whole number, not {text!r}") from None
     if value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0 (0: the bundle's own), not {value}")
+        raise argparse.ArgumentTypeError(f"must be >= 0, not {value}")
     return value
 
 

@@ -121,7 +121,8 @@ def run_command(args: argparse.Namespace) -> int:
         true_camera=true_camera,
         device=args.device,
         score_threshold=args.score_threshold,
-        proposals=(args.proposals, args.second_look),
+        proposals=args.proposals,
+        second_look=args.second_look,
         renderer=resolve_renderer(args.renderer),
         scene=SceneConfig(objects_per_round=args.objects_per_round),
     )

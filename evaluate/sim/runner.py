@@ -50,8 +50,10 @@ class Settings:
     )
     device: str = "cpu"
     score_threshold: float = 0.5  # the cascade's detections below are dropped
-    # the cascade detector's region proposals and its second look's (evaluate.cascade.CascadeOptions)
-    proposals: tuple[int, int] = (0, PROPOSALS)
+    proposals: int = (
+        0  # the cascade detector's region proposals (0: the bundle's; evaluate.cascade.CascadeOptions)
+    )
+    second_look: int = PROPOSALS  # and its second look's, where the first keeps no object
     renderer: str = "auto"
     scene: SceneConfig = field(default_factory=SceneConfig)
 
@@ -150,7 +152,12 @@ def _init(job: Job) -> None:
     _WORLD = World(s.renderer)
     model = Path(s.model) if s.model else None
     _METHODS = load_methods(
-        list(s.methods), model, [Path(p) for p in s.peers], s.device, s.score_threshold, s.proposals
+        list(s.methods),
+        model,
+        [Path(p) for p in s.peers],
+        s.device,
+        s.score_threshold,
+        (s.proposals, s.second_look),
     )
     error = None if job.error is None else np.asarray(job.error, np.float64)
     _PLACES = Placements(error, s.true_camera)

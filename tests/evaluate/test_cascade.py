@@ -370,9 +370,8 @@ def test_the_detector_keeps_the_cascades_number_of_region_proposals_and_zero_kee
     index["networks"]["detector"]["config"].update(rpn_pre_nms_top_n_test=7, rpn_post_nms_top_n_test=5)
     (own / "bundle.json").write_text(json.dumps(index))
     default = Cascade(Bundle(own), "cpu", CascadeOptions())
-    for rpn, budget in ((default.detector.rpn, (7, 5)), (default.second.rpn, (PROPOSALS, PROPOSALS))):
+    for rpn, budget in ((default.detector.rpn, (7, 5)), (default.second().rpn, (PROPOSALS, PROPOSALS))):
         assert (rpn._pre_nms_top_n["testing"], rpn._post_nms_top_n["testing"]) == budget
-    assert Cascade(Bundle(own), "cpu", CascadeOptions(second_look=0)).second is None
     weights = Bundle(tiny.bundle).model("detector").state_dict()
     assert all(
         torch.equal(weights[k], v) for k, v in _cascade(tiny, proposals=1).detector.state_dict().items()
@@ -381,26 +380,47 @@ def test_the_detector_keeps_the_cascades_number_of_region_proposals_and_zero_kee
 
 def test_where_the_first_look_keeps_no_object_the_detector_looks_again_with_more_proposals(tiny, scene):
     """The second look runs the same weights with `second_look` proposals, only where the first keeps no object
-    (none above the threshold, standing on the support, large enough); the fallback then reads its detections."""
-    blob = [(scene.mask == 1, 0.9)]
+    (none above the threshold, large enough, standing on the support); the fallback then ranks both looks."""
+    blob, small = (scene.mask == 1, 0.9), (np.zeros_like(scene.mask, bool), 0.95)
+    small[0][0, 0] = True  # one pixel: above the threshold, too small to be an object
+    cascade = _cascade(tiny, support_ring=0.0, fallback_score=0.1)
     looks: list[str] = []
 
-    def objects(first, again, **options) -> list[float]:
-        cascade = _cascade(tiny, support_ring=0.0, **options)
+    def objects(first, again) -> list[float]:
         cascade._detect = lambda rgb, filled: looks.append("first") or first
         cascade._look_again = lambda rgb, filled: looks.append("again") or again
-        found = [o.score for o in cascade.objects(scene.rgb, scene.depth, None)]
-        assert cascade.looked_again == (looks[-1] == "again")
-        return found
+        looks.clear()
+        return [o.score for o in cascade.objects(scene.rgb, scene.depth, None)]
 
-    assert objects(blob, [(scene.mask == 2, 0.8)]) == [0.9] and looks == ["first"]
-    assert objects([(scene.mask == 1, 0.3)], blob) == [0.9] and looks[-2:] == ["first", "again"]
-    assert objects([(scene.mask == 1, 0.3)], [(scene.mask == 2, 0.2)], fallback_score=0.1) == [0.2]
+    assert (
+        objects([blob], [(scene.mask == 2, 0.8)]) == [0.9] and looks == ["first"] and not cascade.looked_again
+    )
+    assert objects([small], [blob]) == [0.9] and looks == ["first", "again"] and cascade.looked_again
+    assert objects([(scene.mask == 1, 0.3)], [(scene.mask == 2, 0.2)]) == [0.3]  # the likeliest of both looks
+    assert objects([blob], []) == [0.9] and not cascade.looked_again  # reset by the next image
+    once = _cascade(tiny, second_look=0)
+    once._detect = lambda rgb, filled: looks.append("first") or [(scene.mask == 1, 0.3)]
     looks.clear()
-    assert objects([(scene.mask == 1, 0.3)], blob, second_look=0) == [] and looks == ["first"]
-    cascade = _cascade(tiny)
+    assert once.objects(scene.rgb, scene.depth, None) == [] and looks == ["first"] and not once.looked_again
+
+
+def test_the_second_look_is_the_same_detector_with_more_proposals_and_only_where_it_would_see_more(
+    tiny, tmp_path
+):
+    cascade = _cascade(tiny, score_threshold=0.7)
+    second = cascade.second()
+    assert second is cascade.second() and cascade.looks_again
+    assert second.rpn._pre_nms_top_n["testing"] == second.rpn._post_nms_top_n["testing"] == PROPOSALS
+    assert second.roi_heads.score_thresh == cascade.detector.roi_heads.score_thresh == 0.7
     weights = cascade.detector.state_dict()
-    assert all(torch.equal(weights[k], v) for k, v in cascade.second.state_dict().items())
+    assert all(torch.equal(weights[k], v) for k, v in second.state_dict().items())
+    big = shutil.copytree(tiny.bundle, tmp_path / "big")  # a bundle that keeps torchvision's 1000 itself
+    index = json.loads((big / "bundle.json").read_text())
+    index["networks"]["detector"]["config"].update(rpn_pre_nms_top_n_test=1000, rpn_post_nms_top_n_test=1000)
+    (big / "bundle.json").write_text(json.dumps(index))
+    assert not Cascade(Bundle(big), "cpu", CascadeOptions()).looks_again
+    assert Cascade(Bundle(big), "cpu", CascadeOptions(proposals=100)).looks_again
+    assert not _cascade(tiny, second_look=0).looks_again and not _cascade(tiny, detector="oracle").looks_again
 
 
 def test_negative_proposals_and_keys_that_training_reads_are_refused(tiny):

@@ -245,3 +245,16 @@ def test_sim_results_are_read_from_the_run_its_summary_or_the_printed_json(tmp_p
     assert from_dir.kind == from_summary.kind == from_json.kind == "sim"
     assert from_dir.results == from_summary.results == from_json.results
     assert from_summary.path == folder and from_dir.settings["seed"] == 3 and from_json.settings == {}
+
+
+def test_a_predictions_files_options_give_the_cascade_that_made_them():
+    """Files written before the proposal options ran the bundle's own proposals without a second look."""
+    from evaluate.cascade import CascadeOptions
+
+    assert qmaps.cascade_options({"top": 5}) == CascadeOptions(proposals=0, second_look=0)
+    assert qmaps.cascade_options({"proposals": 1000, "top": 5}) == CascadeOptions(
+        proposals=1000, second_look=0
+    )
+    recorded = {"point": "centre", "proposals": 0, "second_look": 1000, "top": 5}
+    assert qmaps.cascade_options(recorded) == CascadeOptions(point="centre")
+    assert qmaps.cascade_options("not a dict") == CascadeOptions()
