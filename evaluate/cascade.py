@@ -288,8 +288,7 @@ class Cascade:
         after it (a bundle trained with torchvision's 1000 already keeps them)."""
         if self.detector is None or self.options.second_look <= 0:
             return False
-        first = self.options.proposals or 0
-        config = self.bundle.config("detector")
+        first, config = self.options.proposals, self.bundle.config("detector")
         before, after = (first or config.rpn_pre_nms_top_n_test), (first or config.rpn_post_nms_top_n_test)
         return self.options.second_look > min(before, after)
 
