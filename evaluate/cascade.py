@@ -146,6 +146,7 @@ class Cascade:
             else None
         )
         self._second: nn.Module | None = None  # built at the first second look (`second`)
+        self.looks_again = self._sees_more()  # whether a second look is taken where the first keeps nothing
         if self.detector is not None:
             self._skip_low_masks(self.detector)
         self.ynet, self.qnet = (bundle.model(n, self.device, channels_last=True) for n in ("ynet", "qnet"))
@@ -282,8 +283,7 @@ class Cascade:
         floor = self.options.fallback_score or self.options.score_threshold
         net.roi_heads.score_thresh = max(net.roi_heads.score_thresh, min(floor, self.options.score_threshold))
 
-    @property
-    def looks_again(self) -> bool:
+    def _sees_more(self) -> bool:
         """Whether a second look would see more: `second_look` proposals above the first look's, before NMS or
         after it (a bundle trained with torchvision's 1000 already keeps them)."""
         if self.detector is None or self.options.second_look <= 0:

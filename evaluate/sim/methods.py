@@ -265,16 +265,15 @@ def load_methods(
     peers: list[Path],
     device: str = "cpu",
     score_threshold: float = 0.5,
-    proposals: tuple[int, int] = (0, PROPOSALS),
+    proposals: int = 0,
+    second_look: int = PROPOSALS,
 ) -> list[Method]:
     """The methods of a run, in report order: cascade, cascade-oracle-target, centre, unchecked, the peers,
     random, heuristic, heuristic-checked, oracle."""
     out = []
     if model is not None and any(m in methods for m in MODEL_METHODS):
         bundle = check_bundle(model, "cascade", "--model")
-        full = CascadeOptions(
-            score_threshold=score_threshold, proposals=proposals[0], second_look=proposals[1]
-        )
+        full = CascadeOptions(score_threshold=score_threshold, proposals=proposals, second_look=second_look)
         for name, options, make in (
             ("cascade", full, cascade_method),
             (ORACLE_TARGET, full, oracle_target_method),

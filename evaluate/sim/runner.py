@@ -50,10 +50,9 @@ class Settings:
     )
     device: str = "cpu"
     score_threshold: float = 0.5  # the cascade's detections below are dropped
-    proposals: int = (
-        0  # the cascade detector's region proposals (0: the bundle's; evaluate.cascade.CascadeOptions)
-    )
-    second_look: int = PROPOSALS  # and its second look's, where the first keeps no object
+    # the cascade detector's region proposals (0: the bundle's) and its second look's (evaluate.cascade.CascadeOptions)
+    proposals: int = 0
+    second_look: int = PROPOSALS
     renderer: str = "auto"
     scene: SceneConfig = field(default_factory=SceneConfig)
 
@@ -157,7 +156,8 @@ def _init(job: Job) -> None:
         [Path(p) for p in s.peers],
         s.device,
         s.score_threshold,
-        (s.proposals, s.second_look),
+        s.proposals,
+        s.second_look,
     )
     error = None if job.error is None else np.asarray(job.error, np.float64)
     _PLACES = Placements(error, s.true_camera)
