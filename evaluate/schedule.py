@@ -97,7 +97,7 @@ class Lanes:
                     self.echo(f"  waiting for the {len(running)} running job(s) to finish; none starts")
             if failed is not None:
                 raise failed
-        except KeyboardInterrupt:  # the jobs got Ctrl-C too (one process group): let them stop
+        except KeyboardInterrupt:  # Ctrl-C, passed on to the jobs: let them stop
             self._stop(running, self.steps.grace_s)
             raise
         except BaseException:  # a job failed, or this process could not go on: end the others now

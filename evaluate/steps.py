@@ -17,6 +17,7 @@ import importlib
 import importlib.util
 import multiprocessing
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -84,11 +85,20 @@ class Step:
         assert code is not None
         return code
 
+    def interrupt(self) -> None:
+        """Pass Ctrl-C on: a graspkit command takes it as the one it may have had from the terminal a moment
+        before (graspdata.interrupts), so it stops once either way."""
+        if self.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(self.process.pid, signal.SIGINT)
+
     def stop(self, grace_s: float) -> None:
-        """Let it stop by itself for `grace_s` (after Ctrl-C, which the whole process group got), then end it:
+        """With a grace (after Ctrl-C): pass it on and let the step stop by itself for `grace_s`. Then end it:
         SIGTERM (a graspkit command then removes its unfinished outputs and ends its workers), SIGKILL after
         KILL_AFTER_S."""
         try:
+            if grace_s > 0:
+                self.interrupt()
             self.join(grace_s)
         finally:  # interrupted again while it had its grace: it is ended all the same
             if self.poll() is None:
@@ -138,6 +148,6 @@ class Steps:
         step = self.start(module, args, log)
         try:
             return step.wait()
-        except BaseException as stopped:  # Ctrl-C reached the step too: a grace; anything else ends it now
+        except BaseException as stopped:  # Ctrl-C: passed on, with a grace; anything else ends it now
             step.stop(self.grace_s if isinstance(stopped, KeyboardInterrupt) else 0)
             raise

@@ -21,6 +21,7 @@ from torch.nn.parallel import DistributedDataParallel
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
+from graspdata import interrupts
 from graspdata.errors import GraspDataError
 from train import checkpoint, distributed, precision
 from train.config import RunConfig
@@ -153,6 +154,10 @@ class Trainer:
         return metrics, timings
 
     def _request_stop(self, signum, frame) -> None:
+        """Ctrl-C: stop after this step with a checkpoint; a second one (not a repeat of the first from a parent
+        passing it on: graspdata.interrupts) at once."""
+        if not interrupts.TAKEN.new():
+            return
         if self._stop:
             raise KeyboardInterrupt
         self._stop = True

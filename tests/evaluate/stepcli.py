@@ -1,9 +1,11 @@
 """A command line for tests/evaluate/test_steps.py and test_schedule.py: `read FILE` writes what the process
 holds, `set` changes it, `exit N` returns N, `exit-after FILE N` returns N once FILE holds something, `kill` ends
 the process by SIGKILL, `sleep FILE` writes its pid to FILE and sleeps, `pool FILE` does so in a worker pool's
-process (forkserver, as graspkit's pools) while it sleeps too, `raise` raises, `stamp FILE S` appends its start and
-end times to FILE around S seconds of sleep and says so on stdout and stderr. `command` runs it as a graspkit
-command line (graspdata.commandline.run: its SIGTERM handling)."""
+process (forkserver, as graspkit's pools) while it sleeps too, `raise` raises, `until-int FILE MARK` writes its
+pid to FILE and sleeps until Ctrl-C, then appends "stopped" to MARK after a cleanup of 0.3 s and raises
+KeyboardInterrupt, `stamp FILE S` appends its start and end times to FILE around S seconds of sleep and says so
+on stdout and stderr. `command` runs it as a graspkit command line (graspdata.commandline.run: its SIGTERM and
+SIGINT handling)."""
 
 from __future__ import annotations
 
@@ -45,6 +47,16 @@ def main(args: list[str]) -> int:
         with open(args[1], "w") as f:
             f.write(str(os.getpid()))
         time.sleep(60)
+    elif what == "until-int":
+        with open(args[1], "w") as f:
+            f.write(str(os.getpid()))
+        try:
+            time.sleep(60)
+        except KeyboardInterrupt:
+            time.sleep(0.3)  # a cleanup, which a repeat of the same Ctrl-C must not cut short
+            with open(args[2], "a") as f:
+                f.write("stopped\n")
+            raise
     elif what == "pool":
         with multiprocessing.get_context("forkserver").Pool(1) as pool:
             pool.apply_async(write_pid_and_sleep, (args[1],))
