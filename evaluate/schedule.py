@@ -3,8 +3,9 @@ than one of two threads (a detector step takes 0.86 s on one thread beside anoth
 GR-ConvNet 2.5 s against 1.9 s), so the demo trains its networks in lanes.
 
 A job starts as soon as every job it comes after has finished and a lane is free, the first such job in list
-order first. Each writes its output to its own log; what a job computes does not depend on which lane ran it or
-what ran beside it.
+order first. Each writes its output to its own log, after a line naming the command and when it started; a log
+from an earlier start of the same job (an interrupted crossval going on) is kept above it. What a job computes
+does not depend on which lane ran it or what ran beside it.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from datetime import datetime, timezone
 from pathlib import Path
 
 from evaluate.steps import Step, Steps
@@ -81,7 +83,7 @@ class Lanes:
         check(jobs)
         self.logs.mkdir(parents=True, exist_ok=True)
         waiting, done = list(jobs), set()
-        running: dict[str, tuple[Job, Step, float]] = {}
+        running: dict[str, tuple[Job, Step, float, int]] = {}
         failed: JobFailed | None = None
         try:
             while (waiting and failed is None) or running:
@@ -109,7 +111,7 @@ class Lanes:
         """Every running job stopped within one shared grace, even if interrupted again meanwhile (Step.stop
         ends its step then, and the others are still stopped)."""
         deadline = time.monotonic() + grace_s
-        for _, step, _ in running.values():
+        for _, step, _, _ in running.values():
             with contextlib.suppress(BaseException):
                 step.stop(max(0.0, deadline - time.monotonic()))
 
@@ -119,33 +121,34 @@ class Lanes:
                 return
             if all(a in done for a in job.after):
                 waiting.remove(job)
-                log = self.log(job)
-                log.write_bytes(b"")  # a job that dies before writing shows no earlier run's output
-                self.echo(f"$ {self.steps.shown(job.module)} {' '.join(job.args)}  > {log}")
-                running[job.name] = (
-                    job,
-                    self.steps.start(job.module, list(job.args), log),
-                    time.perf_counter(),
-                )
+                log, shown = self.log(job), f"$ {self.steps.shown(job.module)} {' '.join(job.args)}"
+                earlier = log.is_file() and log.stat().st_size > 0
+                stamp = datetime.now(timezone.utc).isoformat(timespec="seconds")
+                with open(log, "a", encoding="utf-8") as f:
+                    f.write(("\n" if earlier else "") + f"[{stamp}] {shown}\n")
+                start = log.stat().st_size  # a failure shows what this start wrote, and nothing before
+                self.echo(f"{shown}  > {log}")
+                step = self.steps.start(job.module, list(job.args), log)
+                running[job.name] = (job, step, time.perf_counter(), start)
 
     def _reap(self, done: set[str], running: dict) -> None:
-        for name, (job, step, began) in list(running.items()):
+        for name, (job, step, began, start) in list(running.items()):
             code = step.poll()
             if code is None:
                 continue
             del running[name]
             if code != 0:
-                self._fail(job, code)
+                self._fail(job, code, start)
             done.add(name)
             self.echo(f"  {name} finished in {time.perf_counter() - began:.0f} s")
 
-    def _fail(self, job: Job, code: int) -> None:
+    def _fail(self, job: Job, code: int, start: int) -> None:
+        """Echo the end of the failed start's output (none of an earlier start's) and raise JobFailed."""
         log = self.log(job)
-        tail = (
-            log.read_text(errors="replace").replace("\r", "\n").splitlines()[-TAIL_LINES:]
-            if log.is_file()
-            else []
-        )
+        with open(log, "rb") as f:
+            f.seek(start)
+            text = f.read().decode(errors="replace")
+        tail = text.replace("\r", "\n").splitlines()[-TAIL_LINES:]
         for line in tail:
             self.echo(f"  | {line}")
         raise JobFailed(job, code, log)

@@ -37,11 +37,11 @@ def _program(cli: str) -> str:
 
 
 def _step(cli: str, args: list[str], log: str | None = None) -> None:
-    """In the forked process: one command line's main, its return value the exit code, its output into `log` if
-    given. The start method goes back to the platform's default, as in a new interpreter (a forked child inherits
+    """In the forked process: one command line's main, its return value the exit code, its output appended to
+    `log` if given. The start method goes back to the platform's default, as in a new interpreter (a forked child inherits
     "forkserver", and DataLoader workers started that way would import torch again)."""
     if log is not None:
-        fd = os.open(log, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        fd = os.open(log, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
         os.dup2(fd, 1)
         os.dup2(fd, 2)
         os.close(fd)
@@ -127,7 +127,7 @@ class Steps:
         return SHOWN.get(module, module)
 
     def start(self, module: str, args: list[str], log: Path | None = None) -> Step:
-        """The command started, its output into `log` if given (else this process's)."""
+        """The command started, its output appended to `log` if given (else this process's)."""
         sys.stdout.flush()
         sys.stderr.flush()
         cli = self.clis[module]
@@ -135,7 +135,7 @@ class Steps:
             code = "import sys; from evaluate.steps import _step; _step(sys.argv[1], sys.argv[2:])"
             if log is None:
                 return Step(subprocess.Popen([sys.executable, "-c", code, cli, *args]))
-            with open(log, "wb") as out:
+            with open(log, "ab") as out:
                 return Step(
                     subprocess.Popen([sys.executable, "-c", code, cli, *args], stdout=out, stderr=out)
                 )

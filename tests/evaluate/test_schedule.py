@@ -4,6 +4,7 @@ log; a failure or Ctrl-C stops the rest."""
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -59,10 +60,26 @@ def test_each_job_writes_its_output_into_its_log_and_the_echo_names_it(tmp_path,
     (tmp_path / "logs" / "a.log").write_text("an earlier run's output\n")
     lanes.run([_stamp(tmp_path, "a", 0.0)])
     log = (tmp_path / "logs" / "a.log").read_text()
-    assert "stamped" in log and "to stderr" in log and "earlier" not in log
+    earlier, _, this = log.partition("\n\n")  # an earlier start's output is kept above this start's
+    assert earlier == "an earlier run's output"
+    header, *output = this.splitlines()
+    assert re.fullmatch(r"\[\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d\+00:00\] \$ test stamp .*", header)
+    assert output[0].startswith("stamped") and "to stderr" in output
     assert "stamped" not in capfd.readouterr().out
     assert lines[0].startswith("$ test stamp") and lines[0].endswith(str(tmp_path / "logs" / "a.log"))
     assert lines[1].startswith("  a finished in")
+
+
+def test_a_failed_jobs_echoed_tail_is_its_own_output_not_an_earlier_starts(tmp_path):
+    lines: list[str] = []
+    (tmp_path / "logs").mkdir()
+    (tmp_path / "logs" / "broken.log").write_text("an earlier run's output\n")
+    with pytest.raises(JobFailed):
+        _lanes(tmp_path, 1, lines).run([Job("broken", "test", ("raise",))])
+    tail = [line for line in lines if line.startswith("  | ")]
+    assert tail and any("RuntimeError" in line for line in tail)
+    assert not any("earlier" in line or "$ test" in line for line in tail)
+    assert (tmp_path / "logs" / "broken.log").read_text().startswith("an earlier run's output\n\n[")
 
 
 def test_a_job_that_cannot_start_stops_the_running_ones(tmp_path, monkeypatch):
