@@ -19,6 +19,7 @@ from evaluate.rectmetric import score_files
 from graspdata.atomic import write_text
 from graspdata.errors import GraspDataError
 from graspdata.format import GraspFile, mask_method
+from train.bundle import Bundle
 
 VARIANTS: dict[str, CascadeOptions] = {
     "cascade": CascadeOptions(),
@@ -88,6 +89,7 @@ def ablate(
     methods += [(None, p, lambda p=p: load_predictor(p, device=device)) for p in peers]
     methods += [(f"{b} (true masks)", model, lambda b=b: MaskBaseline(b)) for b in BASELINES]
     methods.append((DEPTH_HEURISTIC, None, DepthHeuristic))
+    check_names(datas, [(name or _peer_name(source), source, name is None) for name, source, _ in methods])
     if split:
         for data in datas:
             _check_split(data, split)
@@ -108,6 +110,32 @@ def ablate(
             rows.append(_row(data, name, folder, split, timings))
     _write(out, rows, maskless, note)
     return rows
+
+
+def _peer_name(bundle: Path) -> str:
+    """A --peer's row: the name of its network (a cascade bundle compared this way is the row "cascade")."""
+    loaded = Bundle(bundle)
+    return loaded.generative if loaded.kind == "generative" else "cascade"
+
+
+def check_names(datas: list[Path], rows: list[tuple[str, Path | None, bool]]) -> None:
+    """Refuse two rows (name, bundle, whether a --peer) or two data files that would share a name or a folder:
+    the second would overwrite the first's predictions, and the table would show two rows of one name."""
+    seen: dict[str, str] = {}
+    for data in datas:
+        if folder_name(data.stem) in seen:
+            raise GraspDataError(f"two data files named {data.stem!r}; give each its own name", data)
+        seen[folder_name(data.stem)] = data.stem
+    seen = {}
+    for name, source, peer in rows:
+        other = seen.get(folder_name(name))
+        if other is not None:
+            hint = "; name a peer with --compare NAME=BUNDLE" if peer else ""
+            raise GraspDataError(
+                f"two rows would be named {name!r}" + (f" (and {other!r})" if other != name else "") + hint,
+                source,
+            )
+        seen[folder_name(name)] = name
 
 
 def _masked(data: Path) -> bool:

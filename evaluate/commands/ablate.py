@@ -42,6 +42,8 @@ def _compare(items: list[str]) -> dict[str, Path]:
         name, sep, path = item.partition("=")
         if not sep or not name or not path:
             raise GraspDataError(f"--compare {item!r}: expected NAME=BUNDLE")
+        if name in out:
+            raise GraspDataError(f"--compare {name}=... twice; give each bundle its own name")
         out[name] = Path(path)
     return out
 

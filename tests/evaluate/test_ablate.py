@@ -167,3 +167,34 @@ def test_a_compared_bundle_is_a_row_of_its_own(tiny, tmp_path, capsys):
     rows = {r["method"]: r for r in json.loads((out / "ablate.json").read_text())}
     assert rows["same bundle"]["correct"] == rows["cascade"]["correct"]  # the same weights: the same hits
     assert main([*argv[:-3], "--compare", "nameless", "-o", str(tmp_path / "x")]) == 2
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (lambda t: ["--peer", t.peer, "--peer", t.peer], "two rows would be named 'grconvnet'; name a peer"),
+        (lambda t: ["--compare", f"cascade={t.bundle}"], "two rows would be named 'cascade'\n"),
+        (lambda t: ["--compare", f"Centre point (no Q-Net)={t.bundle}"], "(and 'centre point (no Q-Net)')"),
+        (lambda t: ["--compare", f"a={t.bundle}", "--compare", f"a={t.peer}"], "--compare a=... twice"),
+        (
+            lambda t: ["--compare", f"{DEPTH_HEURISTIC}={t.peer}"],
+            f"two rows would be named {DEPTH_HEURISTIC!r}",
+        ),
+    ],
+    ids=["two peers of one kind", "a variant's name", "a variant's folder", "one name twice", "a baseline's"],
+)
+def test_rows_that_would_share_a_name_or_a_folder_are_refused_in_one_line_before_any_work(
+    tiny, tmp_path, capsys, extra, message
+):
+    run = tmp_path / "run"
+    code, _, err = _ablate(capsys, "--model", tiny.bundle, "--data", tiny.data, *extra(tiny), "-o", run)
+    assert code == 2 and len(err.strip().splitlines()) == 1 and message in err
+    assert not run.exists()
+
+
+def test_two_data_files_of_one_name_are_refused(tiny, tmp_path, capsys):
+    other = tmp_path / "elsewhere" / Path(tiny.data).name
+    other.parent.mkdir()
+    other.write_bytes(Path(tiny.data).read_bytes())
+    code, _, err = _ablate(capsys, "--model", tiny.bundle, "--data", tiny.data, other, "-o", tmp_path / "run")
+    assert code == 2 and f"{other}: two data files named 'tiny'" in err
