@@ -8,17 +8,20 @@ weights are bundled. Then every method predicts the test fold of every data file
 scores it: the trained cascade and peers, bundles given for comparison (e.g. the simulation-only cascade that
 initialised the fine-tuning), each cascade also with the oracle detector (the true masks), and the baselines
 that need no training (the depth heuristic; the mask heuristic on the true masks where the file has them). Each step is skipped when its output is complete, so an
-interrupted run resumes where it stopped. Every fold's runs train first, `--lanes` of them at a time (each into
-its log under OUT/logs), then each fold is bundled and scored. docs/crossval.md describes the protocol.
+interrupted run resumes where it stopped. The folds' runs train fold by fold, `--lanes` of them at a time (each
+into its log under OUT/logs), and each fold is bundled and scored as soon as its runs are trained.
+docs/crossval.md describes the protocol.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
 import math
 import os
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -214,15 +217,31 @@ def training_jobs(plan: Plan, out: Path, threads: int) -> list[Job]:
             for net, args in fold_runs(plan, fold, out / f"fold{fold}", threads)]  # fmt: skip
 
 
-def train_folds(plan: Plan, out: Path, steps: Steps) -> None:
+def train_folds(
+    plan: Plan, out: Path, steps: Steps, on_fold: Callable[[int], None] = lambda fold: None
+) -> None:
     """Train every fold's networks: one at a time with its output here, or `plan.lanes` at a time (one core of
     two each does more work a minute than one run on both; evaluate.schedule), each into its log under OUT/logs.
-    After a failure the runs beside it go on to their end."""
+    `on_fold(i)` is called as soon as fold i's runs have all finished (at once for a fold with none left to
+    train), here in this process: beside the lanes, with their share of the cores as torch threads. After a
+    failure the runs beside it go on to their end (and their folds are still handed on)."""
     lanes, threads = share(plan.lanes)
     jobs = training_jobs(plan, out, threads)
+    left = {fold: {j.name for j in jobs if j.name.startswith(f"fold{fold}-")} for fold in range(plan.folds)}
+
+    def finished(job: Job, beside_lanes: bool = False) -> None:
+        fold = next(f for f, names in left.items() if job.name in names)
+        left[fold].discard(job.name)
+        if not left[fold]:
+            with torch_threads(threads if beside_lanes else None):
+                on_fold(fold)
+
+    for fold in [f for f, names in left.items() if not names]:
+        on_fold(fold)
     if lanes == 1 or not jobs:
         for job in jobs:
             _run(steps, job.module, list(job.args), plan.quiet)
+            finished(job)
         return
     if not plan.quiet:
         print(
@@ -230,12 +249,28 @@ def train_folds(plan: Plan, out: Path, steps: Steps) -> None:
         )
     echo = (lambda line: None) if plan.quiet else (lambda line: print(line, flush=True))
     try:
-        Lanes(steps, lanes, out / "logs", echo, drain=True).run(jobs)
+        Lanes(steps, lanes, out / "logs", echo, drain=True, finished=lambda j: finished(j, True)).run(jobs)
     except JobFailed as failed:
         shown = f"grasp-train {' '.join(failed.job.args)}"
         raise GraspDataError(
             f"crossval: step failed (exit {failed.code}): {shown}; its output: {failed.log}"
         ) from None
+
+
+@contextlib.contextmanager
+def torch_threads(threads: int | None) -> Iterator[None]:
+    """torch's thread count set to `threads` within the block (None: left as it is)."""
+    if threads is None:
+        yield
+        return
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 def bundle_fold(plan: Plan, root: Path, steps: Steps) -> dict[str, Path]:
@@ -402,13 +437,18 @@ def crossval(plan: Plan, out: Path) -> dict[str, Any]:
     check_sources(plan)
     claim(plan, out)
     steps = Steps()
-    train_folds(plan, out, steps)
-    rows: list[dict[str, Any]] = []
-    for fold in range(plan.folds):
+    scored: dict[int, list[dict[str, Any]]] = {}
+
+    def score(fold: int) -> None:
         root = out / f"fold{fold}"
         if not plan.quiet:
             print(f"\n[crossval] scoring fold {fold + 1}/{plan.folds} of {plan.split}", flush=True)
-        rows += score_fold(plan, fold, root, bundle_fold(plan, root, steps))
+        scored[fold] = score_fold(plan, fold, root, bundle_fold(plan, root, steps))
+        if not plan.quiet:
+            print(fold_lines(scored[fold]), flush=True)
+
+    train_folds(plan, out, steps, score)  # each fold scored as soon as its runs are trained
+    rows = [row for fold in sorted(scored) for row in scored[fold]]
     summary = {"split": plan.split, "preset": plan.preset, "nets": list(plan.nets), "sets": plan.sets,
                "data": [str(p) for p in plan.data], "extra_data": [str(p) for p in plan.extra],
                "init": plan.init, "compare": {k: str(v) for k, v in plan.compare.items()},
@@ -418,6 +458,12 @@ def crossval(plan: Plan, out: Path) -> dict[str, Any]:
     write_text(out / "crossval.csv", _csv(rows))
     write_text(out / "crossval.md", markdown(summary) + "\n")
     return summary
+
+
+def fold_lines(rows: list[dict[str, Any]]) -> str:
+    """One fold's rows, one line each: data, method, hits of scored."""
+    width = max(len(r["method"]) for r in rows)
+    return "\n".join(f"  {r['data']}  {r['method']:<{width}}  {r['correct']}/{r['scored']}" for r in rows)
 
 
 def aggregate(rows: list[dict[str, Any]], selection: tuple[int, ...] = ()) -> list[dict[str, Any]]:

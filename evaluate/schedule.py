@@ -68,16 +68,24 @@ def check(jobs: Sequence[Job]) -> None:
 
 
 class Lanes:
-    """Runs jobs at most `lanes` at once through `steps`; `echo` gets a line when each starts and ends. After a
+    """Runs jobs at most `lanes` at once through `steps`; `echo` gets a line when each starts and ends, and
+    `finished` each job that ended well (called here, while the others run on; no job starts meanwhile). After a
     job fails, the others are ended at once, or with `drain` go on to their end (none starts) before the failure
     is raised: a long training run beside the failed one keeps its work."""
 
     def __init__(
-        self, steps: Steps, lanes: int, logs: Path, echo: Callable[[str], None] = print, drain: bool = False
+        self,
+        steps: Steps,
+        lanes: int,
+        logs: Path,
+        echo: Callable[[str], None] = print,
+        drain: bool = False,
+        finished: Callable[[Job], None] = lambda job: None,
     ):
         if lanes < 1:
             raise ValueError(f"lanes must be at least 1, not {lanes}")
         self.steps, self.lanes, self.logs, self.echo, self.drain = steps, lanes, logs, echo, drain
+        self.finished = finished
 
     def run(self, jobs: Sequence[Job]) -> None:
         check(jobs)
@@ -141,6 +149,7 @@ class Lanes:
                 self._fail(job, code, start)
             done.add(name)
             self.echo(f"  {name} finished in {time.perf_counter() - began:.0f} s")
+            self.finished(job)
 
     def _fail(self, job: Job, code: int, start: int) -> None:
         """Echo the end of the failed start's output (none of an earlier start's) and raise JobFailed."""

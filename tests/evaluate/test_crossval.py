@@ -228,7 +228,7 @@ def test_every_folds_runs_go_into_lanes_fold_by_fold_longest_first_with_the_lane
     seen = []
 
     class Recorder:  # Lanes, recording how many, the threads each job gets and the failure rule
-        def __init__(self, steps, lanes, logs, echo, drain=False):
+        def __init__(self, steps, lanes, logs, echo, drain=False, finished=None):
             self.lanes, self.logs, self.drain = lanes, logs, drain
 
         def run(self, jobs):
@@ -249,6 +249,49 @@ def test_every_folds_runs_go_into_lanes_fold_by_fold_longest_first_with_the_lane
         crossval.train_folds(replace(plan, lanes=2, quiet=True), tmp_path, steps=None)
     assert seen == [(2, tmp_path / "logs", True, {"threads=2", "threads=4"})]
     assert run == [j.args[0] for j in jobs]
+
+
+def _finished_run(root: Path, net: str) -> None:
+    run = root / "runs" / net
+    run.mkdir(parents=True)
+    (run / "summary.json").write_text(json.dumps({"step": 2, "steps": 2}))
+
+
+@pytest.mark.parametrize("lanes", [1, 2])
+def test_each_fold_is_handed_on_for_scoring_as_soon_as_its_runs_are_trained_a_trained_one_at_once(
+    tmp_path, monkeypatch, lanes
+):
+    """Fold 0 was trained before (a resumed crossval): scored before any run starts. Folds 1 and 2: each
+    scored right after its last run, beside the other lanes with their share of the cores as torch threads."""
+    import torch
+
+    from evaluate import crossval, schedule
+
+    plan = crossval.Plan([tmp_path / "x.h5"], "image", 3, 0, ("grconvnet", "ggcnn2"), "real-cpu", lanes=lanes,
+                         quiet=True)  # fmt: skip
+    for net in ("grconvnet", "ggcnn2"):
+        _finished_run(tmp_path / "fold0", net)
+    monkeypatch.setattr(schedule, "cores", lambda: 2)
+    events = []
+
+    class InOrder:  # Lanes, ending the jobs in list order
+        def __init__(self, steps, lanes, logs, echo, drain=False, finished=None):
+            self.finished = finished
+
+        def run(self, jobs):
+            for job in jobs:
+                events.append(job.name)
+                self.finished(job)
+
+    monkeypatch.setattr(crossval, "Lanes", InOrder)
+    monkeypatch.setattr(crossval, "_run", lambda steps, module, args, quiet: events.append(
+        next(f"{f}-{args[0]}" for f in ("fold0", "fold1", "fold2") if f in " ".join(args))))  # fmt: skip
+    threads = torch.get_num_threads()
+    crossval.train_folds(plan, tmp_path, None, lambda fold: events.append((fold, torch.get_num_threads())))
+    beside = 1 if lanes == 2 else threads  # two lanes on 2 cores: one thread each
+    assert events == [(0, threads), "fold1-ggcnn2", "fold1-grconvnet", (1, beside),
+                      "fold2-ggcnn2", "fold2-grconvnet", (2, beside)]  # fmt: skip
+    assert torch.get_num_threads() == threads
 
 
 def test_a_failed_run_is_one_line_naming_its_command_and_log_and_a_bad_fold_refuses_before_any_training(

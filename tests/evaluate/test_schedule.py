@@ -204,3 +204,13 @@ def test_sigterm_ends_the_demos_running_step_at_once_and_exits_143(tmp_path, wha
         assert "demo: terminated" in parent.stderr.read()  # only now: a live process would hold the pipe
     finally:
         parent.kill()
+
+
+def test_each_job_that_ends_well_is_handed_to_finished_here_and_a_failed_one_is_not(tmp_path):
+    handed: list[str] = []
+    lanes = Lanes(Steps(CLI, preload=()), 2, tmp_path / "logs", echo=lambda line: None, drain=True,
+                  finished=lambda job: handed.append(job.name))  # fmt: skip
+    with pytest.raises(JobFailed, match="bad failed"):
+        lanes.run([Job("good", "test", ("exit", "0")), Job("bad", "test", ("exit", "3")),
+                   Job("after", "test", ("exit", "0"), after=("good",))])  # fmt: skip
+    assert handed in (["good"], ["good", "after"])  # "after" may start before "bad" ends; never "bad"
