@@ -223,21 +223,38 @@ def train_folds(
     """Train every fold's networks: one at a time with its output here, or `plan.lanes` at a time (one core of
     two each does more work a minute than one run on both; evaluate.schedule), each into its log under OUT/logs.
     `on_fold(i)` is called as soon as fold i's runs have all finished (at once for a fold with none left to
-    train), here in this process: beside the lanes, with their share of the cores as torch threads. After a
-    failure the runs beside it go on to their end (and their folds are still handed on)."""
+    train), in this process with the lanes' share of the cores as torch threads, whatever runs beside it.
+    After a failed run the runs beside it go on to their end; after a failed `on_fold` the training goes on
+    (the fold is scored again on resuming), and the first failure is raised at the end."""
     lanes, threads = share(plan.lanes)
     jobs = training_jobs(plan, out, threads)
     left = {fold: {j.name for j in jobs if j.name.startswith(f"fold{fold}-")} for fold in range(plan.folds)}
+    errors: list[GraspDataError] = []
 
-    def finished(job: Job, beside_lanes: bool = False) -> None:
+    def hand_on(fold: int) -> None:
+        try:
+            with torch_threads(threads):
+                on_fold(fold)
+        except GraspDataError as error:
+            if not plan.quiet:
+                print(f"[crossval] fold {fold + 1} not scored ({error}); the training goes on", flush=True)
+            errors.append(error)
+
+    def finished(job: Job) -> None:
         fold = next(f for f, names in left.items() if job.name in names)
         left[fold].discard(job.name)
         if not left[fold]:
-            with torch_threads(threads if beside_lanes else None):
-                on_fold(fold)
+            hand_on(fold)
 
     for fold in [f for f, names in left.items() if not names]:
-        on_fold(fold)
+        hand_on(fold)
+    _train(plan, out, steps, jobs, lanes, finished)
+    if errors:
+        raise errors[0]
+
+
+def _train(plan: Plan, out: Path, steps: Steps, jobs: list[Job], lanes: int, finished: Callable[[Job], None]):
+    """The runs one at a time with their output here, or in `lanes`; `finished` after each that ended well."""
     if lanes == 1 or not jobs:
         for job in jobs:
             _run(steps, job.module, list(job.args), plan.quiet)
@@ -249,7 +266,7 @@ def train_folds(
         )
     echo = (lambda line: None) if plan.quiet else (lambda line: print(line, flush=True))
     try:
-        Lanes(steps, lanes, out / "logs", echo, drain=True, finished=lambda j: finished(j, True)).run(jobs)
+        Lanes(steps, lanes, out / "logs", echo, drain=True, finished=finished).run(jobs)
     except JobFailed as failed:
         shown = f"grasp-train {' '.join(failed.job.args)}"
         raise GraspDataError(
@@ -258,11 +275,8 @@ def train_folds(
 
 
 @contextlib.contextmanager
-def torch_threads(threads: int | None) -> Iterator[None]:
-    """torch's thread count set to `threads` within the block (None: left as it is)."""
-    if threads is None:
-        yield
-        return
+def torch_threads(threads: int) -> Iterator[None]:
+    """torch's thread count set to `threads` within the block."""
     import torch
 
     before = torch.get_num_threads()

@@ -107,7 +107,7 @@ class Lanes:
                     self.echo(f"  waiting for the {len(running)} running job(s) to finish; none starts")
             if failed is not None:
                 raise failed
-        except KeyboardInterrupt:  # Ctrl-C, passed on to the jobs: let them stop
+        except KeyboardInterrupt:  # Ctrl-C, passed on to every job: let them stop
             self._stop(running, self.steps.grace_s)
             raise
         except BaseException:  # a job failed, or this process could not go on: end the others now
@@ -119,6 +119,10 @@ class Lanes:
         """Every running job stopped within one shared grace, even if interrupted again meanwhile (Step.stop
         ends its step then, and the others are still stopped)."""
         deadline = time.monotonic() + grace_s
+        if grace_s > 0:  # every step at once: each gets the whole grace
+            for _, step, _, _ in running.values():
+                with contextlib.suppress(BaseException):
+                    step.interrupt()
         for _, step, _, _ in running.values():
             with contextlib.suppress(BaseException):
                 step.stop(max(0.0, deadline - time.monotonic()))

@@ -17,10 +17,11 @@ import importlib
 import importlib.util
 import multiprocessing
 import os
-import signal
 import subprocess
 import sys
 from pathlib import Path
+
+from graspdata.interrupts import RELAY
 
 CLIS = {"graspdata": "graspdata.cli", "train": "train.cli", "evaluate": "evaluate.cli"}
 SHOWN = {"graspdata": "graspdata", "train": "grasp-train", "evaluate": "grasp-eval"}  # the installed commands
@@ -86,11 +87,11 @@ class Step:
         return code
 
     def interrupt(self) -> None:
-        """Pass Ctrl-C on: a graspkit command takes it as the one it may have had from the terminal a moment
-        before (graspdata.interrupts), so it stops once either way."""
-        if self.poll() is None:
+        """Pass Ctrl-C on (graspdata.interrupts.RELAY): a graspkit command takes it as its Ctrl-C unless it had
+        the terminal's already. Nothing where there is no relay signal (Windows)."""
+        if RELAY is not None and self.poll() is None:
             with contextlib.suppress(ProcessLookupError):
-                os.kill(self.process.pid, signal.SIGINT)
+                os.kill(self.process.pid, RELAY)
 
     def stop(self, grace_s: float) -> None:
         """With a grace (after Ctrl-C): pass it on and let the step stop by itself for `grace_s`. Then end it:

@@ -27,8 +27,8 @@ def add_commands(sub: argparse._SubParsersAction, package: ModuleType) -> None:
 
 
 def run(prog: str, build_parser: Callable[[], argparse.ArgumentParser], argv: list[str] | None) -> int:
-    """Parse and run one command: user errors print one line and give their exit code, Ctrl-C exits 130 (a
-    repeat a moment later, from a parent passing it on, is the same one: graspdata.interrupts), and
+    """Parse and run one command: user errors print one line and give their exit code, Ctrl-C exits 130 (also
+    a parent's Ctrl-C passed on, unless the terminal's came first: graspdata.interrupts), and
     SIGTERM removes the unfinished outputs, ends the worker processes and exits at once (an exception raised from
     the handler could be swallowed by a callback running inside h5py, and the run would go on)."""
 
@@ -42,7 +42,7 @@ def run(prog: str, build_parser: Callable[[], argparse.ArgumentParser], argv: li
     signal.signal(signal.SIGTERM, terminate)
     one_blas_thread()
     args = build_parser().parse_args(argv)
-    with interrupted_once():  # the cleanup below too: a repeat must not cut it short
+    with interrupted_once():  # the cleanup below too: a late relay must not cut it short
         try:
             cache_budget()  # a bad GRASPKIT_IMAGE_CACHE_MB stops here, before any worker reads an image
             return int(args.func(args) or 0)

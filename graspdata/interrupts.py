@@ -1,10 +1,10 @@
-"""Ctrl-C counted once per interruption.
+"""Ctrl-C passed on from a parent to the graspkit commands it runs as steps.
 
-A terminal's Ctrl-C reaches its whole process group, but `kill -INT PID` or a job scheduler reaches one process.
-So a parent that runs graspkit commands as steps (the demo, crossval) passes its Ctrl-C on to them
-(evaluate.steps), and a step may then get it twice: from the terminal and from its parent, a moment apart. A
-SIGINT within REPEAT_S of the one taken before is that same interruption and is ignored; one later is the user's
-second Ctrl-C (a training run stops at once on it, without finishing its step).
+A terminal's Ctrl-C (SIGINT) reaches its whole process group, but `kill -INT PID` or a job scheduler reaches one
+process. So a parent that runs steps (the demo, crossval) passes its Ctrl-C on to them (evaluate.steps) as RELAY
+(SIGUSR1): a step not interrupted yet takes it as its Ctrl-C, and one that had the terminal's already ignores
+it, however late it comes. A second SIGINT is still the user's second Ctrl-C (a training run then stops at once,
+without finishing its step). Where there is no SIGUSR1 (Windows) nothing is passed on.
 """
 
 from __future__ import annotations
@@ -12,49 +12,59 @@ from __future__ import annotations
 import contextlib
 import signal
 import threading
-import time
 from collections.abc import Iterator
 
-REPEAT_S = 1.0
+RELAY: signal.Signals | None = getattr(signal, "SIGUSR1", None)
 
 
 class Interruption:
-    """Tells a new Ctrl-C from the repeat of the last one taken."""
+    """Whether the process has taken a Ctrl-C (its own or a parent's)."""
 
     def __init__(self) -> None:
-        self.taken: float | None = None
+        self.count = 0  # how many SIGINTs and relays were taken
 
-    def new(self) -> bool:
-        """Whether a SIGINT arriving now is a new interruption (and take it if so)."""
-        now = time.monotonic()
-        if self.taken is not None and now - self.taken < REPEAT_S:
-            return False
-        self.taken = now
-        return True
+    @property
+    def taken(self) -> bool:
+        return self.count > 0
+
+    def take(self) -> bool:
+        """Take an interruption; whether it is the first."""
+        self.count += 1
+        return self.count == 1
 
 
-TAKEN = Interruption()  # the process's: the command line's handler and a training run's share it
+TAKEN = Interruption()  # the process's: the command line's handlers and a training run's share it
+
+
+def _sigint(signum: int, frame: object) -> None:
+    TAKEN.take()
+    raise KeyboardInterrupt
+
+
+def _relayed(signum: int, frame: object) -> None:
+    if TAKEN.take():
+        raise KeyboardInterrupt
 
 
 @contextlib.contextmanager
 def interrupted_once() -> Iterator[None]:
-    """Within the block SIGINT raises KeyboardInterrupt once per interruption; afterwards the previous handler,
-    unless an interruption was taken (the process is ending: a repeat must not cut its exit short).
-    Where SIGINT is ignored (a background job of a script) or handled otherwise, or off the main thread, it is
-    left as it is."""
-    main = threading.current_thread() is threading.main_thread()
-    if not main or signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+    """Within the block SIGINT raises KeyboardInterrupt, and so does a parent's RELAY unless a Ctrl-C was taken
+    already; afterwards the previous handlers, unless an interruption was taken (the process is ending: a late
+    relay must not end it otherwise). A SIGINT that is ignored (a background job of a script) or handled
+    otherwise stays so; off the main thread nothing changes."""
+    if threading.current_thread() is not threading.main_thread():
         yield
         return
-    before = TAKEN.taken
-
-    def handler(signum: int, frame: object) -> None:
-        if TAKEN.new():
-            raise KeyboardInterrupt
-
-    signal.signal(signal.SIGINT, handler)
+    own_sigint = signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, RELAY) if s is not None}
+    count = TAKEN.count
+    if own_sigint:
+        signal.signal(signal.SIGINT, _sigint)
+    if RELAY is not None:
+        signal.signal(RELAY, _relayed)
     try:
         yield
     finally:
-        if TAKEN.taken == before:
-            signal.signal(signal.SIGINT, signal.default_int_handler)
+        if TAKEN.count == count:  # none taken within the block
+            for sig, handler in before.items():
+                signal.signal(sig, handler)

@@ -137,10 +137,14 @@ class Trainer:
         logs = self._logs(columns)
         self.board = Board(run.path / "tb") if self.dist.main else None
         previous = signal.signal(signal.SIGINT, self._request_stop)
+        relay = interrupts.RELAY
+        previous_relay = signal.signal(relay, self._relayed) if relay is not None else None
         try:
             return self._loop(*logs)
         finally:
             signal.signal(signal.SIGINT, previous)
+            if relay is not None:
+                signal.signal(relay, previous_relay)
             for log in (*logs, self.board):
                 if log is not None:
                     log.close()
@@ -154,13 +158,16 @@ class Trainer:
         return metrics, timings
 
     def _request_stop(self, signum, frame) -> None:
-        """Ctrl-C: stop after this step with a checkpoint; a second one (not a repeat of the first from a parent
-        passing it on: graspdata.interrupts) at once."""
-        if not interrupts.TAKEN.new():
-            return
+        """Ctrl-C: stop after this step with a checkpoint; a second one at once."""
         if self._stop:
             raise KeyboardInterrupt
         self._stop = True
+        interrupts.TAKEN.take()
+
+    def _relayed(self, signum, frame) -> None:
+        """A parent's Ctrl-C passed on (graspdata.interrupts): the first Ctrl-C, unless one was taken already."""
+        if interrupts.TAKEN.take():
+            self._stop = True
 
     def _extra_items(self) -> np.ndarray | None:
         """The training items that come from extra_data files (the sampler's second group), if any."""

@@ -2,7 +2,7 @@
 holds, `set` changes it, `exit N` returns N, `exit-after FILE N` returns N once FILE holds something, `kill` ends
 the process by SIGKILL, `sleep FILE` writes its pid to FILE and sleeps, `pool FILE` does so in a worker pool's
 process (forkserver, as graspkit's pools) while it sleeps too, `raise` raises, `until-int FILE MARK` writes its
-pid to FILE and sleeps until Ctrl-C, then appends "stopped" to MARK after a cleanup of 0.3 s and raises
+pid to FILE and sleeps until Ctrl-C, then appends "stopped" to MARK after a cleanup of 1.2 s and raises
 KeyboardInterrupt, `stamp FILE S` appends its start and end times to FILE around S seconds of sleep and says so
 on stdout and stderr. `command` runs it as a graspkit command line (graspdata.commandline.run: its SIGTERM and
 SIGINT handling)."""
@@ -44,6 +44,7 @@ def main(args: list[str]) -> int:
         os.kill(os.getpid(), signal.SIGKILL)
     elif what == "sleep":
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # a step that does not stop by itself
+        signal.signal(signal.SIGUSR1, signal.SIG_IGN)  # nor when its parent passes Ctrl-C on
         with open(args[1], "w") as f:
             f.write(str(os.getpid()))
         time.sleep(60)
@@ -53,7 +54,9 @@ def main(args: list[str]) -> int:
         try:
             time.sleep(60)
         except KeyboardInterrupt:
-            time.sleep(0.3)  # a cleanup, which a repeat of the same Ctrl-C must not cut short
+            time.sleep(
+                1.2
+            )  # a cleanup, which the parent's Ctrl-C passed on, however late, must not cut short
             with open(args[2], "a") as f:
                 f.write("stopped\n")
             raise

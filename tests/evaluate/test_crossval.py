@@ -262,7 +262,7 @@ def test_each_fold_is_handed_on_for_scoring_as_soon_as_its_runs_are_trained_a_tr
     tmp_path, monkeypatch, lanes
 ):
     """Fold 0 was trained before (a resumed crossval): scored before any run starts. Folds 1 and 2: each
-    scored right after its last run, beside the other lanes with their share of the cores as torch threads."""
+    scored right after its last run. Every fold with the lanes' share of the cores as torch threads."""
     import torch
 
     from evaluate import crossval, schedule
@@ -288,10 +288,40 @@ def test_each_fold_is_handed_on_for_scoring_as_soon_as_its_runs_are_trained_a_tr
         next(f"{f}-{args[0]}" for f in ("fold0", "fold1", "fold2") if f in " ".join(args))))  # fmt: skip
     threads = torch.get_num_threads()
     crossval.train_folds(plan, tmp_path, None, lambda fold: events.append((fold, torch.get_num_threads())))
-    beside = 1 if lanes == 2 else threads  # two lanes on 2 cores: one thread each
-    assert events == [(0, threads), "fold1-ggcnn2", "fold1-grconvnet", (1, beside),
-                      "fold2-ggcnn2", "fold2-grconvnet", (2, beside)]  # fmt: skip
+    share = 1 if lanes == 2 else 2  # two lanes on 2 cores: one thread each
+    assert events == [(0, share), "fold1-ggcnn2", "fold1-grconvnet", (1, share),
+                      "fold2-ggcnn2", "fold2-grconvnet", (2, share)]  # fmt: skip
     assert torch.get_num_threads() == threads
+
+
+def test_a_fold_whose_scoring_fails_leaves_the_training_going_and_the_error_comes_at_the_end(
+    tmp_path, monkeypatch, capsys
+):
+    from evaluate import crossval, schedule
+
+    plan = crossval.Plan([tmp_path / "x.h5"], "image", 3, 0, ("grconvnet",), "real-cpu", lanes=2)
+    monkeypatch.setattr(schedule, "cores", lambda: 2)
+    trained, scored = [], []
+
+    class InOrder:
+        def __init__(self, steps, lanes, logs, echo, drain=False, finished=None):
+            self.finished = finished
+
+        def run(self, jobs):
+            for job in jobs:
+                trained.append(job.name)
+                self.finished(job)
+
+    def score(fold):
+        if fold == 0:
+            raise GraspDataError("no split part x/fold0", tmp_path / "x.h5")
+        scored.append(fold)
+
+    monkeypatch.setattr(crossval, "Lanes", InOrder)
+    with pytest.raises(GraspDataError, match="no split part x/fold0"):
+        crossval.train_folds(plan, tmp_path, None, score)
+    assert trained == ["fold0-grconvnet", "fold1-grconvnet", "fold2-grconvnet"] and scored == [1, 2]
+    assert "fold 1 not scored" in capsys.readouterr().out
 
 
 def test_a_failed_run_is_one_line_naming_its_command_and_log_and_a_bad_fold_refuses_before_any_training(

@@ -3,6 +3,7 @@ log; a failure or Ctrl-C stops the rest."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import signal
@@ -208,9 +209,38 @@ def test_sigterm_ends_the_demos_running_step_at_once_and_exits_143(tmp_path, wha
 
 def test_each_job_that_ends_well_is_handed_to_finished_here_and_a_failed_one_is_not(tmp_path):
     handed: list[str] = []
-    lanes = Lanes(Steps(CLI, preload=()), 2, tmp_path / "logs", echo=lambda line: None, drain=True,
+    lanes = Lanes(Steps(CLI, preload=()), 1, tmp_path / "logs", echo=lambda line: None, drain=True,
                   finished=lambda job: handed.append(job.name))  # fmt: skip
     with pytest.raises(JobFailed, match="bad failed"):
         lanes.run([Job("good", "test", ("exit", "0")), Job("bad", "test", ("exit", "3")),
-                   Job("after", "test", ("exit", "0"), after=("good",))])  # fmt: skip
-    assert handed in (["good"], ["good", "after"])  # "after" may start before "bad" ends; never "bad"
+                   Job("after", "test", ("exit", "0"))])  # fmt: skip
+    assert handed == ["good"]  # "bad" failed, and after it nothing started
+
+
+@pytest.mark.parametrize("terminal", [True, False], ids=["terminal's Ctrl-C", "kill -INT to the parent"])
+def test_ctrl_c_lets_every_running_graspkit_command_finish_its_cleanup_once(tmp_path, terminal):
+    """Two lanes of graspkit commands whose cleanup takes 1.2 s each: both are passed the Ctrl-C at once, and a
+    relay that comes after the terminal's does not cut either cleanup short."""
+    pids, marks = [tmp_path / "p1", tmp_path / "p2"], [tmp_path / "m1", tmp_path / "m2"]
+    cli = {"test": "tests.evaluate.stepcommand"}
+    jobs = ", ".join(f"Job('j{k}', 'test', ('until-int', {str(p)!r}, {str(m)!r}))"
+                     for k, (p, m) in enumerate(zip(pids, marks, strict=True)))  # fmt: skip
+    script = ("import signal, pathlib; signal.signal(signal.SIGINT, signal.default_int_handler); "
+              "from evaluate.steps import Steps; from evaluate.schedule import Lanes, Job; "
+              f"Lanes(Steps({cli!r}, preload=(), grace_s=60), 2, pathlib.Path({str(tmp_path / 'logs')!r}), "
+              f"echo=lambda l: None).run([{jobs}])")  # fmt: skip
+    parent = subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE, text=True,
+                              start_new_session=True)  # fmt: skip
+    try:
+        wait_for_pids(*pids)
+        if terminal:
+            os.killpg(parent.pid, signal.SIGINT)
+        else:
+            parent.send_signal(signal.SIGINT)
+        assert parent.wait(timeout=30) != 0
+        assert [m.read_text() for m in marks] == ["stopped\n", "stopped\n"]
+    finally:
+        parent.kill()
+        for p in pids:
+            with contextlib.suppress(ProcessLookupError, ValueError):
+                os.kill(int(p.read_text()), signal.SIGKILL)

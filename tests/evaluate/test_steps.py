@@ -3,12 +3,14 @@ changes reaches the next, and exit codes come back."""
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import json
 import os
 import signal
 import subprocess
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -76,34 +78,43 @@ def test_ctrl_c_of_the_demo_ends_a_step_that_does_not_stop_by_itself(tmp_path):
         os.kill(int(pid_file.read_text()), 0)  # the step is gone
 
 
-def _parent(tmp_path, session: bool) -> tuple[subprocess.Popen, Path, Path]:
+@contextlib.contextmanager
+def _parent(tmp_path, session: bool) -> Iterator[tuple[subprocess.Popen, Path, Path]]:
     """A parent running one `until-int` step as a graspkit command (its SIGINT handling), with a grace longer
-    than the tests wait: a step that is not passed the Ctrl-C would still be sleeping."""
+    than the tests wait: a step that is not passed the Ctrl-C would still be sleeping. Killed at the end."""
     pid_file, mark = tmp_path / "pid", tmp_path / "mark"
     script = ("import signal; signal.signal(signal.SIGINT, signal.default_int_handler); "  # xdist's workers ignore it
               "from evaluate.steps import Steps; "
               f"Steps({COMMAND!r}, preload=(), grace_s=60).run('test', ['until-int', {str(pid_file)!r}, {str(mark)!r}])")  # fmt: skip
     parent = subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE, text=True,
                               start_new_session=session)  # fmt: skip
-    wait_for_pids(pid_file)
-    return parent, pid_file, mark
+    try:
+        wait_for_pids(pid_file)
+        yield parent, pid_file, mark
+    finally:
+        parent.kill()
+        parent.wait()
+        with contextlib.suppress(ProcessLookupError, ValueError):
+            os.kill(int(pid_file.read_text()), signal.SIGKILL)
 
 
 def test_ctrl_c_sent_to_the_parent_alone_is_passed_on_and_the_step_stops_by_itself(tmp_path):
-    parent, pid_file, mark = _parent(tmp_path, session=False)
-    parent.send_signal(signal.SIGINT)  # kill -INT PID: the step itself gets nothing from outside
-    assert parent.wait(timeout=30) != 0 and "KeyboardInterrupt" in parent.stderr.read()
-    assert mark.read_text() == "stopped\n"  # its own cleanup ran to the end: not terminated after the grace
-    with pytest.raises(ProcessLookupError):
-        os.kill(int(pid_file.read_text()), 0)
+    with _parent(tmp_path, session=False) as (parent, pid_file, mark):
+        parent.send_signal(signal.SIGINT)  # kill -INT PID: the step itself gets nothing from outside
+        assert parent.wait(timeout=30) != 0 and "KeyboardInterrupt" in parent.stderr.read()
+        assert (
+            mark.read_text() == "stopped\n"
+        )  # its own cleanup ran to the end: not terminated after the grace
+        with pytest.raises(ProcessLookupError):
+            os.kill(int(pid_file.read_text()), 0)
 
 
-def test_a_terminals_ctrl_c_and_the_parents_repeat_of_it_stop_the_step_once(tmp_path):
-    """The whole process group gets SIGINT and the parent passes it on a moment later, during the step's
-    cleanup: the repeat is the same interruption, and the cleanup is not cut short."""
-    parent, pid_file, mark = _parent(tmp_path, session=True)
-    os.killpg(parent.pid, signal.SIGINT)  # a terminal's Ctrl-C
-    assert parent.wait(timeout=30) != 0
-    assert mark.read_text() == "stopped\n"
-    with pytest.raises(ProcessLookupError):
-        os.kill(int(pid_file.read_text()), 0)
+def test_a_terminals_ctrl_c_and_the_parents_relay_of_it_stop_the_step_once(tmp_path):
+    """The whole process group gets SIGINT and the parent passes it on during the step's cleanup (of 1.2 s): the
+    relay is ignored, and the cleanup is not cut short."""
+    with _parent(tmp_path, session=True) as (parent, pid_file, mark):
+        os.killpg(parent.pid, signal.SIGINT)  # a terminal's Ctrl-C
+        assert parent.wait(timeout=30) != 0
+        assert mark.read_text() == "stopped\n"
+        with pytest.raises(ProcessLookupError):
+            os.kill(int(pid_file.read_text()), 0)
