@@ -476,8 +476,10 @@ def crossval(plan: Plan, out: Path) -> dict[str, Any]:
 
 def fold_lines(rows: list[dict[str, Any]]) -> str:
     """One fold's rows, one line each: data, method, hits of scored."""
-    width = max(len(r["method"]) for r in rows)
-    return "\n".join(f"  {r['data']}  {r['method']:<{width}}  {r['correct']}/{r['scored']}" for r in rows)
+    data, method = (max(len(r[k]) for r in rows) for k in ("data", "method"))
+    return "\n".join(
+        f"  {r['data']:<{data}}  {r['method']:<{method}}  {r['correct']}/{r['scored']}" for r in rows
+    )
 
 
 def aggregate(rows: list[dict[str, Any]], selection: tuple[int, ...] = ()) -> list[dict[str, Any]]:

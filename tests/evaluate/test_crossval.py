@@ -385,3 +385,14 @@ def test_a_resume_whose_lanes_would_give_its_runs_other_threads_is_refused(tmp_p
         cv.claim(replace(plan, lanes=1), tmp_path / "cv")
     monkeypatch.setattr(schedule, "cores", lambda: 4)  # another machine: --lanes 4 gives the same threads
     cv.claim(replace(plan, lanes=4), tmp_path / "cv")
+
+
+def test_a_scored_folds_hits_print_one_aligned_line_a_method():
+    from evaluate.crossval import fold_lines
+
+    rows = [{"data": "real-cornell", "method": "cascade", "correct": 3, "scored": 4},
+            {"data": "real-jacquard", "method": "depth heuristic", "correct": 2, "scored": 4}]  # fmt: skip
+    lines = fold_lines(rows).splitlines()
+    assert [line.split() for line in lines] == [["real-cornell", "cascade", "3/4"],
+                                                ["real-jacquard", "depth", "heuristic", "2/4"]]  # fmt: skip
+    assert len({line.rindex(" ") for line in lines}) == 1  # the hits in one column
