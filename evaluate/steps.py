@@ -39,8 +39,8 @@ def _program(cli: str) -> str:
 
 def _step(cli: str, args: list[str], log: str | None = None) -> None:
     """In the forked process: one command line's main, its return value the exit code, its output appended to
-    `log` if given. The start method goes back to the platform's default, as in a new interpreter (a forked child inherits
-    "forkserver", and DataLoader workers started that way would import torch again)."""
+    `log` if given. The start method goes back to the platform's default, as in a new interpreter (a forked
+    child inherits "forkserver", and DataLoader workers started that way would import torch again)."""
     if log is not None:
         fd = os.open(log, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
         os.dup2(fd, 1)
