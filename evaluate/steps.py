@@ -21,7 +21,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from graspdata.interrupts import RELAY
+from graspdata.interrupts import RELAY, defer_relay
 
 CLIS = {"graspdata": "graspdata.cli", "train": "train.cli", "evaluate": "evaluate.cli"}
 SHOWN = {"graspdata": "graspdata", "train": "grasp-train", "evaluate": "grasp-eval"}  # the installed commands
@@ -40,7 +40,9 @@ def _program(cli: str) -> str:
 def _step(cli: str, args: list[str], log: str | None = None) -> None:
     """In the forked process: one command line's main, its return value the exit code, its output appended to
     `log` if given. The start method goes back to the platform's default, as in a new interpreter (a forked
-    child inherits "forkserver", and DataLoader workers started that way would import torch again)."""
+    child inherits "forkserver", and DataLoader workers started that way would import torch again). A parent's
+    Ctrl-C that comes before the command line's handlers is kept for them (graspdata.interrupts.defer_relay)."""
+    defer_relay()
     if log is not None:
         fd = os.open(log, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
         os.dup2(fd, 1)

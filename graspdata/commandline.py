@@ -16,7 +16,7 @@ from types import ModuleType
 from graspdata.atomic import remove_temporaries
 from graspdata.errors import GraspDataError
 from graspdata.imagecache import cache_budget
-from graspdata.interrupts import interrupted_once
+from graspdata.interrupts import interrupted_once, raise_if_relayed
 from graspdata.threads import one_blas_thread
 
 
@@ -44,6 +44,7 @@ def run(prog: str, build_parser: Callable[[], argparse.ArgumentParser], argv: li
     args = build_parser().parse_args(argv)
     with interrupted_once():  # the cleanup below too: a late relay must not cut it short
         try:
+            raise_if_relayed()  # a parent's Ctrl-C in the step's first milliseconds
             cache_budget()  # a bad GRASPKIT_IMAGE_CACHE_MB stops here, before any worker reads an image
             return int(args.func(args) or 0)
         except GraspDataError as exc:

@@ -36,6 +36,22 @@ class Interruption:
 TAKEN = Interruption()  # the process's: the command line's handlers and a training run's share it
 
 
+EARLY: list[bool] = []  # a relay that came before the command line's handlers (`defer_relay`)
+
+
+def defer_relay() -> None:
+    """From a step's first instruction (evaluate.steps) until `interrupted_once` takes over, keep a relay for
+    `raise_if_relayed` instead of dying by SIGUSR1's default action."""
+    if RELAY is not None:
+        signal.signal(RELAY, lambda signum, frame: EARLY.append(True))
+
+
+def raise_if_relayed() -> None:
+    """Raise KeyboardInterrupt where a relay came before the command line's handlers did (and none was taken)."""
+    if EARLY and TAKEN.take():
+        raise KeyboardInterrupt
+
+
 def _sigint(signum: int, frame: object) -> None:
     TAKEN.take()
     raise KeyboardInterrupt

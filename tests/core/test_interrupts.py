@@ -3,6 +3,7 @@ a second SIGINT is still the user's second Ctrl-C."""
 
 from __future__ import annotations
 
+import argparse
 import os
 import signal
 from types import SimpleNamespace
@@ -10,7 +11,8 @@ from types import SimpleNamespace
 import pytest
 
 from graspdata import interrupts
-from graspdata.interrupts import RELAY, Interruption, interrupted_once
+from graspdata.commandline import run
+from graspdata.interrupts import RELAY, Interruption, defer_relay, interrupted_once
 from train.engine import Trainer
 
 
@@ -76,3 +78,16 @@ def test_a_training_run_whose_parent_alone_got_ctrl_c_stops_after_its_step_howev
     Trainer._relayed(run, RELAY, None)
     assert run._stop
     Trainer._relayed(run, RELAY, None)  # a second relay never stops a run at once
+
+
+def test_a_relay_in_a_steps_first_milliseconds_is_kept_for_the_command_line_which_then_stops_at_once(
+    fresh, monkeypatch, capsys
+):
+    monkeypatch.setattr(interrupts, "EARLY", [])
+    ran: list[int] = []
+    parser = argparse.ArgumentParser(prog="x")
+    parser.set_defaults(func=lambda args: ran.append(1))
+    defer_relay()  # as evaluate.steps does first in the forked step
+    _send(RELAY)  # before the command line's handlers: kept, not the end of the process
+    assert run("x", lambda: parser, []) == 130 and not ran
+    assert "interrupted" in capsys.readouterr().err
