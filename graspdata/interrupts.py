@@ -4,7 +4,8 @@ A terminal's Ctrl-C (SIGINT) reaches its whole process group, but `kill -INT PID
 process. So a parent that runs steps (the demo, crossval) passes its Ctrl-C on to them (evaluate.steps) as RELAY
 (SIGUSR1): a step not interrupted yet takes it as its Ctrl-C, and one that had the terminal's already ignores
 it, however late it comes. A second SIGINT is still the user's second Ctrl-C (a training run then stops at once,
-without finishing its step). Where there is no SIGUSR1 (Windows) nothing is passed on.
+without finishing its step). A relay that reaches a step before its command line has installed these handlers
+is kept for them (`defer_relay`, `raise_if_relayed`). Where there is no SIGUSR1 (Windows) nothing is passed on.
 """
 
 from __future__ import annotations
