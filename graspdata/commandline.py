@@ -13,6 +13,7 @@ import sys
 from collections.abc import Callable
 from types import ModuleType
 
+from graspdata import interrupts
 from graspdata.atomic import remove_temporaries
 from graspdata.errors import GraspDataError
 from graspdata.imagecache import cache_budget
@@ -48,6 +49,7 @@ def run(prog: str, build_parser: Callable[[], argparse.ArgumentParser], argv: li
             cache_budget()  # a bad GRASPKIT_IMAGE_CACHE_MB stops here, before any worker reads an image
             return int(args.func(args) or 0)
         except GraspDataError as exc:
+            interrupts.TAKEN.take()  # the command is ending: a parent's Ctrl-C must not cut its cleanup short
             remove_temporaries()
             print(f"{prog}: error: {exc}", file=sys.stderr)
             return exc.exit_code

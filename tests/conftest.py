@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import os
 import shutil
+import signal
 from pathlib import Path
 
 import pytest
 import torch
 
+from graspdata import interrupts
 from graspdata.threads import one_blas_thread
 
 REALDATA = Path(__file__).resolve().parents[1].parent / "shared" / "realdata"
@@ -78,3 +80,16 @@ def egl() -> None:
     except GraspDataError:
         ok = False
     _require(ok, "the EGL renderer plugin")
+
+
+@pytest.fixture(autouse=True)
+def _signal_handlers(monkeypatch):
+    """Each test starts with no Ctrl-C taken and leaves SIGINT, SIGTERM and SIGUSR1 as it found them: a command
+    line run in-process installs its own (graspdata.commandline, graspdata.interrupts)."""
+    monkeypatch.setattr(interrupts, "TAKEN", interrupts.Interruption())
+    monkeypatch.setattr(interrupts, "EARLY", [])
+    saved = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGUSR1)}
+    yield
+    for sig, handler in saved.items():
+        if handler is not None:
+            signal.signal(sig, handler)

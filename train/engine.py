@@ -142,12 +142,14 @@ class Trainer:
         try:
             return self._loop(*logs)
         finally:
-            signal.signal(signal.SIGINT, previous)
-            if relay is not None:
-                signal.signal(relay, previous_relay)
             for log in (*logs, self.board):
                 if log is not None:
                     log.close()
+            signal.signal(
+                signal.SIGINT, previous
+            )  # last: a Ctrl-C while the logs close stops nothing half-way
+            if relay is not None:
+                signal.signal(relay, previous_relay)
 
     def _logs(self, columns) -> tuple[CsvLog | None, CsvLog | None]:
         if not self.dist.main:

@@ -10,22 +10,16 @@ from types import SimpleNamespace
 
 import pytest
 
-from graspdata import interrupts
 from graspdata.commandline import run
-from graspdata.interrupts import RELAY, Interruption, defer_relay, interrupted_once
+from graspdata.interrupts import RELAY, defer_relay, interrupted_once
 from train.engine import Trainer
 
 
 @pytest.fixture
-def fresh(monkeypatch):
-    """A process that has taken no Ctrl-C yet, SIGINT as in a command started from a shell (xdist's workers
-    ignore it), and its handlers given back at the end."""
-    monkeypatch.setattr(interrupts, "TAKEN", Interruption())
-    before = {s: signal.getsignal(s) for s in (signal.SIGINT, RELAY)}
+def fresh():
+    """SIGINT as in a command started from a shell (xdist's workers ignore it); the autouse fixture of
+    tests/conftest.py gives a process that has taken no Ctrl-C and puts the handlers back."""
     signal.signal(signal.SIGINT, signal.default_int_handler)
-    yield
-    for sig, handler in before.items():
-        signal.signal(sig, handler)
 
 
 def _send(sig: int) -> None:
@@ -81,9 +75,8 @@ def test_a_training_run_whose_parent_alone_got_ctrl_c_stops_after_its_step_howev
 
 
 def test_a_relay_in_a_steps_first_milliseconds_is_kept_for_the_command_line_which_then_stops_at_once(
-    fresh, monkeypatch, capsys
+    fresh, capsys
 ):
-    monkeypatch.setattr(interrupts, "EARLY", [])
     ran: list[int] = []
     parser = argparse.ArgumentParser(prog="x")
     parser.set_defaults(func=lambda args: ran.append(1))

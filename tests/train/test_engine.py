@@ -79,7 +79,11 @@ def test_a_run_killed_and_resumed_gives_the_uninterrupted_rows(tmp_path, tiny_fi
     assert (part / "metrics.csv").read_bytes() == (whole / "metrics.csv").read_bytes()
 
 
-def test_ctrl_c_checkpoints_and_the_resumed_run_loses_nothing(tmp_path, tiny_file, monkeypatch):
+@pytest.mark.parametrize(
+    "signals", [("SIGINT",), ("SIGUSR1",), ("SIGINT", "SIGUSR1")], ids=["terminal", "relayed", "both"]
+)
+def test_ctrl_c_checkpoints_and_the_resumed_run_loses_nothing(tmp_path, tiny_file, monkeypatch, signals):
+    """The terminal's Ctrl-C, a parent's relay of it (graspdata.interrupts), or both: the run ends its step."""
     _, whole = ynet(tmp_path, tiny_file, "whole", "workers=0")
     real = YNetTask.loss
     calls = []
@@ -87,7 +91,8 @@ def test_ctrl_c_checkpoints_and_the_resumed_run_loses_nothing(tmp_path, tiny_fil
     def interrupt(self, model, batch, device):
         calls.append(1)
         if len(calls) == 6:
-            os.kill(os.getpid(), signal.SIGINT)
+            for name in signals:
+                os.kill(os.getpid(), getattr(signal, name))
         return real(self, model, batch, device)
 
     monkeypatch.setattr(YNetTask, "loss", interrupt)
