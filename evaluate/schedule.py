@@ -10,7 +10,6 @@ does not depend on which lane ran it or what ran beside it.
 
 from __future__ import annotations
 
-import contextlib
 import os
 import time
 from collections.abc import Callable, Sequence
@@ -116,16 +115,25 @@ class Lanes:
 
     @staticmethod
     def _stop(running: dict, grace_s: float) -> None:
-        """Every running job stopped within one shared grace, even if interrupted again meanwhile (Step.stop
-        ends its step then, and the others are still stopped)."""
+        """Every running job stopped within one shared grace, each passed the Ctrl-C first. Interrupted again
+        meanwhile (a second Ctrl-C, SIGTERM), the step being waited for is ended (Step.stop), the others at once,
+        and that interruption is raised."""
         deadline = time.monotonic() + grace_s
-        if grace_s > 0:  # every step at once: each gets the whole grace
-            for _, step, _, _ in running.values():
-                with contextlib.suppress(BaseException):
-                    step.interrupt()
-        for _, step, _, _ in running.values():
-            with contextlib.suppress(BaseException):
-                step.stop(max(0.0, deadline - time.monotonic()))
+        steps = [step for _, step, _, _ in running.values()]
+        again: list[BaseException] = []
+
+        def attempt(action: Callable[[], None]) -> None:
+            try:
+                action()
+            except BaseException as error:  # raised below, once every step is ended
+                again.append(error)
+
+        for step in steps if grace_s > 0 else ():  # every step at once: each gets the whole grace
+            attempt(step.interrupt)
+        for step in steps:
+            attempt(lambda s=step: s.stop(0.0 if again else max(0.0, deadline - time.monotonic())))
+        if again:
+            raise again[0]
 
     def _start_ready(self, waiting: list[Job], done: set[str], running: dict) -> None:
         for job in list(waiting):

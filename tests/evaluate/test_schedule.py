@@ -244,3 +244,29 @@ def test_ctrl_c_lets_every_running_graspkit_command_finish_its_cleanup_once(tmp_
         for p in pids:
             with contextlib.suppress(ProcessLookupError, ValueError):
                 os.kill(int(p.read_text()), signal.SIGKILL)
+
+
+def test_a_second_ctrl_c_during_the_grace_ends_every_step_at_once(tmp_path):
+    """Steps that do not stop by themselves, a grace of 60 s: the second Ctrl-C ends them all now, not only the
+    one being waited for."""
+    pids = [tmp_path / "p1", tmp_path / "p2"]
+    script = ("import signal, pathlib; signal.signal(signal.SIGINT, signal.default_int_handler); "
+              "from evaluate.steps import Steps; from evaluate.schedule import Lanes, Job; "
+              f"steps = Steps({CLI!r}, preload=(), grace_s=60); "
+              f"Lanes(steps, 2, pathlib.Path({str(tmp_path / 'logs')!r}), echo=lambda l: None).run("
+              f"[Job('p1', 'test', ('sleep', {str(pids[0])!r})), Job('p2', 'test', ('sleep', {str(pids[1])!r}))])")  # fmt: skip
+    parent = subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE, text=True)
+    try:
+        wait_for_pids(*pids)
+        parent.send_signal(signal.SIGINT)
+        time.sleep(1.0)
+        parent.send_signal(signal.SIGINT)
+        assert parent.wait(timeout=25) != 0
+        for p in pids:
+            with pytest.raises(ProcessLookupError):
+                os.kill(int(p.read_text()), 0)
+    finally:
+        parent.kill()
+        for p in pids:
+            with contextlib.suppress(ProcessLookupError, ValueError):
+                os.kill(int(p.read_text()), signal.SIGKILL)
