@@ -257,6 +257,21 @@ def _finished_run(root: Path, net: str) -> None:
     (run / "summary.json").write_text(json.dumps({"step": 2, "steps": 2}))
 
 
+def _in_order(ended: list) -> type:
+    """A stand-in for Lanes that ends the jobs in list order, appending each name to `ended`."""
+
+    class InOrder:
+        def __init__(self, steps, lanes, logs, echo, drain=False, finished=None):
+            self.finished = finished
+
+        def run(self, jobs):
+            for job in jobs:
+                ended.append(job.name)
+                self.finished(job)
+
+    return InOrder
+
+
 @pytest.mark.parametrize("lanes", [1, 2])
 def test_each_fold_is_handed_on_for_scoring_as_soon_as_its_runs_are_trained_a_trained_one_at_once(
     tmp_path, monkeypatch, lanes
@@ -273,17 +288,7 @@ def test_each_fold_is_handed_on_for_scoring_as_soon_as_its_runs_are_trained_a_tr
         _finished_run(tmp_path / "fold0", net)
     monkeypatch.setattr(schedule, "cores", lambda: 2)
     events = []
-
-    class InOrder:  # Lanes, ending the jobs in list order
-        def __init__(self, steps, lanes, logs, echo, drain=False, finished=None):
-            self.finished = finished
-
-        def run(self, jobs):
-            for job in jobs:
-                events.append(job.name)
-                self.finished(job)
-
-    monkeypatch.setattr(crossval, "Lanes", InOrder)
+    monkeypatch.setattr(crossval, "Lanes", _in_order(events))
     monkeypatch.setattr(crossval, "_run", lambda steps, module, args, quiet: events.append(
         next(f"{f}-{args[0]}" for f in ("fold0", "fold1", "fold2") if f in " ".join(args))))  # fmt: skip
     threads = torch.get_num_threads()
@@ -303,21 +308,12 @@ def test_a_fold_whose_scoring_fails_leaves_the_training_going_and_the_error_come
     monkeypatch.setattr(schedule, "cores", lambda: 2)
     trained, scored = [], []
 
-    class InOrder:
-        def __init__(self, steps, lanes, logs, echo, drain=False, finished=None):
-            self.finished = finished
-
-        def run(self, jobs):
-            for job in jobs:
-                trained.append(job.name)
-                self.finished(job)
-
     def score(fold):
         if fold == 0:
             raise GraspDataError("no split part x/fold0", tmp_path / "x.h5")
         scored.append(fold)
 
-    monkeypatch.setattr(crossval, "Lanes", InOrder)
+    monkeypatch.setattr(crossval, "Lanes", _in_order(trained))
     with pytest.raises(GraspDataError, match="no split part x/fold0"):
         crossval.train_folds(plan, tmp_path, None, score)
     assert trained == ["fold0-grconvnet", "fold1-grconvnet", "fold2-grconvnet"] and scored == [1, 2]

@@ -150,20 +150,45 @@ def test_duplicate_names_and_jobs_after_later_or_unknown_ones_are_refused(jobs, 
         check(jobs)
 
 
-def test_ctrl_c_stops_every_running_job(tmp_path):
-    pids = [tmp_path / "p1", tmp_path / "p2"]
+def _parent(
+    tmp_path, cli: dict, jobs: list[tuple[str, tuple[str, ...]]], grace_s: float, session: bool = False
+):
+    """A process running `jobs` (name, args of `cli`'s test command) in two lanes with a grace of `grace_s`, SIGINT
+    handled as in a command started from a shell (xdist's workers ignore it); in a session of its own if asked."""
+    listed = ", ".join(f"Job({name!r}, 'test', {args!r})" for name, args in jobs)
     script = ("import signal, pathlib; signal.signal(signal.SIGINT, signal.default_int_handler); "
               "from evaluate.steps import Steps; from evaluate.schedule import Lanes, Job; "
-              f"steps = Steps({CLI!r}, preload=(), grace_s=1); "
-              f"Lanes(steps, 2, pathlib.Path({str(tmp_path / 'logs')!r}), echo=lambda l: None).run("
-              f"[Job('p1', 'test', ('sleep', {str(pids[0])!r})), Job('p2', 'test', ('sleep', {str(pids[1])!r}))])")  # fmt: skip
-    parent = subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE, text=True)
-    wait_for_pids(*pids)
-    parent.send_signal(signal.SIGINT)
-    assert parent.wait(timeout=30) != 0 and "KeyboardInterrupt" in parent.stderr.read()
+              f"Lanes(Steps({cli!r}, preload=(), grace_s={grace_s}), 2, pathlib.Path({str(tmp_path / 'logs')!r}), "
+              f"echo=lambda l: None).run([{listed}])")  # fmt: skip
+    return subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE, text=True,
+                            start_new_session=session)  # fmt: skip
+
+
+def _end(parent: subprocess.Popen, pids: list) -> None:
+    """Whatever a failed test left running: the parent and the steps whose pids were written."""
+    parent.kill()
     for p in pids:
-        with pytest.raises(ProcessLookupError):
-            os.kill(int(p.read_text()), 0)
+        with contextlib.suppress(ProcessLookupError, ValueError, FileNotFoundError):
+            os.kill(int(p.read_text()), signal.SIGKILL)
+
+
+def _sleepers(pids: list) -> list[tuple[str, tuple[str, ...]]]:
+    """Jobs that write their pid and sleep, stopping for neither Ctrl-C nor its relay."""
+    return [(p.name, ("sleep", str(p))) for p in pids]
+
+
+def test_ctrl_c_stops_every_running_job(tmp_path):
+    pids = [tmp_path / "p1", tmp_path / "p2"]
+    parent = _parent(tmp_path, CLI, _sleepers(pids), grace_s=1)
+    try:
+        wait_for_pids(*pids)
+        parent.send_signal(signal.SIGINT)
+        assert parent.wait(timeout=30) != 0 and "KeyboardInterrupt" in parent.stderr.read()
+        for p in pids:
+            with pytest.raises(ProcessLookupError):
+                os.kill(int(p.read_text()), 0)
+    finally:
+        _end(parent, pids)
 
 
 @pytest.mark.parametrize(("cores", "lanes", "threads"), [(1, 1, 1), (2, 2, 1), (3, 2, 1), (16, 2, 8)])
@@ -222,15 +247,10 @@ def test_ctrl_c_lets_every_running_graspkit_command_finish_its_cleanup_once(tmp_
     """Two lanes of graspkit commands whose cleanup takes 1.2 s each: both are passed the Ctrl-C at once, and a
     relay that comes after the terminal's does not cut either cleanup short."""
     pids, marks = [tmp_path / "p1", tmp_path / "p2"], [tmp_path / "m1", tmp_path / "m2"]
-    cli = {"test": "tests.evaluate.stepcommand"}
-    jobs = ", ".join(f"Job('j{k}', 'test', ('until-int', {str(p)!r}, {str(m)!r}))"
-                     for k, (p, m) in enumerate(zip(pids, marks, strict=True)))  # fmt: skip
-    script = ("import signal, pathlib; signal.signal(signal.SIGINT, signal.default_int_handler); "
-              "from evaluate.steps import Steps; from evaluate.schedule import Lanes, Job; "
-              f"Lanes(Steps({cli!r}, preload=(), grace_s=60), 2, pathlib.Path({str(tmp_path / 'logs')!r}), "
-              f"echo=lambda l: None).run([{jobs}])")  # fmt: skip
-    parent = subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE, text=True,
-                              start_new_session=True)  # fmt: skip
+    jobs = [
+        (f"j{k}", ("until-int", str(p), str(m))) for k, (p, m) in enumerate(zip(pids, marks, strict=True))
+    ]
+    parent = _parent(tmp_path, {"test": "tests.evaluate.stepcommand"}, jobs, grace_s=60, session=True)
     try:
         wait_for_pids(*pids)
         if terminal:
@@ -240,22 +260,14 @@ def test_ctrl_c_lets_every_running_graspkit_command_finish_its_cleanup_once(tmp_
         assert parent.wait(timeout=30) != 0
         assert [m.read_text() for m in marks] == ["stopped\n", "stopped\n"]
     finally:
-        parent.kill()
-        for p in pids:
-            with contextlib.suppress(ProcessLookupError, ValueError):
-                os.kill(int(p.read_text()), signal.SIGKILL)
+        _end(parent, pids)
 
 
 def test_a_second_ctrl_c_during_the_grace_ends_every_step_at_once(tmp_path):
     """Steps that do not stop by themselves, a grace of 60 s: the second Ctrl-C ends them all now, not only the
     one being waited for."""
     pids = [tmp_path / "p1", tmp_path / "p2"]
-    script = ("import signal, pathlib; signal.signal(signal.SIGINT, signal.default_int_handler); "
-              "from evaluate.steps import Steps; from evaluate.schedule import Lanes, Job; "
-              f"steps = Steps({CLI!r}, preload=(), grace_s=60); "
-              f"Lanes(steps, 2, pathlib.Path({str(tmp_path / 'logs')!r}), echo=lambda l: None).run("
-              f"[Job('p1', 'test', ('sleep', {str(pids[0])!r})), Job('p2', 'test', ('sleep', {str(pids[1])!r}))])")  # fmt: skip
-    parent = subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE, text=True)
+    parent = _parent(tmp_path, CLI, _sleepers(pids), grace_s=60)
     try:
         wait_for_pids(*pids)
         parent.send_signal(signal.SIGINT)
@@ -266,7 +278,4 @@ def test_a_second_ctrl_c_during_the_grace_ends_every_step_at_once(tmp_path):
             with pytest.raises(ProcessLookupError):
                 os.kill(int(p.read_text()), 0)
     finally:
-        parent.kill()
-        for p in pids:
-            with contextlib.suppress(ProcessLookupError, ValueError):
-                os.kill(int(p.read_text()), signal.SIGKILL)
+        _end(parent, pids)
