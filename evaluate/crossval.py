@@ -171,7 +171,7 @@ def _finished(run: Path) -> bool:
         raise GraspDataError(
             f"unreadable run summary ({error}); remove the run to train it again", summary
         ) from None
-    return record.get("step") == record.get("steps")
+    return record.get("step") == record.get("steps") and not record.get("val_pending", False)
 
 
 def fold_runs(plan: Plan, fold: int, root: Path, threads: int) -> list[tuple[str, list[str]]]:

@@ -2,7 +2,8 @@
 
 Schedules are in optimiser steps. Data order and augmentation are functions of (seed, step) (train.data.sampler),
 and every RNG state is checkpointed, so a run reproduces byte for byte on the CPU and a resumed run continues
-exactly where the checkpoint left it. Ctrl-C finishes the current step, writes a checkpoint and stops.
+exactly where the checkpoint left it. Ctrl-C finishes the current step, writes a checkpoint and stops (a
+validation due then is done first on resume).
 """
 
 from __future__ import annotations
@@ -50,6 +51,7 @@ class State:
     sums: dict[str, float] = field(default_factory=dict)
     count: int = 0
     last_val: dict[str, float] = field(default_factory=dict)
+    val_pending: bool = False  # a Ctrl-C put off the validation due at `step`: the resumed run does it first
 
     def to_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
@@ -210,7 +212,8 @@ class Trainer:
         bar = tqdm(total=c.steps, initial=s.step, desc=f"train {self.task.name}", disable=not self.dist.main)
         clock = _Clock(s.step)
         self._train_mode()
-        for batch in clock.wrap(self._loader()):
+        stop = self._pending_validation(metrics)
+        for batch in () if stop else clock.wrap(self._loader()):
             values = self._step(batch)
             s.step += 1
             bar.update(1)
@@ -222,8 +225,7 @@ class Trainer:
                 self._write(timings, clock.row(s.step, c.batch_size))
                 if self.board is not None:
                     self.board.write(row)
-            stop_early = self._maybe_validate(metrics)
-            stop = distributed.broadcast_flag(self.dist, self._stop or stop_early, self.device)
+            stop = self._after_step(metrics)
             if stop or (c.checkpoint_every and s.step % c.checkpoint_every == 0) or s.step == c.steps:
                 self._save()
             if stop:
@@ -289,11 +291,36 @@ class Trainer:
         if log is not None:
             log.write(row)
 
-    def _maybe_validate(self, metrics: CsvLog | None) -> bool:
-        """Validate when due; returns whether early stopping says to stop."""
+    def _stop_requested(self, early: bool = False) -> bool:
+        """Whether rank 0 had a Ctrl-C (or, with `early`, its early stopping says stop), on every rank."""
+        return distributed.broadcast_flag(self.dist, self._stop or early, self.device)
+
+    def _after_step(self, metrics: CsvLog | None) -> bool:
+        """Whether to stop after this step: on Ctrl-C, or when early stopping says so. A validation due at this
+        step is put off by a Ctrl-C that came before it to the resumed run, so that the checkpoint comes at once
+        (a parent waits a grace of 30 s, less than a detector's validation can take)."""
         c, s = self.config, self.state
+        requested = self._stop_requested()
         if s.step % c.val_every and s.step != c.steps:
+            return requested
+        if requested:
+            s.val_pending = True
+            return True
+        return self._stop_requested(self._validate_now(metrics))
+
+    def _pending_validation(self, metrics: CsvLog | None) -> bool:
+        """The validation a Ctrl-C put off, done first on resume and checkpointed (a run at its last step takes no
+        more); returns whether to stop."""
+        if not self.state.val_pending:
             return False
+        self.state.val_pending = False
+        stop = self._stop_requested(self._validate_now(metrics))
+        self._save()
+        return stop
+
+    def _validate_now(self, metrics: CsvLog | None) -> bool:
+        """Validate, log and track the best; returns whether early stopping says to stop."""
+        c, s = self.config, self.state
         if self.dist.main:
             values = self.validate()
             s.last_val = values
@@ -370,6 +397,7 @@ class Trainer:
                 "net": self.task.name,
                 "step": s.step,
                 "steps": self.config.steps,
+                "val_pending": s.val_pending,
                 "best_metric": self.metric,
                 "best_value": s.best,
                 "best_step": s.best_step,

@@ -195,7 +195,10 @@ def test_an_interrupted_fold_run_resumes_from_its_checkpoint_and_one_without_is_
     (run / "checkpoints").mkdir(parents=True)
     (run / "checkpoints" / "last.pt").write_bytes(b"")
     assert crossval.fold_runs(plan, 1, root, 1) == [("grconvnet", ["grconvnet", "--resume", str(run)])]
-    (run / "summary.json").write_text(json.dumps({"step": 300, "steps": 300}))
+    (run / "summary.json").write_text(json.dumps({"step": 300, "steps": 300, "val_pending": True}))
+    resumed = [("grconvnet", ["grconvnet", "--resume", str(run)])]
+    assert crossval.fold_runs(plan, 1, root, 1) == resumed  # a Ctrl-C at its last step put off the validation
+    (run / "summary.json").write_text(json.dumps({"step": 300, "steps": 300, "val_pending": False}))
     assert crossval.fold_runs(plan, 1, root, 1) == []  # finished
     (run / "summary.json").write_text("{")
     with pytest.raises(GraspDataError, match="unreadable run summary"):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import os
 import shutil
 import signal
@@ -102,6 +103,47 @@ def test_ctrl_c_checkpoints_and_the_resumed_run_loses_nothing(tmp_path, tiny_fil
     monkeypatch.setattr(YNetTask, "loss", real)
     assert main(["ynet", "--resume", str(part)]) == 0
     assert (part / "metrics.csv").read_bytes() == (whole / "metrics.csv").read_bytes()
+
+
+@pytest.mark.parametrize("at", [8, 12], ids=["validation due", "last step"])
+def test_a_ctrl_c_before_a_due_validation_checkpoints_first_and_the_resumed_run_validates(
+    tmp_path, tiny_file, monkeypatch, at
+):
+    """The checkpoint must come within a parent's grace, so the validation due at that step waits for the
+    resumed run, which does it first: its rows, best checkpoint and summary are the uninterrupted run's."""
+    _, whole = ynet(tmp_path, tiny_file, "whole", "workers=0")
+    real_loss, real_validate = YNetTask.loss, YNetTask.validate
+    calls, validated = [], []
+
+    def interrupt(self, model, batch, device):
+        calls.append(1)
+        if len(calls) == at:
+            os.kill(os.getpid(), signal.SIGINT)
+        return real_loss(self, model, batch, device)
+
+    def validate(self, *args):
+        validated.append(1)
+        return real_validate(self, *args)
+
+    monkeypatch.setattr(YNetTask, "loss", interrupt)
+    monkeypatch.setattr(YNetTask, "validate", validate)
+    code, part = ynet(tmp_path, tiny_file, "part", "workers=0")
+    assert code == 130 and len(validated) == at // 4 - 1  # the validations before `at`, not the one due at it
+    saved = checkpoint.load(part / "checkpoints" / "last.pt")
+    assert saved["step"] == at and saved["state"]["val_pending"]
+    assert json.loads((part / "summary.json").read_text())["val_pending"]  # not finished (evaluate.crossval)
+    monkeypatch.setattr(YNetTask, "loss", real_loss)
+    assert main(["ynet", "--resume", str(part)]) == 0
+    assert (part / "metrics.csv").read_bytes() == (whole / "metrics.csv").read_bytes()
+    summary = {run: json.loads((run / "summary.json").read_text()) for run in (part, whole)}
+    assert {k: v for k, v in summary[part].items() if k != "data"} == {
+        k: v for k, v in summary[whole].items() if k != "data"
+    }
+    best = {run: checkpoint.load(run / "checkpoints" / "best.pt") for run in (part, whole)}
+    assert best[part]["step"] == best[whole]["step"]
+    for name, tensor in best[whole]["model"].items():
+        assert torch.equal(best[part]["model"][name], tensor), name
+    assert not checkpoint.load(part / "checkpoints" / "last.pt")["state"]["val_pending"]
 
 
 def test_a_non_finite_loss_stops_naming_the_step_and_keeps_the_last_checkpoint(
