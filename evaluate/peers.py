@@ -76,7 +76,7 @@ class Peer:
         with self.watch.stage("postprocess"):
             rects, scores = decode_maps(
                 *maps, width_scale=c["width_scale"], num_peaks=top, min_distance=c["min_distance"],
-                threshold=c["peak_threshold"],
+                threshold=c["peak_threshold"], fallback=True,
             )  # fmt: skip
             focal = float((K[0, 0] + K[1, 1]) / 2) if K is not None and np.isfinite(K).all() else None
             return [_finish(r, float(s), depth, filled, focal) for r, s in zip(rects, scores, strict=True)]

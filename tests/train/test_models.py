@@ -385,6 +385,23 @@ def test_decode_keeps_the_best_peaks_only():
     assert empty.shape == (0, 5) and none.shape == (0,)
 
 
+def test_decode_falls_back_to_the_best_peaks_below_the_threshold_only_when_asked():
+    quality, angle, width = label_maps(RECTS, np.ones(4, bool), (150, 180), mode="center-third")
+    maps = list(encode_maps(quality, angle, width, width_scale=60))
+    maps[0] = maps[0] * 0.1  # an undertrained quality head: no peak clears 0.2
+    none, _ = decode_maps(*maps, width_scale=60, num_peaks=2)
+    assert none.shape == (0, 5)
+    rects, scores = decode_maps(*maps, width_scale=60, num_peaks=2, fallback=True)
+    full, full_scores = decode_maps(
+        *encode_maps(quality, angle, width, width_scale=60), width_scale=60, num_peaks=2
+    )
+    np.testing.assert_allclose(rects, full, atol=1e-4)  # the same peaks, each a tenth of the score
+    np.testing.assert_allclose(scores, full_scores * 0.1, rtol=1e-4)
+    cleared, _ = decode_maps(*encode_maps(quality, angle, width, width_scale=60), width_scale=60, num_peaks=9,
+                             fallback=True)  # fmt: skip
+    assert len(cleared) == 4  # where peaks clear the threshold, none below it is added
+
+
 def test_decoded_widths_stay_in_the_targets_range_whatever_the_width_head_gives():
     quality = np.zeros((64, 96))
     quality[32, 24] = quality[32, 72] = 1.0
