@@ -18,6 +18,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from evaluate.steps import Step, Steps
+from graspdata.interrupts import held
 
 POLL_S = 0.2
 TAIL_LINES = 15  # of a failed job's log, printed with the failure
@@ -148,8 +149,9 @@ class Lanes:
                     f.write(("\n" if earlier else "") + f"[{stamp}] {shown}\n")
                 start = log.stat().st_size  # a failure shows what this start wrote, and nothing before
                 self.echo(f"{shown}  > {log}")
-                step = self.steps.start(job.module, list(job.args), log)
-                running[job.name] = (job, step, time.perf_counter(), start)
+                with held():  # a Ctrl-C meanwhile comes once the step is registered, so it is stopped too
+                    step = self.steps.start(job.module, list(job.args), log)
+                    running[job.name] = (job, step, time.perf_counter(), start)
 
     def _reap(self, done: set[str], running: dict) -> None:
         for name, (job, step, began, start) in list(running.items()):

@@ -85,3 +85,24 @@ def interrupted_once() -> Iterator[None]:
         if TAKEN.count == count:  # none taken within the block
             for sig, handler in before.items():
                 signal.signal(sig, handler)
+
+
+@contextlib.contextmanager
+def held() -> Iterator[None]:
+    """SIGINT, SIGTERM and the relay held back within the block and delivered at its end, each to the handler the
+    block found, in the order they came: a parent registers a step it starts before an interruption can stop it
+    (evaluate.schedule.Lanes). Python handlers only, so the processes started within are not touched; off the main
+    thread nothing is held."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    came: list[int] = []
+    kept = [s for s in (signal.SIGINT, signal.SIGTERM, RELAY) if s is not None]
+    before = {s: signal.signal(s, lambda signum, frame: came.append(signum)) for s in kept}
+    try:
+        yield
+    finally:
+        for sig, handler in before.items():
+            signal.signal(sig, handler)
+        for signum in came:
+            signal.raise_signal(signum)

@@ -11,7 +11,7 @@ from types import SimpleNamespace
 import pytest
 
 from graspdata.commandline import run
-from graspdata.interrupts import RELAY, defer_relay, interrupted_once
+from graspdata.interrupts import RELAY, defer_relay, held, interrupted_once
 from train.engine import Trainer
 
 
@@ -84,3 +84,27 @@ def test_a_relay_in_a_steps_first_milliseconds_is_kept_for_the_command_line_whic
     _send(RELAY)  # before the command line's handlers: kept, not the end of the process
     assert run("x", lambda: parser, []) == 130 and not ran
     assert "interrupted" in capsys.readouterr().err
+
+
+def test_held_delivers_each_signal_at_the_blocks_end_to_the_handler_it_found_in_the_order_they_came(fresh):
+    seen = []
+    signal.signal(RELAY, lambda signum, frame: seen.append("relay"))
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    reached = []
+    with pytest.raises(KeyboardInterrupt):
+        with held():
+            _send(RELAY)
+            _send(signal.SIGTERM)
+            _send(signal.SIGINT)
+            reached.append(True)  # nothing raised within the block
+            assert seen == []
+    assert reached == [True] and seen == ["relay"]  # the relay's handler, then SIGTERM ignored, then Ctrl-C
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_IGN
+
+
+def test_held_without_a_signal_changes_nothing(fresh):
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM, RELAY)}
+    with held():
+        pass
+    assert {s: signal.getsignal(s) for s in before} == before

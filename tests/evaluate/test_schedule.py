@@ -279,3 +279,28 @@ def test_a_second_ctrl_c_during_the_grace_ends_every_step_at_once(tmp_path):
                 os.kill(int(p.read_text()), 0)
     finally:
         _end(parent, pids)
+
+
+def test_a_ctrl_c_while_a_step_starts_stops_that_step_too(tmp_path):
+    """The Ctrl-C comes after the step started and before Lanes registered it: it is held until then."""
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # as from a shell (xdist's workers ignore it)
+    pid = tmp_path / "p"
+    steps = Steps(CLI, preload=(), grace_s=1)
+    start = steps.start
+
+    def interrupted(module, args, log=None):
+        step = start(module, args, log)
+        wait_for_pids(pid)
+        os.kill(os.getpid(), signal.SIGINT)
+        return step
+
+    steps.start = interrupted
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            Lanes(steps, 1, tmp_path / "logs", echo=lambda line: None).run(
+                [Job("s", "test", ("sleep", str(pid)))]
+            )
+        assert ends(int(pid.read_text()))  # ended after the grace: it ignores Ctrl-C and its relay
+    finally:
+        with contextlib.suppress(ProcessLookupError, ValueError):
+            os.kill(int(pid.read_text()), signal.SIGKILL)
