@@ -34,6 +34,9 @@ def run(prog: str, build_parser: Callable[[], argparse.ArgumentParser], argv: li
     the handler could be swallowed by a callback running inside h5py, and the run would go on)."""
 
     def terminate(signum: int, frame: object) -> None:
+        for sig in (signal.SIGINT, interrupts.RELAY):  # nothing cuts the cleanup short
+            if sig is not None:
+                signal.signal(sig, signal.SIG_IGN)
         remove_temporaries()
         for child in multiprocessing.active_children():  # worker pools: os._exit skips their shutdown
             child.terminate()

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import pytest
 
 from graspdata.cli import main
 from tests.factories import make_file
@@ -81,6 +82,32 @@ def test_sigterm_ends_a_commands_worker_pool_too(tmp_path):
         assert proc.wait(timeout=30) == 143
         assert ends(worker)  # the pool's worker sleeps 60 s unless ended
         assert "terminated" in proc.stderr.read()  # only now: a live worker would hold the pipe open
+    finally:
+        proc.kill()
+
+
+@pytest.mark.parametrize("late", ["SIGUSR1", "SIGINT"], ids=["a parent's relay", "a Ctrl-C"])
+def test_nothing_cuts_the_sigterm_cleanup_short(tmp_path, late):
+    """A parent's relay of Ctrl-C or a Ctrl-C that comes while SIGTERM removes the unfinished outputs."""
+    done = tmp_path / "cleaned"
+    script = (
+        "import os, signal, sys, time\n"
+        "import graspdata.commandline as c\n"
+        "from tests.evaluate.stepcli import command\n"
+        "def slow_cleanup():\n"
+        f"    os.kill(os.getpid(), signal.{late})\n"
+        "    time.sleep(0.3)\n"
+        f"    open({str(done)!r}, 'w').write('done')\n"
+        "c.remove_temporaries = slow_cleanup\n"
+        "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
+        f"sys.exit(command(['until-int', {str(tmp_path / 'pid')!r}, {str(tmp_path / 'mark')!r}]))\n"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE, text=True)
+    wait_for_pids(tmp_path / "pid", proc=proc)
+    proc.send_signal(signal.SIGTERM)
+    try:
+        assert proc.wait(timeout=30) == 143
+        assert done.read_text() == "done" and "terminated" in proc.stderr.read()
     finally:
         proc.kill()
 
