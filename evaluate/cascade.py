@@ -26,6 +26,7 @@ import contextlib
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -58,6 +59,14 @@ def proposal_keys(proposals: int) -> dict[str, int]:
     return (
         {"rpn_pre_nms_top_n_test": proposals, "rpn_post_nms_top_n_test": proposals} if proposals > 0 else {}
     )
+
+
+def first_look(config: Any, proposals: int) -> list[int]:
+    """The region proposals a detector (its bundle's `config`) keeps per image at the first look, before and after
+    NMS: `proposals` (the cascade's option), or where that is 0 its bundle's own rpn_*_test."""
+    if proposals:
+        return [proposals, proposals]
+    return [int(config.rpn_pre_nms_top_n_test), int(config.rpn_post_nms_top_n_test)]
 
 
 def hole_filled(depth: np.ndarray) -> np.ndarray:
@@ -288,9 +297,7 @@ class Cascade:
         after it (a bundle trained with torchvision's 1000 already keeps them)."""
         if self.detector is None or self.options.second_look <= 0:
             return False
-        first, config = self.options.proposals, self.bundle.config("detector")
-        before, after = (first or config.rpn_pre_nms_top_n_test), (first or config.rpn_post_nms_top_n_test)
-        return self.options.second_look > min(before, after)
+        return self.options.second_look > min(first_look(self.bundle.config("detector"), self.options.proposals))
 
     def second(self) -> nn.Module:
         """The detector with the second look's proposals: the same weights, built once when first needed."""

@@ -19,7 +19,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from evaluate.cascade import proposal_keys
+from evaluate.cascade import first_look, proposal_keys
 from evaluate.rectmetric import split_indices
 from graspdata.errors import GraspDataError
 from graspdata.format import GraspFile, mask_method
@@ -82,7 +82,7 @@ def _score(net: nn.Module, scenes: DetectorScenes, kinds: list[str], threshold: 
 def detector_ap(
     model: str | Path, data: list[Path], split: str = "", device: str = "cpu", proposals: int = 0
 ) -> dict[str, Any]:
-    """{format, model, data, split, proposals, kinds: {kind: {images, objects, box_ap50, box_ap, mask_ap50,
+    """{format, model, data, split, proposals, first_look, kinds: {kind: {images, objects, box_ap50, box_ap, mask_ap50,
     mask_ap}}}; `proposals` as the cascade's option (0: the bundle's own; the cascade's second look is not
     scored: AP ranks every detection of every image, and a look taken only where the first keeps none has no
     place in that ranking)."""
@@ -106,5 +106,6 @@ def detector_ap(
         "data": [str(p) for p in data],
         "split": split,
         "proposals": proposals,
+        "first_look": first_look(config, proposals),  # the proposals kept before and after NMS
         "kinds": scored,
     }

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from evaluate.cascade import first_look
 from evaluate.models import CascadePredictor, Predictor, load_predictor
 
 
@@ -78,6 +79,12 @@ def measure(
         "proposals": (
             [main.cascade.options.proposals, main.cascade.options.second_look]
             if isinstance(main, CascadePredictor)
+            else None
+        ),
+        # what the first look keeps per image before and after NMS (the bundle's own where the option is 0)
+        "first_look": (
+            first_look(main.cascade.bundle.config("detector"), main.cascade.options.proposals)
+            if isinstance(main, CascadePredictor) and main.cascade.detector is not None
             else None
         ),
         "images": len(images),

@@ -91,13 +91,12 @@ def test_held_delivers_each_signal_at_the_blocks_end_to_the_handler_it_found_in_
     signal.signal(RELAY, lambda signum, frame: seen.append("relay"))
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     reached = []
-    with pytest.raises(KeyboardInterrupt):
-        with held():
-            _send(RELAY)
-            _send(signal.SIGTERM)
-            _send(signal.SIGINT)
-            reached.append(True)  # nothing raised within the block
-            assert seen == []
+    with pytest.raises(KeyboardInterrupt), held():
+        _send(RELAY)
+        _send(signal.SIGTERM)
+        _send(signal.SIGINT)
+        reached.append(True)  # nothing raised within the block
+        assert seen == []
     assert reached == [True] and seen == ["relay"]  # the relay's handler, then SIGTERM ignored, then Ctrl-C
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_IGN

@@ -141,10 +141,13 @@ def test_a_broken_result_file_is_one_line(tmp_path):
 def test_the_proposals_flag_builds_the_detector_with_that_many(tiny, tmp_path, monkeypatch, capsys):
     out = tmp_path / "ap.json"
     argv = ["detector-ap", "--model", str(tiny.bundle), "--data", str(tiny.data), "-o", str(out)]
-    for flag, built in (("3", proposal_keys(3)), ("0", {})):  # 0: the bundle's own
+    config = Bundle(tiny.bundle).config("detector")
+    own = [config.rpn_pre_nms_top_n_test, config.rpn_post_nms_top_n_test]
+    for flag, built, kept in (("3", proposal_keys(3), [3, 3]), ("0", {}, own)):  # 0: the bundle's own
         replay = _replaying(monkeypatch, tiny, [tiny.data], ["other"] * 8, set())
         assert grasp_eval([*argv, "--proposals", flag]) == 0
-        assert replay.inference == built and json.loads(out.read_text())["proposals"] == int(flag)
+        result = json.loads(out.read_text())
+        assert replay.inference == built and result["proposals"] == int(flag) and result["first_look"] == kept
     with pytest.raises(SystemExit) as refused:
         grasp_eval([*argv, "--proposals", "-2"])
     assert refused.value.code == 2 and "--proposals" in capsys.readouterr().err

@@ -8,10 +8,11 @@ import json
 import pytest
 import torch
 
-from evaluate.cascade import STAGES
+from evaluate.cascade import PROPOSALS, STAGES
 from evaluate.cli import main
 from evaluate.speed import summary
 from tests.evaluate.tinybundles import patch_blob_detector
+from train.bundle import Bundle
 
 pytestmark = pytest.mark.usefixtures("one_thread", "blob_detector")
 
@@ -34,10 +35,13 @@ def result(tiny, tmp_path_factory) -> dict:
     return json.loads(out.read_text())
 
 
-def test_the_result_names_its_setup(result):
+def test_the_result_names_its_setup(result, tiny):
     r = result
     assert r["device"] == "cpu" and r["threads"] == 1
     assert (r["images"], r["repeats"], r["warmup"]) == (1, 1, 0)
+    config = Bundle(tiny.bundle).config("detector")
+    assert r["proposals"] == [0, PROPOSALS]  # the options: the bundle's own, then the second look's
+    assert r["first_look"] == [config.rpn_pre_nms_top_n_test, config.rpn_post_nms_top_n_test]  # what 0 kept
 
 
 def test_every_model_has_its_stages_total_and_frames_per_second(result):
