@@ -62,8 +62,9 @@ def proposal_keys(proposals: int) -> dict[str, int]:
 
 
 def first_look(config: Any, proposals: int) -> list[int]:
-    """The region proposals a detector (its bundle's `config`) keeps per image at the first look, before and after
-    NMS: `proposals` (the cascade's option), or where that is 0 its bundle's own rpn_*_test."""
+    """The region proposals a detector (its bundle's `config`) keeps at the first look: per FPN level before NMS,
+    and per image after it. `proposals` (the cascade's option) for both, or where that is 0 its bundle's own
+    rpn_pre_nms_top_n_test and rpn_post_nms_top_n_test."""
     if proposals:
         return [proposals, proposals]
     return [int(config.rpn_pre_nms_top_n_test), int(config.rpn_post_nms_top_n_test)]
@@ -297,7 +298,9 @@ class Cascade:
         after it (a bundle trained with torchvision's 1000 already keeps them)."""
         if self.detector is None or self.options.second_look <= 0:
             return False
-        return self.options.second_look > min(first_look(self.bundle.config("detector"), self.options.proposals))
+        return self.options.second_look > min(
+            first_look(self.bundle.config("detector"), self.options.proposals)
+        )
 
     def second(self) -> nn.Module:
         """The detector with the second look's proposals: the same weights, built once when first needed."""

@@ -79,7 +79,13 @@ class Peer:
                 threshold=c["peak_threshold"], fallback=True,
             )  # fmt: skip
             focal = float((K[0, 0] + K[1, 1]) / 2) if K is not None and np.isfinite(K).all() else None
-            return [_finish(r, float(s), depth, filled, focal) for r, s in zip(rects, scores, strict=True)]
+            grasps = [_finish(r, float(s), depth, filled, focal) for r, s in zip(rects, scores, strict=True)]
+            for g in (
+                grasps
+            ):  # the fallback's, where its own decoding finds no grasp (evaluate.sim.report counts them)
+                if g.quality < c["peak_threshold"]:
+                    g.extra["below_threshold"] = True
+            return grasps
 
 
 def _finish(

@@ -89,20 +89,24 @@ def interrupted_once() -> Iterator[None]:
 
 @contextlib.contextmanager
 def held() -> Iterator[None]:
-    """SIGINT, SIGTERM and the relay held back within the block and delivered at its end, each to the handler the
-    block found, in the order they came: a parent registers a step it starts before an interruption can stop it
-    (evaluate.schedule.Lanes). Python handlers only, so the processes started within are not touched; off the main
-    thread nothing is held."""
+    """SIGTERM, SIGINT and the relay held back within the block and delivered at its end to the handlers the block
+    found: a parent registers a step it starts before an interruption can stop it (evaluate.schedule.Lanes).
+    Each held signal is delivered once, the strongest first (SIGTERM, then SIGINT, then the relay), until a handler
+    raises: that exception ends the block and the weaker ones are dropped (two Ctrl-Cs held count as one). A signal
+    that is ignored, or whose handler was not set from Python, is left alone, so a process started within inherits
+    it as before; off the main thread nothing is held."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    came: list[int] = []
-    kept = [s for s in (signal.SIGINT, signal.SIGTERM, RELAY) if s is not None]
-    before = {s: signal.signal(s, lambda signum, frame: came.append(signum)) for s in kept}
+    came: set[int] = set()
+    order = [s for s in (signal.SIGTERM, signal.SIGINT, RELAY) if s is not None]
+    kept = [s for s in order if signal.getsignal(s) not in (signal.SIG_IGN, None)]
+    before = {s: signal.signal(s, lambda signum, frame: came.add(signum)) for s in kept}
     try:
         yield
     finally:
         for sig, handler in before.items():
             signal.signal(sig, handler)
-        for signum in came:
-            signal.raise_signal(signum)
+        for sig in order:
+            if sig in came:
+                signal.raise_signal(sig)

@@ -174,6 +174,13 @@ def _add(name: str, run: RunDir, folder: Path, which: str) -> dict[str, Any]:
     if record["net"] != name:
         raise GraspDataError(f"this run trained {record['net']}, not {name}", run.path)
     net = record["net"]
+    if run.summary().get("val_pending"):
+        step = run.summary().get("step")
+        raise GraspDataError(
+            f"was stopped before its validation at step {step}; resume it (grasp-train {net} --resume "
+            f"{run.path}) before bundling",
+            run.path,
+        )
     config = build(task_class(net).Config, record["config"])
     state, info = _weights_of(run, which)
     weights = f"{net}.safetensors"

@@ -157,7 +157,8 @@ class Trainer:
         if not self.dist.main:
             return None, None
         keep = self.state.step if self.state.step else None
-        metrics = CsvLog(self.run.path / METRICS, columns, keep_until=keep)
+        redone = "val" if self.state.val_pending else None  # a row of it may have been written before a crash
+        metrics = CsvLog(self.run.path / METRICS, columns, keep_until=keep, redone=redone)
         timings = CsvLog(self.run.path / TIMINGS, TIMING_COLUMNS, keep_until=keep)
         return metrics, timings
 

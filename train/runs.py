@@ -96,12 +96,15 @@ class RunDir:
 
 
 class CsvLog:
-    """An append-only CSV with a fixed header; reopening keeps the rows up to a step (for resume)."""
+    """An append-only CSV with a fixed header; reopening keeps the rows up to a step (for resume), without those of
+    phase `redone` at that step (a validation the resumed run does again)."""
 
-    def __init__(self, path: Path, columns: Iterable[str], keep_until: int | None = None):
+    def __init__(
+        self, path: Path, columns: Iterable[str], keep_until: int | None = None, redone: str | None = None
+    ):
         self.path = Path(path)
         self.columns = list(columns)
-        kept = self._rows_until(keep_until) if keep_until is not None else []
+        kept = self._rows_until(keep_until, redone) if keep_until is not None else []
         buffer = io.StringIO()
         writer = csv.writer(buffer, lineterminator="\n")
         writer.writerow(self.columns)
@@ -110,14 +113,17 @@ class CsvLog:
         self._file = self.path.open("a", encoding="utf-8", newline="")
         self._writer = csv.writer(self._file, lineterminator="\n")
 
-    def _rows_until(self, step: int) -> list[list[str]]:
+    def _rows_until(self, step: int, redone: str | None) -> list[list[str]]:
         if not self.path.is_file():
             return []
         with self.path.open(encoding="utf-8", newline="") as f:
             rows = list(csv.reader(f))
         if not rows or rows[0] != self.columns:
             raise GraspDataError("its columns differ from this run's; cannot resume into it", self.path)
-        return [r for r in rows[1:] if r and int(r[0]) <= step]
+        phase = self.columns.index("phase") if redone is not None else -1
+        return [
+            r for r in rows[1:] if r and int(r[0]) <= step and not (int(r[0]) == step and r[phase] == redone)
+        ]
 
     def write(self, row: dict[str, Any]) -> None:
         self._writer.writerow([fmt(row.get(c)) for c in self.columns])

@@ -9,7 +9,7 @@ import numpy as np
 
 from evaluate.report import fmt, plot
 from evaluate.report.runs import SimRun
-from evaluate.sim.report import PER_SCENE, PLACEMENTS, method_order, scene_mean
+from evaluate.sim.report import PER_SCENE, PLACEMENTS, below_threshold_note, method_order, scene_mean
 
 METHODS = {
     "cascade": "cascade",
@@ -266,6 +266,11 @@ def section(runs: list[SimRun], figures: plot.Figures) -> list[str]:
             "",
             *reasons(run),
         ]
+        below = [
+            below_threshold_note(label(m), [e for k in kinds(run) if (e := _entry(run, k, m))])
+            for m in methods(run)
+        ]
+        lines += ["", *(n for n in below if n)] if any(below) else []
         occluded = run.notes.get("occluded", {})
         if occluded.get("visible_median") is not None:
             lines += [

@@ -148,7 +148,8 @@ def _table(runs: list[TrainingRun], found: list[tested.Scoring]) -> list[str]:
             [
                 r.name,
                 r.net,
-                f"{s.get('step')} / {s.get('steps')}",
+                f"{s.get('step')} / {s.get('steps')}"
+                + (" (its last validation pending)" if s.get("val_pending") else ""),
                 f"{label(metric)} {value(metric, s.get('best_value'))} at step {s.get('best_step')}{caveat(r)}",
                 bases,
                 on_test(r, found),

@@ -40,6 +40,7 @@ def entry(rows: list[dict], clutter: bool) -> dict:
         "rate": successes / attempts if attempts else None,
         "ci": [lo, hi] if attempts else None,
         "reasons": {r: reasons[r] for r in FAILURES},
+        "below_threshold": sum(bool(r.get("below_threshold")) for r in rows),
     }
     if clutter:
         placed = {r["index"]: r["objects"] for r in rows}
@@ -64,8 +65,20 @@ def retrieval_entry(rows: list[dict]) -> dict:
         first_attempt_ci=[lo, hi] if n else None,
         first_successes=first,
         grasp_attempts=len(rows),
+        below_threshold=sum(bool(r.get("below_threshold")) for r in rows),
     )
     return out
+
+
+def below_threshold_note(label: str, entries: list[dict]) -> str | None:
+    """A line where a peer grasped at peaks below its quality threshold (evaluate.peers: where its own decoding
+    finds no grasp, it takes its best peaks), counted over its grasp attempts; None where it never did."""
+    below = sum(e.get("below_threshold", 0) for e in entries)
+    if not below:
+        return None
+    attempts = sum(e.get("grasp_attempts", e["attempts"]) for e in entries)
+    return (f"{label}: {below} of {attempts} grasp attempts at a peak below its quality threshold, where its "
+            "own decoding finds no grasp.")  # fmt: skip
 
 
 def kind_entry(rows: list[dict], kind: str) -> dict:
@@ -250,6 +263,8 @@ def markdown(summary: dict, notes: dict, title: str) -> str:
         if kind == RETRIEVAL and n["visible_median"] is not None:
             about += f", target visible: median {_pct(n['visible_median'])}, {n['visible_over_80']} over 80%"
         lines += ["", f"## {kind}: {about}", "", *detail(summary, kind)]
+        notes_below = [below_threshold_note(m, [e]) for m, e in summary[kind].items()]
+        lines += [""] + [n for n in notes_below if n] if any(notes_below) else []
     return "\n".join(lines) + "\n"
 
 

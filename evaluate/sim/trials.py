@@ -112,11 +112,12 @@ def attempt(st: Stage, method: Method, grasps: Iterable[PlanarGrasp], placement:
     tries = sum(reasons.values())
     if not tries:
         return {"success": False, "reason": NO_GRASP, "object": None, "lifted": False, "removal": False,
-                "grasp": None, "tries": 0}  # fmt: skip
+                "grasp": None, "tries": 0, "below_threshold": False}  # fmt: skip
     if not (success or removed):  # the exhaustive oracle: its most frequent failure (ties in FAILURES order)
         reason = max(FAILURES, key=lambda r: reasons[r])
     return {"success": bool(success), "reason": reason, "object": k, "lifted": bool(outcome.success),
-            "removal": bool(g.extra.get("removal", False)), "grasp": grasp_record(g), "tries": tries}  # fmt: skip
+            "removal": bool(g.extra.get("removal", False)), "grasp": grasp_record(g), "tries": tries,
+            "below_threshold": bool(g.extra.get("below_threshold", False))}  # fmt: skip
 
 
 def _base(key: SceneKey, method: Method, placement: Placement, t: int) -> dict:

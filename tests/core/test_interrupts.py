@@ -86,20 +86,43 @@ def test_a_relay_in_a_steps_first_milliseconds_is_kept_for_the_command_line_whic
     assert "interrupted" in capsys.readouterr().err
 
 
-def test_held_delivers_each_signal_at_the_blocks_end_to_the_handler_it_found_in_the_order_they_came(fresh):
+def test_held_delivers_each_signal_at_the_blocks_end_strongest_first_until_a_handler_raises(fresh):
     seen = []
     signal.signal(RELAY, lambda signum, frame: seen.append("relay"))
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, lambda signum, frame: seen.append("term"))
     reached = []
     with pytest.raises(KeyboardInterrupt), held():
         _send(RELAY)
-        _send(signal.SIGTERM)
         _send(signal.SIGINT)
+        _send(signal.SIGINT)
+        _send(signal.SIGTERM)
         reached.append(True)  # nothing raised within the block
         assert seen == []
-    assert reached == [True] and seen == ["relay"]  # the relay's handler, then SIGTERM ignored, then Ctrl-C
+    assert reached == [True] and seen == ["term"]  # SIGTERM's handler, then Ctrl-C raised: the relay dropped
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
-    assert signal.getsignal(signal.SIGTERM) is signal.SIG_IGN
+
+
+def test_held_raises_the_strongest_when_its_handler_raises(fresh):
+    class Terminated(BaseException):
+        pass
+
+    def terminated(signum, frame):
+        raise Terminated
+
+    signal.signal(signal.SIGTERM, terminated)
+    with pytest.raises(Terminated), held():
+        _send(
+            signal.SIGINT
+        )  # a Ctrl-C first, then SIGTERM: SIGTERM wins (the demo then ends its steps at once)
+        _send(signal.SIGTERM)
+
+
+def test_held_leaves_an_ignored_signal_ignored(fresh):
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # a background job of a script
+    with held():
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN  # a process started here inherits it
+        _send(signal.SIGINT)
+    assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
 
 
 def test_held_without_a_signal_changes_nothing(fresh):

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import shutil
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import cv2
 import numpy as np
@@ -13,7 +14,7 @@ import pytest
 import torch
 
 import evaluate.cascade as cascade_module
-from evaluate.cascade import PROPOSALS, STAGES, Cascade, CascadeOptions
+from evaluate.cascade import PROPOSALS, STAGES, Cascade, CascadeOptions, first_look
 from evaluate.grasps import LABELS
 from graspdata.errors import GraspDataError
 from graspdata.render import warp
@@ -430,3 +431,8 @@ def test_negative_proposals_and_keys_that_training_reads_are_refused(tiny):
         CascadeOptions(second_look=-1)
     with pytest.raises(ValueError, match="lr"):  # a training key would make the network another one
         Bundle(tiny.bundle).model("detector", inference={"lr": 1.0, "rpn_post_nms_top_n_test": 3})
+
+
+def test_the_first_look_keeps_the_option_or_the_bundles_own_before_and_after_nms():
+    own = SimpleNamespace(rpn_pre_nms_top_n_test=7, rpn_post_nms_top_n_test=5)
+    assert first_look(own, 0) == [7, 5] and first_look(own, 3) == [3, 3]

@@ -11,8 +11,10 @@ def test_a_peer_whose_quality_clears_its_threshold_nowhere_still_gives_its_best_
     was not allowed to make; GR-ConvNet's own decoding returns none there."""
     scene = _scene()
     peer = Peer.from_bundle(tiny.peer)
+    peer.conv = {**peer.conv, "peak_threshold": -1e9}  # every peak clears it
     usual = peer(scene.rgb, scene.depth, K=scene.K, top=3)
-    peer.conv = {**peer.conv, "peak_threshold": 1e9}  # no peak can clear it
+    assert usual and not any(g.extra for g in usual)
+    peer.conv = {**peer.conv, "peak_threshold": 1e9}  # none does
     low = peer(scene.rgb, scene.depth, K=scene.K, top=3)
-    assert len(low) >= 1
-    assert [g.params.tolist() for g in low][: len(usual)] == [g.params.tolist() for g in usual][: len(low)]
+    assert [g.params.tolist() for g in low] == [g.params.tolist() for g in usual]  # the same best peaks
+    assert all(g.extra == {"below_threshold": True} for g in low)  # marked for the trials' report

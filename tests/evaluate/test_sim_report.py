@@ -8,13 +8,15 @@ import json
 import pytest
 
 from evaluate.report import sim as report_sim
+from evaluate.report.plot import Figures
 from evaluate.report.runs import load_run
-from evaluate.sim.report import overview, scene_mean
+from evaluate.sim.report import below_threshold_note, entry, markdown, overview, retrieval_entry, scene_mean
+from evaluate.sim.trials import FAILURES
 
 
 def _e(successes: int, attempts: int, **extra) -> dict:
     return {"successes": successes, "attempts": attempts, "rate": successes / attempts, "ci": [0.1, 0.9],
-            "reasons": {}, "seconds": 1.0, **extra}  # fmt: skip
+            "reasons": dict.fromkeys(FAILURES, 0), "seconds": 1.0, **extra}  # fmt: skip
 
 
 SUMMARY = {
@@ -132,3 +134,34 @@ def test_each_row_names_the_camera_that_placed_its_grasps(tmp_path, version):
     text = "\n".join(report_sim.section([run], report_sim.plot.Figures(tmp_path)))
     camera = "hand-eye calibrated camera" if version == 3 else "grasps placed by the true camera"
     assert camera in text
+
+
+def test_a_peers_grasps_below_its_threshold_are_counted_over_its_grasp_attempts_and_noted():
+    rows = [{"success": s, "reason": r, "below_threshold": b, "index": i, "attempt": 0}
+            for i, (s, r, b) in enumerate([(True, "success", True), (False, "collision", True),
+                                           (False, "slipped", False)])]  # fmt: skip
+    assert entry(rows, clutter=False)["below_threshold"] == 2
+    retrieval = [{**rows[0], "attempt": 1, "index": 0}, {**rows[1], "index": 0}, rows[2]]
+    assert retrieval_entry(retrieval)["below_threshold"] == 2  # over every grasp attempt, not the scenes'
+    note = below_threshold_note("grconvnet", [entry(rows, False), retrieval_entry(retrieval)])
+    assert note == ("grconvnet: 4 of 6 grasp attempts at a peak below its quality threshold, where its own "
+                    "decoding finds no grasp.")  # fmt: skip
+    assert below_threshold_note("cascade", [_e(19, 20)]) is None  # none counted: no line
+
+
+def test_the_reports_note_the_peers_grasps_below_its_threshold(tmp_path):
+    retrieval = {
+        "first_attempt": 0.1,
+        "first_attempt_ci": [0.0, 0.3],
+        "first_successes": 2,
+        "grasp_attempts": 40,
+    }
+    extra = {"occluded": retrieval, "cluttered": {"cleared": 0.1}}
+    summary = {k: {**v, "grconvnet": _e(3, 20, below_threshold=9, **extra.get(k, {}))}
+               for k, v in RETRIEVED.items()}  # fmt: skip
+    notes = {k: {"scenes": 20, "objects": 1.0, "visible_median": None} for k in summary}
+    assert "\ngrconvnet: 9 of 20 grasp attempts at a peak below" in markdown(summary, notes, "t")
+    assert "\ncascade:" not in markdown(summary, notes, "t")
+    (tmp_path / "summary.json").write_text(json.dumps(summary))
+    lines = report_sim.section([load_run(tmp_path / "summary.json")], Figures(tmp_path))
+    assert f"{report_sim.label('grconvnet')}: 36 of 100 grasp attempts at a peak below" in "\n".join(lines)

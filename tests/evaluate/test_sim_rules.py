@@ -267,7 +267,7 @@ def test_an_attempt_runs_the_first_grasp_or_every_grasp_until_one_succeeds():
     assert not record["success"] and record["reason"] == "slipped" and record["tries"] == 3
     record = attempt(st, _method(), [], Placement("true"))
     assert record == {"success": False, "reason": NO_GRASP, "object": None, "lifted": False, "removal": False,
-                      "grasp": None, "tries": 0}  # fmt: skip
+                      "grasp": None, "tries": 0, "below_threshold": False}  # fmt: skip
 
 
 def test_an_exhaustive_attempt_stops_when_it_takes_off_what_lies_on_the_target():

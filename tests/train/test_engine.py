@@ -15,6 +15,7 @@ import yaml
 from graspdata.errors import GraspDataError
 from graspdata.splits import SplitSpec, add_splits
 from train import checkpoint
+from train.bundle import write_bundle
 from train.cli import main
 from train.engine import Trainer
 from train.tasks.ynet import YNetTask
@@ -144,6 +145,41 @@ def test_a_ctrl_c_before_a_due_validation_checkpoints_first_and_the_resumed_run_
     for name, tensor in best[whole]["model"].items():
         assert torch.equal(best[part]["model"][name], tensor), name
     assert not checkpoint.load(part / "checkpoints" / "last.pt")["state"]["val_pending"]
+
+
+def test_a_crash_during_the_resumed_validation_leaves_no_second_row_and_bundling_waits_for_it(
+    tmp_path, tiny_file, monkeypatch
+):
+    """The resumed run writes the pending validation's row, then dies before its checkpoint: the next resume
+    validates again without keeping the first row. Until then the run is not bundled."""
+    _, whole = ynet(tmp_path, tiny_file, "whole", "workers=0")
+    real_loss, real_save = YNetTask.loss, Trainer._save
+    calls = []
+
+    def interrupt(self, model, batch, device):
+        calls.append(1)
+        if len(calls) == 8:
+            os.kill(os.getpid(), signal.SIGINT)
+        return real_loss(self, model, batch, device)
+
+    monkeypatch.setattr(YNetTask, "loss", interrupt)
+    assert ynet(tmp_path, tiny_file, "part", "workers=0")[0] == 130
+    monkeypatch.setattr(YNetTask, "loss", real_loss)
+    part = tmp_path / "part"
+
+    def crash(self):
+        raise SystemError("killed")
+
+    monkeypatch.setattr(Trainer, "_save", crash)
+    with pytest.raises(SystemError):
+        main(["ynet", "--resume", str(part)])
+    assert any(r[0] == "8" and r[2] == "val" for r in rows(part)[1:])  # written before the crash
+    with pytest.raises(GraspDataError, match="stopped before its validation at step 8; resume it"):
+        write_bundle({"ynet": part}, tmp_path / "bundle", "cascade")
+    assert not (tmp_path / "bundle").exists()
+    monkeypatch.setattr(Trainer, "_save", real_save)
+    assert main(["ynet", "--resume", str(part)]) == 0
+    assert (part / "metrics.csv").read_bytes() == (whole / "metrics.csv").read_bytes()
 
 
 def test_a_non_finite_loss_stops_naming_the_step_and_keeps_the_last_checkpoint(
