@@ -72,20 +72,24 @@ class Peer:
             height = height_image(image_support(depth, K, depth_kind), filled)
         with self.watch.stage("network"):
             maps = self.maps(rgb, filled, height)
-        c = self.conv
         with self.watch.stage("postprocess"):
-            rects, scores = decode_maps(
-                *maps, width_scale=c["width_scale"], num_peaks=top, min_distance=c["min_distance"],
-                threshold=c["peak_threshold"], fallback=True,
-            )  # fmt: skip
+            rects, scores, below = self._decode(maps, top)
             focal = float((K[0, 0] + K[1, 1]) / 2) if K is not None and np.isfinite(K).all() else None
             grasps = [_finish(r, float(s), depth, filled, focal) for r, s in zip(rects, scores, strict=True)]
-            for g in (
-                grasps
-            ):  # the fallback's, where its own decoding finds no grasp (evaluate.sim.report counts them)
-                if g.quality < c["peak_threshold"]:
-                    g.extra["below_threshold"] = True
+            for g in grasps if below else ():  # counted by the trials' report (evaluate.sim.report)
+                g.extra["below_threshold"] = True
             return grasps
+
+    def _decode(self, maps: list[np.ndarray], top: int) -> tuple[np.ndarray, np.ndarray, bool]:
+        """The peaks above the peer's threshold; where there is none, its best peaks below it, and True (as the
+        cascade looks again where its first look keeps no object; their own decoding finds no grasp there)."""
+        c = self.conv
+        for threshold in (c["peak_threshold"], -np.inf):
+            rects, scores = decode_maps(*maps, width_scale=c["width_scale"], num_peaks=top,
+                                        min_distance=c["min_distance"], threshold=threshold)  # fmt: skip
+            if len(rects):
+                break
+        return rects, scores, threshold != c["peak_threshold"]
 
 
 def _finish(

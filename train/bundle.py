@@ -174,8 +174,10 @@ def _add(name: str, run: RunDir, folder: Path, which: str) -> dict[str, Any]:
     if record["net"] != name:
         raise GraspDataError(f"this run trained {record['net']}, not {name}", run.path)
     net = record["net"]
-    if run.summary().get("val_pending"):
-        step = run.summary().get("step")
+    last = run.checkpoints / checkpoint.LAST
+    state = checkpoint.load(last).get("state", {}) if last.is_file() else {}
+    if state.get("val_pending"):  # the state a resume goes on from (the summary may be older)
+        step = state.get("step")
         raise GraspDataError(
             f"was stopped before its validation at step {step}; resume it (grasp-train {net} --resume "
             f"{run.path}) before bundling",

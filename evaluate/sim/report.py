@@ -71,14 +71,14 @@ def retrieval_entry(rows: list[dict]) -> dict:
 
 
 def below_threshold_note(label: str, entries: list[dict]) -> str | None:
-    """A line where a peer grasped at peaks below its quality threshold (evaluate.peers: where its own decoding
-    finds no grasp, it takes its best peaks), counted over its grasp attempts; None where it never did."""
+    """A list item where a peer grasped at peaks below its quality threshold (evaluate.peers: where its own
+    decoding finds no grasp, it takes its best peaks), counted over its attempts; None where it never did."""
     below = sum(e.get("below_threshold", 0) for e in entries)
     if not below:
         return None
     attempts = sum(e.get("grasp_attempts", e["attempts"]) for e in entries)
-    return (f"{label}: {below} of {attempts} grasp attempts at a peak below its quality threshold, where its "
-            "own decoding finds no grasp.")  # fmt: skip
+    return (f"- {label}: {below} of its {attempts} attempts grasped at a peak below its quality threshold, where "
+            "its own decoding finds no grasp.")  # fmt: skip
 
 
 def kind_entry(rows: list[dict], kind: str) -> dict:

@@ -30,9 +30,10 @@ from graspdata.atomic import claim_record, write_text
 from graspdata.errors import GraspDataError
 from graspdata.sim.world import World
 
-FORMAT, VERSION = "graspkit-sim-eval", 4  # 2: occluded scenes are target retrievals from a click; 3: with a
+FORMAT, VERSION = "graspkit-sim-eval", 5  # 2: occluded scenes are target retrievals from a click; 3: with a
 # calibration, its placement is each method's primary one (the true camera's beside it for true_camera); 4: an
-# occluded or cluttered scene is built once and reloaded for each method's round (Stage.restart)
+# occluded or cluttered scene is built once and reloaded for each method's round (Stage.restart); 5: a peer whose
+# quality clears its threshold nowhere grasps at its best peaks below it, each attempt recording below_threshold
 RUN, TRIALS = "run.json", "trials.jsonl"
 
 

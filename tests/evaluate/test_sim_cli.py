@@ -128,10 +128,11 @@ def test_a_run_directory_with_other_settings_is_refused(tmp_path, capsys):
 
 def test_run_directories_of_the_former_rules_are_refused(baseline_run, tmp_path, capsys):
     record = json.loads((baseline_run[0] / "run.json").read_text())
-    assert record["version"] == 4 and "true_camera" in record
+    assert record["version"] == 5 and "true_camera" in record
+    no_grasp = {**record, "version": 4}  # a peer made no grasp where nothing cleared its threshold
     rebuilt = {**record, "version": 3}  # a scene rebuilt for every method's round
     placed = {k: v for k, v in record.items() if k != "true_camera"} | {"version": 2}  # the true camera first
-    for n, old in enumerate((rebuilt, placed)):
+    for n, old in enumerate((no_grasp, rebuilt, placed)):
         (tmp_path / str(n)).mkdir()
         (tmp_path / str(n) / "run.json").write_text(json.dumps(old))
         code, _, err = _run(capsys, *BASE, "--workers", "1", "-o", str(tmp_path / str(n)))

@@ -144,8 +144,8 @@ def test_a_peers_grasps_below_its_threshold_are_counted_over_its_grasp_attempts_
     retrieval = [{**rows[0], "attempt": 1, "index": 0}, {**rows[1], "index": 0}, rows[2]]
     assert retrieval_entry(retrieval)["below_threshold"] == 2  # over every grasp attempt, not the scenes'
     note = below_threshold_note("grconvnet", [entry(rows, False), retrieval_entry(retrieval)])
-    assert note == ("grconvnet: 4 of 6 grasp attempts at a peak below its quality threshold, where its own "
-                    "decoding finds no grasp.")  # fmt: skip
+    assert note == ("- grconvnet: 4 of its 6 attempts grasped at a peak below its quality threshold, where its "
+                    "own decoding finds no grasp.")  # fmt: skip
     assert below_threshold_note("cascade", [_e(19, 20)]) is None  # none counted: no line
 
 
@@ -160,8 +160,10 @@ def test_the_reports_note_the_peers_grasps_below_its_threshold(tmp_path):
     summary = {k: {**v, "grconvnet": _e(3, 20, below_threshold=9, **extra.get(k, {}))}
                for k, v in RETRIEVED.items()}  # fmt: skip
     notes = {k: {"scenes": 20, "objects": 1.0, "visible_median": None} for k in summary}
-    assert "\ngrconvnet: 9 of 20 grasp attempts at a peak below" in markdown(summary, notes, "t")
-    assert "\ncascade:" not in markdown(summary, notes, "t")
+    assert "\n- grconvnet: 9 of its 20 attempts grasped at a peak below" in markdown(summary, notes, "t")
+    assert "- cascade:" not in markdown(summary, notes, "t")
     (tmp_path / "summary.json").write_text(json.dumps(summary))
     lines = report_sim.section([load_run(tmp_path / "summary.json")], Figures(tmp_path))
-    assert f"{report_sim.label('grconvnet')}: 36 of 100 grasp attempts at a peak below" in "\n".join(lines)
+    assert f"- {report_sim.label('grconvnet')}: 36 of its 100 attempts grasped at a peak below" in "\n".join(
+        lines
+    )

@@ -174,8 +174,12 @@ def test_a_crash_during_the_resumed_validation_leaves_no_second_row_and_bundling
     with pytest.raises(SystemError):
         main(["ynet", "--resume", str(part)])
     assert any(r[0] == "8" and r[2] == "val" for r in rows(part)[1:])  # written before the crash
+    summary = json.loads((part / "summary.json").read_text())
+    (part / "summary.json").write_text(
+        json.dumps({**summary, "val_pending": False})
+    )  # an older summary's word
     with pytest.raises(GraspDataError, match="stopped before its validation at step 8; resume it"):
-        write_bundle({"ynet": part}, tmp_path / "bundle", "cascade")
+        write_bundle({"ynet": part}, tmp_path / "bundle", "cascade")  # the checkpoint's state decides
     assert not (tmp_path / "bundle").exists()
     monkeypatch.setattr(Trainer, "_save", real_save)
     assert main(["ynet", "--resume", str(part)]) == 0

@@ -385,21 +385,17 @@ def test_decode_keeps_the_best_peaks_only():
     assert empty.shape == (0, 5) and none.shape == (0,)
 
 
-def test_decode_falls_back_to_the_best_peaks_below_the_threshold_only_when_asked():
+def test_decode_without_a_threshold_gives_the_best_peaks_below_it():
+    """What a peer falls back to where no peak clears its threshold (evaluate.peers)."""
     quality, angle, width = label_maps(RECTS, np.ones(4, bool), (150, 180), mode="center-third")
     maps = list(encode_maps(quality, angle, width, width_scale=60))
+    full, full_scores = decode_maps(*maps, width_scale=60, num_peaks=2)
     maps[0] = maps[0] * 0.1  # an undertrained quality head: no peak clears 0.2
     none, _ = decode_maps(*maps, width_scale=60, num_peaks=2)
     assert none.shape == (0, 5)
-    rects, scores = decode_maps(*maps, width_scale=60, num_peaks=2, fallback=True)
-    full, full_scores = decode_maps(
-        *encode_maps(quality, angle, width, width_scale=60), width_scale=60, num_peaks=2
-    )
+    rects, scores = decode_maps(*maps, width_scale=60, num_peaks=2, threshold=-np.inf)
     np.testing.assert_allclose(rects, full, atol=1e-4)  # the same peaks, each a tenth of the score
     np.testing.assert_allclose(scores, full_scores * 0.1, rtol=1e-4)
-    cleared, _ = decode_maps(*encode_maps(quality, angle, width, width_scale=60), width_scale=60, num_peaks=9,
-                             fallback=True)  # fmt: skip
-    assert len(cleared) == 4  # where peaks clear the threshold, none below it is added
 
 
 def test_decoded_widths_stay_in_the_targets_range_whatever_the_width_head_gives():

@@ -7,8 +7,6 @@ opening / 2. The angle is smoothed as its cos 2theta and sin 2theta maps, not as
 smooth: the same Gaussian in angle space, without their error where the angle wraps (89 and -89 deg average
 to 0 there). The width is decoded as encode_maps normalised it: opening = width * width_scale, the width
 clipped to the targets' [0, 1] first (an undertrained width head can go negative; theirs pass that on).
-With `fallback` (what evaluation uses) a map that clears the threshold nowhere still gives its best peaks, as
-the cascade looks again where its first look keeps no object; their code returns no grasp there.
 """
 
 from __future__ import annotations
@@ -44,16 +42,12 @@ def decode_maps(
     num_peaks: int = 1,
     min_distance: int = 20,
     threshold: float = 0.2,
-    fallback: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Up to num_peaks rectangles (K, 5) float32 (cx, cy, theta, opening, jaw) and their (K,) scores (the
-    smoothed quality), best first, from (H, W) maps; with `fallback`, the best peaks below `threshold` where
-    none clears it."""
+    smoothed quality), best first, from (H, W) maps: the peaks above `threshold` (-inf: the best peaks)."""
     q, c, s = (gaussian(np.asarray(m, dtype=np.float64), 2.0) for m in (quality, cos2, sin2))
     w = gaussian(np.asarray(width, dtype=np.float64), 1.0)
     peaks = peak_local_max(q, min_distance=min_distance, threshold_abs=threshold, num_peaks=num_peaks)
-    if fallback and not len(peaks):
-        peaks = peak_local_max(q, min_distance=min_distance, threshold_abs=-np.inf, num_peaks=num_peaks)
     rows, cols = peaks[np.argsort(-q[tuple(peaks.T)], kind="stable")].T
     theta = normalize_angle(0.5 * np.arctan2(s[rows, cols], c[rows, cols]))
     opening = np.clip(w[rows, cols], 0.0, 1.0) * width_scale
