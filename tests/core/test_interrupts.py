@@ -130,3 +130,11 @@ def test_held_without_a_signal_changes_nothing(fresh):
     with held():
         pass
     assert {s: signal.getsignal(s) for s in before} == before
+
+
+def test_held_delivers_after_an_exception_within_the_block_and_puts_the_handlers_back(fresh):
+    with pytest.raises(KeyboardInterrupt) as raised, held():
+        _send(signal.SIGINT)
+        raise ValueError("the block failed")
+    assert isinstance(raised.value.__context__, ValueError)  # both are seen
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

@@ -147,6 +147,36 @@ def test_a_ctrl_c_before_a_due_validation_checkpoints_first_and_the_resumed_run_
     assert not checkpoint.load(part / "checkpoints" / "last.pt")["state"]["val_pending"]
 
 
+def test_early_stopping_after_the_resumed_validation_stops_where_the_uninterrupted_run_does(
+    tmp_path, tiny_file, monkeypatch
+):
+    """No better validation after step 4 and early_stop=1: the uninterrupted run stops at step 8; interrupted at
+    8, the resumed run validates, stops there too and trains no further step."""
+    real_loss, real_validate = YNetTask.loss, YNetTask.validate
+
+    def flat(self, *args):
+        return {**real_validate(self, *args), "acc_30": 0.5}  # never better than the first
+
+    monkeypatch.setattr(YNetTask, "validate", flat)
+    code, whole = ynet(tmp_path, tiny_file, "whole", "workers=0", "early_stop=1")
+    assert code == 0 and json.loads((whole / "summary.json").read_text())["step"] == 8
+    calls = []
+
+    def interrupt(self, model, batch, device):
+        calls.append(1)
+        if len(calls) == 8:
+            os.kill(os.getpid(), signal.SIGINT)
+        return real_loss(self, model, batch, device)
+
+    monkeypatch.setattr(YNetTask, "loss", interrupt)
+    assert ynet(tmp_path, tiny_file, "part", "workers=0", "early_stop=1")[0] == 130
+    part = tmp_path / "part"
+    assert main(["ynet", "--resume", str(part)]) == 0
+    assert len(calls) == 8  # not one step after the resume
+    assert (part / "metrics.csv").read_bytes() == (whole / "metrics.csv").read_bytes()
+    assert checkpoint.load(part / "checkpoints" / "last.pt")["state"]["stale"] == 1
+
+
 def test_a_crash_during_the_resumed_validation_leaves_no_second_row_and_bundling_waits_for_it(
     tmp_path, tiny_file, monkeypatch
 ):
