@@ -297,9 +297,9 @@ class Trainer:
         return distributed.broadcast_flag(self.dist, self._stop or early, self.device)
 
     def _after_step(self, metrics: CsvLog | None) -> bool:
-        """Whether to stop after this step: on Ctrl-C, or when early stopping says so. A validation due at this
-        step is put off by a Ctrl-C that came before it to the resumed run, so that the checkpoint comes at once
-        (a parent waits a grace of 30 s, less than a detector's validation can take)."""
+        """Whether to stop after this step: on Ctrl-C, or when early stopping says so. A Ctrl-C that came before
+        a validation due at this step puts that validation off to the resumed run, so that the checkpoint comes at
+        once (a parent waits a grace of 30 s, less than a detector's validation can take)."""
         c, s = self.config, self.state
         requested = self._stop_requested()
         if s.step % c.val_every and s.step != c.steps:
