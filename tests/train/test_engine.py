@@ -34,6 +34,22 @@ def rows(run):
         return list(csv.reader(f))
 
 
+def ctrl_c_at(monkeypatch, at: int, signals: tuple[str, ...] = ("SIGINT",)) -> list[int]:
+    """Y-Net's loss made to send `signals` to this process at its `at`-th call; the calls it counts."""
+    real = YNetTask.loss
+    calls: list[int] = []
+
+    def interrupt(self, model, batch, device):
+        calls.append(1)
+        if len(calls) == at:
+            for name in signals:
+                os.kill(os.getpid(), getattr(signal, name))
+        return real(self, model, batch, device)
+
+    monkeypatch.setattr(YNetTask, "loss", interrupt)
+    return calls
+
+
 def test_the_same_config_and_seed_give_the_same_metrics_byte_for_byte(tmp_path, tiny_file):
     code_a, a = ynet(tmp_path, tiny_file, "a", "workers=2")
     code_b, b = ynet(tmp_path, tiny_file, "b", "workers=2")
@@ -88,16 +104,7 @@ def test_ctrl_c_checkpoints_and_the_resumed_run_loses_nothing(tmp_path, tiny_fil
     """The terminal's Ctrl-C, a parent's relay of it (graspdata.interrupts), or both: the run ends its step."""
     _, whole = ynet(tmp_path, tiny_file, "whole", "workers=0")
     real = YNetTask.loss
-    calls = []
-
-    def interrupt(self, model, batch, device):
-        calls.append(1)
-        if len(calls) == 6:
-            for name in signals:
-                os.kill(os.getpid(), getattr(signal, name))
-        return real(self, model, batch, device)
-
-    monkeypatch.setattr(YNetTask, "loss", interrupt)
+    ctrl_c_at(monkeypatch, 6, signals)
     code, part = ynet(tmp_path, tiny_file, "part", "workers=0")
     assert code == 130
     assert checkpoint.load(part / "checkpoints" / "last.pt")["step"] == 6
@@ -114,19 +121,13 @@ def test_a_ctrl_c_before_a_due_validation_checkpoints_first_and_the_resumed_run_
     resumed run, which does it first: its rows, best checkpoint and summary are the uninterrupted run's."""
     _, whole = ynet(tmp_path, tiny_file, "whole", "workers=0")
     real_loss, real_validate = YNetTask.loss, YNetTask.validate
-    calls, validated = [], []
-
-    def interrupt(self, model, batch, device):
-        calls.append(1)
-        if len(calls) == at:
-            os.kill(os.getpid(), signal.SIGINT)
-        return real_loss(self, model, batch, device)
+    validated = []
 
     def validate(self, *args):
         validated.append(1)
         return real_validate(self, *args)
 
-    monkeypatch.setattr(YNetTask, "loss", interrupt)
+    ctrl_c_at(monkeypatch, at)
     monkeypatch.setattr(YNetTask, "validate", validate)
     code, part = ynet(tmp_path, tiny_file, "part", "workers=0")
     assert code == 130 and len(validated) == at // 4 - 1  # the validations before `at`, not the one due at it
@@ -152,7 +153,7 @@ def test_early_stopping_after_the_resumed_validation_stops_where_the_uninterrupt
 ):
     """No better validation after step 4 and early_stop=1: the uninterrupted run stops at step 8; interrupted at
     8, the resumed run validates, stops there too and trains no further step."""
-    real_loss, real_validate = YNetTask.loss, YNetTask.validate
+    real_validate = YNetTask.validate
 
     def flat(self, *args):
         return {**real_validate(self, *args), "acc_30": 0.5}  # never better than the first
@@ -160,15 +161,7 @@ def test_early_stopping_after_the_resumed_validation_stops_where_the_uninterrupt
     monkeypatch.setattr(YNetTask, "validate", flat)
     code, whole = ynet(tmp_path, tiny_file, "whole", "workers=0", "early_stop=1")
     assert code == 0 and json.loads((whole / "summary.json").read_text())["step"] == 8
-    calls = []
-
-    def interrupt(self, model, batch, device):
-        calls.append(1)
-        if len(calls) == 8:
-            os.kill(os.getpid(), signal.SIGINT)
-        return real_loss(self, model, batch, device)
-
-    monkeypatch.setattr(YNetTask, "loss", interrupt)
+    calls = ctrl_c_at(monkeypatch, 8)
     assert ynet(tmp_path, tiny_file, "part", "workers=0", "early_stop=1")[0] == 130
     part = tmp_path / "part"
     assert main(["ynet", "--resume", str(part)]) == 0
@@ -184,15 +177,7 @@ def test_a_crash_during_the_resumed_validation_leaves_no_second_row_and_bundling
     validates again without keeping the first row. Until then the run is not bundled."""
     _, whole = ynet(tmp_path, tiny_file, "whole", "workers=0")
     real_loss, real_save = YNetTask.loss, Trainer._save
-    calls = []
-
-    def interrupt(self, model, batch, device):
-        calls.append(1)
-        if len(calls) == 8:
-            os.kill(os.getpid(), signal.SIGINT)
-        return real_loss(self, model, batch, device)
-
-    monkeypatch.setattr(YNetTask, "loss", interrupt)
+    ctrl_c_at(monkeypatch, 8)
     assert ynet(tmp_path, tiny_file, "part", "workers=0")[0] == 130
     monkeypatch.setattr(YNetTask, "loss", real_loss)
     part = tmp_path / "part"
