@@ -24,6 +24,13 @@ def summary(values: Sequence[float]) -> dict[str, float]:
     return {"median_ms": float(median), "iqr_ms": float(q3 - q1)}
 
 
+def setup(result: dict) -> str:
+    """What was timed how often: "4 images x 3 repeats after 2 warm-up calls", with the sampling baseline's own."""
+    text = f"{result.get('images')} images x {result.get('repeats')} repeats after {result.get('warmup')} warm-up calls"
+    s = result.get("sampling_setup")
+    return text + (f" (the sampling baseline: {s['repeats']} after {s['warmup']})" if s else "")
+
+
 def _stages(predictor: Predictor) -> dict[str, float]:
     watch = predictor.cascade.watch if isinstance(predictor, CascadePredictor) else predictor.peer.watch
     return dict(watch.ms)
@@ -61,14 +68,18 @@ def measure(
     warmup: int = 3,
     repeats: int = 5,
     sampling: bool = True,
+    sampling_repeats: int = 1,
 ) -> dict[str, Any]:
-    """Timings of the model, the peers and (for a cascade) the sampling-evaluation baseline, same run."""
+    """Timings of the model, the peers and (for a cascade) the sampling-evaluation baseline, same run. The
+    baseline, 30-60 times slower than Y-Net, gets one warm-up call (none where `warmup` is 0) and
+    `sampling_repeats` passes over the images."""
     main = load_predictor(model, device=device)
-    models = {main.name: main}
+    models, setups = {main.name: main}, {}
     if sampling and isinstance(main, CascadePredictor):
         options = replace(main.cascade.options, angle="sampling")
         sampled = load_predictor(model, options, device)
         models[sampled.name] = sampled
+        setups[sampled.name] = (min(warmup, 1), sampling_repeats)
     for path in peers:
         peer = load_predictor(path, device=device)
         models[peer.name] = peer
@@ -90,8 +101,12 @@ def measure(
         "images": len(images),
         "repeats": repeats,
         "warmup": warmup,
-        "models": {name: time_model(p, images, warmup, repeats) for name, p in models.items()},
+        "models": {
+            name: time_model(p, images, *setups.get(name, (warmup, repeats))) for name, p in models.items()
+        },
     }
+    for name, (w, n) in setups.items():
+        out["sampling_setup"] = {"model": name, "warmup": w, "repeats": n}
     sampled = [v for k, v in out["models"].items() if "angle=sampling" in k]
     if sampled and "ynet" in out["models"][main.name]["stages"] and "ynet" in sampled[0]["stages"]:
         ynet = out["models"][main.name]["stages"]["ynet"]["median_ms"]

@@ -10,8 +10,9 @@ import numpy as np
 import torch
 
 from evaluate.predict import sample_arrays
-from evaluate.speed import measure
+from evaluate.speed import measure, setup
 from graspdata.atomic import write_text
+from graspdata.errors import GraspDataError
 from graspdata.format import GraspFile
 from graspdata.sim import scenes
 from graspdata.sim.camera import Camera, CameraConfig, DepthNoise
@@ -34,6 +35,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--threads", type=int, default=0, help="torch threads (default: torch's)")
     parser.add_argument("--warmup", type=int, default=3)
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument(
+        "--sampling-repeats",
+        type=int,
+        default=1,
+        help="passes of the sampling-evaluation baseline over the images, after one warm-up call (default 1)",
+    )
     parser.add_argument("--no-sampling", action="store_true", help="skip the sampling-evaluation baseline")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
     parser.add_argument("-o", "--output", type=Path, help="also write the result as JSON to this file")
@@ -59,13 +66,24 @@ def file_images(path: Path, n: int) -> list[dict[str, np.ndarray]]:
         return [sample_arrays(f, i) for i in range(min(n, len(f)))]
 
 
+def _check(args: argparse.Namespace) -> None:
+    """One-line errors for counts that would time nothing."""
+    for flag, value, least in (("--images", args.images, 1), ("--repeats", args.repeats, 1),
+                               ("--sampling-repeats", args.sampling_repeats, 1), ("--warmup", args.warmup, 0),
+                               ("--threads", args.threads, 0)):  # fmt: skip
+        if value < least:
+            raise GraspDataError(f"{flag} must be at least {least}, not {value}")
+
+
 def run(args: argparse.Namespace) -> int:
+    _check(args)
     if args.threads:
         torch.set_num_threads(args.threads)
     images = file_images(args.data, args.images) if args.data else simulated_images(args.images)
     result = measure(
         str(args.model), images, peers=[str(p) for p in args.peer], device=args.device,
         warmup=args.warmup, repeats=args.repeats, sampling=not args.no_sampling,
+        sampling_repeats=args.sampling_repeats,
     )  # fmt: skip
     if args.output:
         args.output.parent.mkdir(parents=True, exist_ok=True)
@@ -75,8 +93,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def table(result: dict) -> str:
-    lines = [f"device {result['device']}, {result['threads']} threads, {result['images']} images x "
-             f"{result['repeats']} repeats after {result['warmup']} warm-up calls (median ms, IQR)"]  # fmt: skip
+    lines = [f"device {result['device']}, {result['threads']} threads, {setup(result)} (median ms, IQR)"]
     for name, m in result["models"].items():
         stages = ", ".join(f"{s} {v['median_ms']:.1f} ({v['iqr_ms']:.1f})" for s, v in m["stages"].items())
         lines.append(f"  {name:<28} {m['total']['median_ms']:8.1f} ms  {m['fps']:6.2f} frames/s   {stages}")

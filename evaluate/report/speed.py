@@ -7,6 +7,7 @@ import numpy as np
 
 from evaluate.report import fmt, plot
 from evaluate.report.runs import SpeedRun
+from evaluate.speed import setup
 
 STAGE_ORDER = ("preprocess", "detector", "network", "qnet", "ynet", "postprocess")
 
@@ -100,8 +101,5 @@ def provenance(runs: list[SpeedRun]) -> list[str]:
     out = []
     for run in runs:
         r = run.result
-        out.append(
-            f"- speed {run.name}: {_where(r)}, {r.get('images')} images x {r.get('repeats')} repeats after "
-            f"{r.get('warmup')} warm-up calls"
-        )
+        out.append(f"- speed {run.name}: {_where(r)}, {setup(r)}")
     return out

@@ -39,6 +39,7 @@ def test_the_result_names_its_setup(result, tiny):
     r = result
     assert r["device"] == "cpu" and r["threads"] == 1
     assert (r["images"], r["repeats"], r["warmup"]) == (1, 1, 0)
+    assert r["sampling_setup"] == {"model": "cascade[angle=sampling]", "warmup": 0, "repeats": 1}
     config = Bundle(tiny.bundle).config("detector")
     assert r["proposals"] == [0, PROPOSALS]  # the options: the bundle's own, then the second look's
     assert r["first_look"] == [config.rpn_pre_nms_top_n_test, config.rpn_post_nms_top_n_test]  # what 0 kept
@@ -55,6 +56,26 @@ def test_every_model_has_its_stages_total_and_frames_per_second(result):
             _timing(entry)
         expected = set(STAGES) if name.startswith("cascade") else {"preprocess", "network", "postprocess"}
         assert set(m["stages"]) == expected
+
+
+def test_the_sampling_baseline_gets_its_own_repeats_and_one_warm_up_call(tiny, capsys):
+    argv = ["speed", "--model", str(tiny.bundle), "--data", str(tiny.data), "--images", "1", "--repeats", "3",
+            "--warmup", "2", "--sampling-repeats", "2", "--threads", "1", "--json"]  # fmt: skip
+    with pytest.MonkeyPatch.context() as mp:
+        patch_blob_detector(mp)
+        assert main(argv) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["models"]["cascade"]["calls"] == 3 and r["models"]["cascade[angle=sampling]"]["calls"] == 2
+    assert r["sampling_setup"] == {"model": "cascade[angle=sampling]", "warmup": 1, "repeats": 2}
+
+
+@pytest.mark.parametrize("flag, value", [("--repeats", "0"), ("--sampling-repeats", "0"), ("--images", "0"),
+                                         ("--warmup", "-1")])  # fmt: skip
+def test_counts_that_time_nothing_get_one_line(tiny, capsys, flag, value):
+    argv = ["speed", "--model", str(tiny.bundle), "--data", str(tiny.data), *SMALLEST, flag, value]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"grasp-eval: error: {flag} must be at least {0 if flag == '--warmup' else 1}, not {value}"
 
 
 def test_ynet_is_compared_with_the_sampling_baseline_of_the_same_run(result):
