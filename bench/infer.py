@@ -30,7 +30,10 @@ def main() -> int:
     peers = [str(args.peer)] if (args.peer / "bundle.json").is_file() else []
     for threads in sorted({1, torch.get_num_threads()}):
         torch.set_num_threads(threads)
-        result = measure(str(args.model), simulated_images(args.images), peers=peers, repeats=3)
+        images = simulated_images(args.images)
+        result = measure(
+            str(args.model), images, peers=peers, warmup=len(images), repeats=3, sampling_repeats=3
+        )
         print(table(result))
         models = result["models"]
         if peers and "cascade" in models:

@@ -310,7 +310,7 @@ def evaluate(d: Demo) -> None:
         "--images",
         str(d.plan.speed_images),
         "--warmup",
-        "2",
+        str(d.plan.speed_images),  # one untimed call per image: a first call on new shapes is slower
         "--repeats",
         "3",
         "-o",

@@ -25,10 +25,13 @@ def summary(values: Sequence[float]) -> dict[str, float]:
 
 
 def setup(result: dict) -> str:
-    """What was timed how often: "4 images x 3 repeats after 2 warm-up calls", with the sampling baseline's own."""
+    """What was timed how often, e.g. "4 images x 3 repeats after 4 warm-up calls", with the sampling baseline's
+    own passes where they differ."""
     text = f"{result.get('images')} images x {result.get('repeats')} repeats after {result.get('warmup')} warm-up calls"
     s = result.get("sampling_setup")
-    return text + (f" (the sampling baseline: {s['repeats']} after {s['warmup']})" if s else "")
+    if not s or s["repeats"] == result.get("repeats"):
+        return text
+    return text + f" (the sampling baseline: {s['repeats']} {'pass' if s['repeats'] == 1 else 'passes'})"
 
 
 def _stages(predictor: Predictor) -> dict[str, float]:
@@ -71,15 +74,15 @@ def measure(
     sampling_repeats: int = 1,
 ) -> dict[str, Any]:
     """Timings of the model, the peers and (for a cascade) the sampling-evaluation baseline, same run. The
-    baseline, 30-60 times slower than Y-Net, gets one warm-up call (none where `warmup` is 0) and
-    `sampling_repeats` passes over the images."""
+    baseline, 30-60 times slower than Y-Net, gets the same warm-up calls and `sampling_repeats` passes over the
+    images. Give `warmup` at least one call per image: a first call on new shapes is slower."""
     main = load_predictor(model, device=device)
-    models, setups = {main.name: main}, {}
+    models, baseline = {main.name: main}, None
     if sampling and isinstance(main, CascadePredictor):
         options = replace(main.cascade.options, angle="sampling")
         sampled = load_predictor(model, options, device)
         models[sampled.name] = sampled
-        setups[sampled.name] = (min(warmup, 1), sampling_repeats)
+        baseline = sampled.name
     for path in peers:
         peer = load_predictor(path, device=device)
         models[peer.name] = peer
@@ -102,11 +105,12 @@ def measure(
         "repeats": repeats,
         "warmup": warmup,
         "models": {
-            name: time_model(p, images, *setups.get(name, (warmup, repeats))) for name, p in models.items()
+            name: time_model(p, images, warmup, sampling_repeats if name == baseline else repeats)
+            for name, p in models.items()
         },
     }
-    for name, (w, n) in setups.items():
-        out["sampling_setup"] = {"model": name, "warmup": w, "repeats": n}
+    if baseline is not None:
+        out["sampling_setup"] = {"model": baseline, "warmup": warmup, "repeats": sampling_repeats}
     sampled = [v for k, v in out["models"].items() if "angle=sampling" in k]
     if sampled and "ynet" in out["models"][main.name]["stages"] and "ynet" in sampled[0]["stages"]:
         ynet = out["models"][main.name]["stages"]["ynet"]["median_ms"]

@@ -33,13 +33,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--device", default="cpu", choices=("cpu", "cuda"))
     parser.add_argument("--threads", type=int, default=0, help="torch threads (default: torch's)")
-    parser.add_argument("--warmup", type=int, default=3)
+    parser.add_argument(
+        "--warmup",
+        type=int,
+        default=4,
+        help="untimed calls first, cycling through the images: at least --images warms every image (default 4)",
+    )
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument(
         "--sampling-repeats",
         type=int,
         default=1,
-        help="passes of the sampling-evaluation baseline over the images, after one warm-up call (default 1)",
+        help="passes of the sampling-evaluation baseline over the images, after the same warm-up (default 1)",
     )
     parser.add_argument("--no-sampling", action="store_true", help="skip the sampling-evaluation baseline")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")

@@ -77,7 +77,7 @@ def section(runs: list[SpeedRun], figures: plot.Figures) -> list[str]:
         "## Speed",
         "",
         "Milliseconds per frame after warm-up: the median and inter-quartile range over the "
-        "repeats, per stage and end to end, every model on the same images in the same process (compare "
+        "timed calls (every image in every pass), per stage and end to end, every model on the same images in the same process (compare "
         "models within one run only).",
     ]
     for run in runs:

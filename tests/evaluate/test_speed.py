@@ -4,13 +4,14 @@ and their signs only: no timed assertions."""
 from __future__ import annotations
 
 import json
+from types import SimpleNamespace
 
 import pytest
 import torch
 
+from evaluate import speed
 from evaluate.cascade import PROPOSALS, STAGES
 from evaluate.cli import main
-from evaluate.speed import summary
 from tests.evaluate.tinybundles import patch_blob_detector
 from train.bundle import Bundle
 
@@ -58,15 +59,52 @@ def test_every_model_has_its_stages_total_and_frames_per_second(result):
         assert set(m["stages"]) == expected
 
 
-def test_the_sampling_baseline_gets_its_own_repeats_and_one_warm_up_call(tiny, capsys):
-    argv = ["speed", "--model", str(tiny.bundle), "--data", str(tiny.data), "--images", "1", "--repeats", "3",
-            "--warmup", "2", "--sampling-repeats", "2", "--threads", "1", "--json"]  # fmt: skip
-    with pytest.MonkeyPatch.context() as mp:
-        patch_blob_detector(mp)
-        assert main(argv) == 0
+def test_the_sampling_baseline_gets_the_same_warm_up_and_its_own_passes(tiny, capsys, monkeypatch):
+    timed = {}
+
+    def recording(predictor, images, warmup, repeats):
+        timed[predictor.name] = (len(images), warmup, repeats)
+        return real(predictor, images, warmup, repeats)
+
+    real = speed.time_model
+    monkeypatch.setattr(speed, "time_model", recording)
+    patch_blob_detector(monkeypatch)
+    argv = ["speed", "--model", str(tiny.bundle), "--data", str(tiny.data), "--images", "2", "--repeats", "3",
+            "--warmup", "2", "--sampling-repeats", "1", "--threads", "1", "--peer", str(tiny.peer), "--json"]  # fmt: skip
+    assert main(argv) == 0
     r = json.loads(capsys.readouterr().out)
-    assert r["models"]["cascade"]["calls"] == 3 and r["models"]["cascade[angle=sampling]"]["calls"] == 2
-    assert r["sampling_setup"] == {"model": "cascade[angle=sampling]", "warmup": 1, "repeats": 2}
+    assert timed == {"cascade": (2, 2, 3), "cascade[angle=sampling]": (2, 2, 1), "grconvnet": (2, 2, 3)}
+    calls = {name: m["calls"] for name, m in r["models"].items()}
+    assert calls == {"cascade": 6, "cascade[angle=sampling]": 2, "grconvnet": 6}  # passes x images
+    assert r["sampling_setup"] == {"model": "cascade[angle=sampling]", "warmup": 2, "repeats": 1}
+    assert speed.setup(r) == "2 images x 3 repeats after 2 warm-up calls (the sampling baseline: 1 pass)"
+
+
+class Counting:
+    """A stand-in predictor that records which image each call got."""
+
+    def __init__(self):
+        self.seen = []
+        self.peer = SimpleNamespace(watch=SimpleNamespace(ms={"network": 1.0}))
+
+    def __call__(self, arrays, count):
+        self.seen.append(arrays["id"])
+
+
+def test_time_model_cycles_its_warm_up_through_the_images_and_times_every_pass():
+    predictor, images = Counting(), [{"id": 0}, {"id": 1}]
+    result = speed.time_model(predictor, images, warmup=3, repeats=2)
+    assert predictor.seen == [0, 1, 0, 0, 1, 0, 1]  # three untimed, then two passes
+    assert result["calls"] == 4 and result["stages"]["network"]["median_ms"] == 1.0
+
+
+def test_the_setup_names_the_baselines_passes_only_where_they_differ():
+    base = {"images": 4, "repeats": 3, "warmup": 4}
+    assert speed.setup(base) == "4 images x 3 repeats after 4 warm-up calls"
+    same = {**base, "sampling_setup": {"model": "m", "warmup": 4, "repeats": 3}}
+    assert speed.setup(same) == "4 images x 3 repeats after 4 warm-up calls"
+    two = {**base, "sampling_setup": {"model": "m", "warmup": 4, "repeats": 2}}
+    assert speed.setup(two).endswith("(the sampling baseline: 2 passes)")
 
 
 @pytest.mark.parametrize("flag, value", [("--repeats", "0"), ("--sampling-repeats", "0"), ("--images", "0"),
@@ -87,7 +125,10 @@ def test_ynet_is_compared_with_the_sampling_baseline_of_the_same_run(result):
 
 
 def test_no_sampling_leaves_the_baseline_out_and_prints_a_table(tiny, capsys):
-    code = main(["speed", "--model", str(tiny.bundle), "--data", str(tiny.data), *SMALLEST, "--no-sampling"])
+    argv = ["speed", "--model", str(tiny.bundle), "--data", str(tiny.data), *SMALLEST, "--no-sampling"]
+    assert main([*argv, "--json"]) == 0
+    assert "sampling_setup" not in json.loads(capsys.readouterr().out)
+    code = main(argv)
     printed = capsys.readouterr().out
     assert code == 0
     assert printed.startswith("device cpu, 1 threads, 1 images x 1 repeats after 0 warm-up calls")
@@ -98,7 +139,8 @@ def test_a_peer_bundle_alone_is_timed_without_the_baseline(tiny, capsys):
     code = main(["speed", "--model", str(tiny.peer), "--data", str(tiny.data), *SMALLEST[:-2], "--json"])
     r = json.loads(capsys.readouterr().out)
     assert code == 0 and list(r["models"]) == ["grconvnet"] and "ynet_vs_sampling" not in r
+    assert "sampling_setup" not in r
 
 
 def test_the_summary_is_the_median_and_the_inter_quartile_range():
-    assert summary([1.0, 2.0, 3.0, 4.0, 100.0]) == {"median_ms": 3.0, "iqr_ms": 2.0}
+    assert speed.summary([1.0, 2.0, 3.0, 4.0, 100.0]) == {"median_ms": 3.0, "iqr_ms": 2.0}
