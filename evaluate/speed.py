@@ -68,7 +68,7 @@ def measure(
     *,
     peers: Sequence[str] = (),
     device: str = "cpu",
-    warmup: int = 3,
+    warmup: int = 4,
     repeats: int = 5,
     sampling: bool = True,
     sampling_repeats: int = 1,
