@@ -361,7 +361,8 @@ def test_the_detector_keeps_the_cascades_number_of_region_proposals_and_zero_kee
         net = _cascade(tiny, proposals=n).detector
         assert net.rpn._pre_nms_top_n["testing"] == net.rpn._post_nms_top_n["testing"] == n
         assert net.rpn._post_nms_top_n["training"] == configured.rpn_post_nms_top_n_train
-        net.roi_heads.score_thresh, net.roi_heads.nms_thresh = 0.0, 1.0  # keep every box of every proposal
+        # keep every box of every proposal: the untrained head's scores can underflow to 0, so "> -1", not "> 0"
+        net.roi_heads.score_thresh, net.roi_heads.nms_thresh = -1.0, 1.0
         with torch.no_grad():
             x = [torch.rand((4, *SIZE), generator=torch.Generator().manual_seed(0))]
             counts[n] = len(net(x)[0]["boxes"])

@@ -46,6 +46,9 @@ def test_a_shrunken_demo_runs_end_to_end_and_its_report_holds_this_runs_numbers(
         cells = [fmt.rate(e["rate"], e["ci"], e["successes"], e["attempts"]) for e in entries]
         cells.append(f"{fmt.pct(entries[-1]['cleared'])} cleared")
         assert len(_rows_with(lines, label(method), cells)) == 1, (method, cells)  # its Table III row
+    speed = json.loads((out / "eval" / "speed.json").read_text())
+    assert speed["warmup"] == speed["images"]  # every image warmed once before the timed calls
+    assert speed["sampling_setup"]["repeats"] == 1 < speed["repeats"]  # the slow baseline: one pass
     run = json.loads((out / "eval" / "sim" / "run.json").read_text())
     assert run["seed"] >= 1000 and run["calibration"]  # an untouched seed, and the calibrated camera
     ablation = json.loads((out / "eval" / "ablate" / "ablate.json").read_text())

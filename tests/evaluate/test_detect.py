@@ -10,6 +10,7 @@ import pytest
 import tifffile
 
 from evaluate.cli import main
+from evaluate.detect import read_depth
 from graspdata.format import GraspFile
 
 
@@ -46,13 +47,17 @@ def test_ranked_grasps_and_an_overlay_on_the_object(tiny, frame, blob_detector, 
 
 
 def test_depth_in_millimetres_and_tiff_give_the_same_grasps(tiny, frame, blob_detector):
-    folder, _ = frame
+    """The metre files give the same grasps; the millimetre PNG the same metres to within its rounding (an
+    untrained Q-Net's peak can move with a 0.5 mm step, so its grasp is checked to lie on the object only)."""
+    folder, mask = frame
     for depth, out in (("depth.npy", "a"), ("depth.tiff", "b"), ("depth.png", "c")):
         assert _detect(tiny.bundle, folder, depth, out) == 0
     found = [json.loads((folder / o / "grasps.json").read_text())["grasps"][0] for o in "abc"]
     assert found[0] == found[1]
-    assert found[2]["u"] == pytest.approx(found[0]["u"], abs=1.0)
-    assert found[2]["theta"] == pytest.approx(found[0]["theta"], abs=0.05)
+    metres, millimetres = read_depth(folder / "depth.npy"), read_depth(folder / "depth.png")
+    assert np.array_equal(np.isnan(metres), np.isnan(millimetres))
+    assert np.nanmax(np.abs(millimetres - metres)) <= 0.0005 + 1e-6
+    assert mask[round(found[2]["v"]), round(found[2]["u"])]
 
 
 def test_intrinsics_give_metric_openings_and_a_peer_runs_too(tiny, frame, blob_detector):

@@ -53,4 +53,7 @@ def test_two_processes_with_sync_bn_match_one(tmp_path, tiny_file):
     one = _train(tmp_path, tiny_file, "ynet", "one", 1, *sets)
     two = _train(tmp_path, tiny_file, "ynet", "two", 2, *sets, "sync_bn=true")
     assert len(one) == len(two) == 5
-    assert two == pytest.approx(one, rel=1e-4)
+    assert two[0] == pytest.approx(one[0], rel=1e-5)  # the first step, before rounding has compounded
+    # AVX512 kernels round the two halves' sums differently: up to 5e-4 after 5 steps, where BatchNorm
+    # without the sync moves the losses by 5e-2
+    assert two == pytest.approx(one, rel=2e-3)

@@ -28,9 +28,10 @@ def test_in_a_group_it_trains_as_batchnorm_does(group):
     synced = convert_sync_batchnorm(copy.deepcopy(plain), torch.device("cpu"))
     assert isinstance(synced[1], CpuSyncBatchNorm) and isinstance(synced[4], CpuSyncBatchNorm)
     assert synced.state_dict().keys() == plain.state_dict().keys()
-    x = torch.randn(6, 2, 8, 8) * 3 + 1
+    x, w = torch.randn(6, 2, 8, 8) * 3 + 1, torch.randn(6, 8)
+    # a loss BatchNorm does not cancel: a sum of squares after it is nearly constant, its gradients rounding noise
     for net in (plain, synced):
-        (net(x) ** 2).sum().backward()
+        (net(x) * w).sum().backward()
     for (name, a), b in zip(plain.state_dict().items(), synced.state_dict().values(), strict=True):
         assert torch.allclose(a.float(), b.float(), atol=1e-5), name
     for a, b in zip(plain.parameters(), synced.parameters(), strict=True):
