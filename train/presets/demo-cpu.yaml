@@ -29,9 +29,10 @@ detector:
   weight_decay: 0.0001
   scheduler: cosine
   warmup_steps: 40
-  # bfloat16 autocast where the CPU runs it natively (AMX: a step 1.5x faster), float32 elsewhere; 600 steps
-  # take 10.5 minutes on the AVX2-only CPU. Batch 2 learned more per minute than batch 4 (docs/train.md).
-  cpu_amp: auto
+  # float32 on every CPU: with native bfloat16 (a Zen 5 with AVX512-BF16) its validation mask AP@0.5 was lower in
+  # each of four seeds (0.627 against 0.669 on average) for a step 1.16x faster. Batch 2 learned more per minute
+  # than batch 4 (docs/train.md).
+  cpu_amp: false
   channels_last: true
   batch_size: 2
   steps: 600

@@ -31,7 +31,7 @@ detector:
   weight_decay: 0.0001
   scheduler: cosine
   warmup_steps: 20
-  cpu_amp: auto
+  cpu_amp: false  # float32 on every CPU, as demo-cpu's detector it starts from (docs/train.md, cpu_amp)
   batch_size: 2
   steps: 200
   log_every: 10
