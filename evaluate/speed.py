@@ -109,12 +109,12 @@ def measure(
             for name, p in models.items()
         },
     }
-    if baseline is not None:
-        out["sampling_setup"] = {"model": baseline, "warmup": warmup, "repeats": sampling_repeats}
-    sampled = [v for k, v in out["models"].items() if "angle=sampling" in k]
-    if sampled and "ynet" in out["models"][main.name]["stages"] and "ynet" in sampled[0]["stages"]:
-        ynet = out["models"][main.name]["stages"]["ynet"]["median_ms"]
-        sampled_ms = sampled[0]["stages"]["ynet"]["median_ms"]
+    if baseline is None:
+        return out
+    out["sampling_setup"] = {"model": baseline, "warmup": warmup, "repeats": sampling_repeats}
+    own, sampled = out["models"][main.name]["stages"], out["models"][baseline]["stages"]
+    if "ynet" in own and "ynet" in sampled:
+        ynet, sampled_ms = own["ynet"]["median_ms"], sampled["ynet"]["median_ms"]
         ratio = sampled_ms / ynet if ynet else None
         out["ynet_vs_sampling"] = {"ynet_ms": ynet, "sampling_ms": sampled_ms, "ratio": ratio}
     return out

@@ -76,9 +76,9 @@ def section(runs: list[SpeedRun], figures: plot.Figures) -> list[str]:
     lines = [
         "## Speed",
         "",
-        "Milliseconds per frame after warm-up: the median and inter-quartile range over the "
-        "timed calls (every image in every pass), per stage and end to end, every model on the same images in the same process (compare "
-        "models within one run only).",
+        "Milliseconds per frame after warm-up: the median and inter-quartile range over the timed calls "
+        "(every image in every pass), per stage and end to end, every model on the same images in the same "
+        "process (compare models within one run only).",
     ]
     for run in runs:
         r = run.result
