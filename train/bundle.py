@@ -134,11 +134,13 @@ class Bundle:
         return net.to(memory_format=torch.channels_last) if channels_last else net
 
 
-def _weights_of(run: RunDir, which: str) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
-    """The model state and its provenance from a run's best (or last) checkpoint."""
+def _weights_of(
+    run: RunDir, which: str, last: dict[str, Any]
+) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
+    """The model state and its provenance from a run's best (or its `last`, already read) checkpoint."""
     folder = run.checkpoints
     name = checkpoint.BEST if which == "best" and (folder / checkpoint.BEST).is_file() else checkpoint.LAST
-    saved = checkpoint.load(folder / name)
+    saved = last if name == checkpoint.LAST and last else checkpoint.load(folder / name)
     info = {"checkpoint": name.removesuffix(".pt"), "step": saved.get("step")}
     if "metric" in saved:
         info["metric"] = {saved["metric"]: saved["value"]}
@@ -174,8 +176,9 @@ def _add(name: str, run: RunDir, folder: Path, which: str) -> dict[str, Any]:
     if record["net"] != name:
         raise GraspDataError(f"this run trained {record['net']}, not {name}", run.path)
     net = record["net"]
-    last = run.checkpoints / checkpoint.LAST
-    state = checkpoint.load(last).get("state", {}) if last.is_file() else {}
+    path = run.checkpoints / checkpoint.LAST
+    last = checkpoint.load(path) if path.is_file() else {}
+    state = last.get("state", {})
     if state.get("val_pending"):  # the state a resume goes on from (the summary may be older)
         step = state.get("step")
         raise GraspDataError(
@@ -184,7 +187,7 @@ def _add(name: str, run: RunDir, folder: Path, which: str) -> dict[str, Any]:
             run.path,
         )
     config = build(task_class(net).Config, record["config"])
-    state, info = _weights_of(run, which)
+    state, info = _weights_of(run, which, last)
     weights = f"{net}.safetensors"
     save_file({k: v.contiguous() for k, v in state.items()}, str(folder / weights), metadata={"net": net})
     conventions = {**task_class(net)(config).conventions(), **run.summary().get("conventions", {})}

@@ -331,3 +331,27 @@ def test_resume_refuses_another_number_of_data_files():
     _check_files([one], [dict(one)])
     with pytest.raises(GraspDataError, match="started on 1 data files, resumed on 2"):
         _check_files([one], [dict(one), {**one, "path": "b.h5"}])
+
+
+@pytest.mark.parametrize("which", ["best", "last"])
+def test_a_bundle_reads_each_checkpoint_once_and_holds_the_chosen_weights(
+    tmp_path, tiny_file, monkeypatch, which
+):
+    code, run = ynet(tmp_path, tiny_file, "run", "workers=0")
+    assert code == 0
+    read = []
+    real_load = checkpoint.load
+
+    def counted(path, *args, **kwargs):
+        read.append(path.name)
+        return real_load(path, *args, **kwargs)
+
+    monkeypatch.setattr(checkpoint, "load", counted)
+    write_bundle({"ynet": run}, tmp_path / "bundle", "cascade", which)
+    assert sorted(read) == sorted({"last.pt", f"{which}.pt"})  # last.pt's state is checked in either case
+    index = json.loads((tmp_path / "bundle" / "bundle.json").read_text())
+    saved = real_load(run / "checkpoints" / f"{which}.pt")
+    assert (
+        index["networks"]["ynet"]["checkpoint"] == which
+        and index["networks"]["ynet"]["step"] == saved["step"]
+    )
