@@ -9,6 +9,7 @@ import os
 from pathlib import Path
 
 from evaluate.cliargs import add_proposal_options
+from evaluate.sim import paired
 from evaluate.sim.methods import BASELINES, METHODS, MODEL_METHODS, check_bundle, peer_names
 from evaluate.sim.report import markdown, scene_notes, summarise, table_csv
 from evaluate.sim.runner import Job, Settings, calibration_error, claim, run
@@ -131,18 +132,19 @@ def run_command(args: argparse.Namespace) -> int:
     wanted = [(kind, i) for kind in kinds for i in range(args.scenes)]
     job = Job(settings, None if error is None else error.tolist())
     trials, scenes = run(args.output, job, wanted, args.workers or os.cpu_count() or 1, not args.quiet)
-    summary = summarise(trials, scenes, kinds, names, Placements(error, true_camera).names())
+    cameras = Placements(error, true_camera).names()
+    summary = summarise(trials, scenes, kinds, names, cameras)
+    pairs = paired.compare(trials, kinds, names, cameras[0])
     notes = scene_notes(scenes, kinds)
     title = f"Simulated grasping trials: seed {args.seed}, {args.scenes} scenes per kind, test objects"
     title += ", grasps placed by the calibrated camera" if error is not None else ""
     write_text(
         args.output / "summary.json",
-        json.dumps({"results": summary, "scenes": notes, "run": record}, indent=1) + "\n",
+        json.dumps({"results": summary, "paired": pairs, "scenes": notes, "run": record}, indent=1) + "\n",
     )
-    write_text(args.output / "table.md", markdown(summary, notes, title))
+    section = paired.markdown(pairs)
+    table = markdown(summary, notes, title) + ("\n" + "\n".join(section) + "\n" if section else "")
+    write_text(args.output / "table.md", table)
     write_text(args.output / "table.csv", table_csv(summary))
-    print(
-        json.dumps(summary, indent=2) if args.json else markdown(summary, notes, title),
-        end="" if not args.json else "\n",
-    )
+    print(json.dumps(summary, indent=2) if args.json else table, end="" if not args.json else "\n")
     return 0

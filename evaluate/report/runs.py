@@ -94,6 +94,7 @@ class SimRun(Run):
     results: dict[str, dict[str, dict[str, Any]]] = field(default_factory=dict)  # kind -> method -> entry
     notes: dict[str, Any] = field(default_factory=dict)  # per kind: scenes, objects, occlusion
     settings: dict[str, Any] = field(default_factory=dict)  # run.json
+    paired: dict[str, Any] = field(default_factory=dict)  # evaluate.sim.paired.compare; {} in older summaries
 
     kind = "sim"
 
@@ -217,9 +218,13 @@ def _sim(path: Path, data: Any, settings: dict[str, Any]) -> SimRun:
     results = data["results"] if wrapped else data
     if not is_sim_results(results):
         raise GraspDataError("not a simulation summary ({kind: {method: {successes, attempts, rate}}})", path)
-    notes = data.get("scenes", {}) if wrapped else {}
+    notes, paired = (data.get("scenes", {}), data.get("paired", {})) if wrapped else ({}, {})
     return SimRun(
-        path, results=results, notes=notes, settings=settings or (data.get("run", {}) if wrapped else {})
+        path,
+        results=results,
+        notes=notes,
+        settings=settings or (data.get("run", {}) if wrapped else {}),
+        paired=paired,
     )
 
 

@@ -9,6 +9,7 @@ import numpy as np
 
 from evaluate.report import fmt, plot
 from evaluate.report.runs import SimRun
+from evaluate.sim import paired
 from evaluate.sim.report import PER_SCENE, PLACEMENTS, below_threshold_note, method_order, scene_mean
 
 METHODS = {
@@ -259,6 +260,7 @@ def section(runs: list[SimRun], figures: plot.Figures) -> list[str]:
             "it)" + _placement_note(run) + ":",
             "",
             *table3(run),
+            *_paired(run),
             "",
             fmt.figure(path, f"success rates, {run.name}"),
             "",
@@ -279,6 +281,15 @@ def section(runs: list[SimRun], figures: plot.Figures) -> list[str]:
                 f"{occluded.get('visible_over_80')} over 80%.",
             ]
     return lines
+
+
+def _paired(run: SimRun) -> list[str]:
+    """The methods paired against the reference on the same scenes (none in summaries written before it)."""
+    rows = paired.table(run.paired, label) if run.paired else []
+    if not rows:
+        return []
+    return ["", f"Paired against {label(run.paired['reference'])} on the same scenes. " + paired.explained(run.paired),
+            "", *rows]  # fmt: skip
 
 
 def provenance(runs: list[SimRun]) -> list[str]:

@@ -67,6 +67,9 @@ def test_the_summary_has_every_kind_and_method_and_the_tables_are_written(baseli
     assert f"| oracle | {oracle['successes']} | {oracle['attempts']} |" in table
     rows = (out / "table.csv").read_text().splitlines()
     assert rows[0].startswith("kind,method,camera,successes") and len(rows) == 1 + 4 * 3
+    pairs = json.loads((out / "summary.json").read_text())["paired"]  # the first method is the reference
+    assert pairs["reference"] == "random" and all(set(pairs[k]) == {"heuristic", "oracle"} for k in KINDS)
+    assert "## Paired against random (the same scenes)" in table
 
 
 def test_clutter_rounds_end_by_the_rules_and_occluded_successes_lift_the_target(baseline_run):

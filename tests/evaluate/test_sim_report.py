@@ -167,3 +167,16 @@ def test_the_reports_note_the_peers_grasps_below_its_threshold(tmp_path):
     assert f"- {report_sim.label('grconvnet')}: 36 of its 100 attempts grasped at a peak below" in "\n".join(
         lines
     )
+
+
+def test_the_report_pairs_each_method_with_the_cascade_where_the_summary_has_the_pairs(tmp_path):
+    pairs = {"reference": "cascade", "single": {"random": {"scenes": 20, "only_reference": 3, "only_method": 1,
+             "p": 0.625}}, "cluttered": {"random": {"rounds": 20, "difference": 0.25, "ci": [0.1, 0.4]}}}  # fmt: skip
+    (tmp_path / "summary.json").write_text(json.dumps({"results": SUMMARY, "paired": pairs}))
+    text = "\n".join(report_sim.section([load_run(tmp_path / "summary.json")], Figures(tmp_path)))
+    assert "Paired against cascade on the same scenes." in text
+    assert f"| {report_sim.label('random')} | 3 / 1, p = 0.62 | +25.0 points [+10.0, +40.0] |" in text
+    (tmp_path / "summary.json").write_text(json.dumps({"results": SUMMARY}))  # written before the pairs
+    assert "Paired" not in "\n".join(
+        report_sim.section([load_run(tmp_path / "summary.json")], Figures(tmp_path))
+    )

@@ -1,0 +1,143 @@
+"""Two methods on the same scenes, compared pair by pair: every method of a trial run scores the same scenes, so
+their difference is measured more sharply than two overlapping intervals show.
+
+A per-scene kind (single, multiple, occluded: its retrieval) gives one outcome per scene and method; the exact
+McNemar test asks whether the scenes only the reference succeeded in and those only the other method did could be
+an even split. A clutter round gives many attempts; the difference in success per attempt (reference minus
+method) gets a paired bootstrap interval over the rounds, each resample drawing the same rounds for both.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from evaluate.sim.report import PER_SCENE, RETRIEVAL
+
+RESAMPLES = 4000
+SEED = 0  # the bootstrap's generator: the same trials give the same interval
+
+
+def mcnemar_p(only_a: int, only_b: int) -> float:
+    """Two-sided exact McNemar p: twice the binomial(n, 1/2) tail of the smaller count, at most 1 (1 when n = 0);
+    scipy.stats.binomtest(only_a, only_a + only_b).pvalue gives the same."""
+    n = only_a + only_b
+    if n == 0:
+        return 1.0
+    tail = sum(math.comb(n, i) for i in range(min(only_a, only_b) + 1)) / 2**n
+    return min(1.0, 2 * tail)
+
+
+def scene_outcomes(rows: list[dict], kind: str) -> dict[int, bool]:
+    """Scene index -> success: an occluded scene's retrieval (its last attempt), else the scene's one attempt."""
+    out: dict[int, bool] = {}
+    for r in sorted(rows, key=lambda r: (r["index"], r["attempt"])):
+        if kind == RETRIEVAL or r["index"] not in out:
+            out[r["index"]] = bool(r["success"])
+    return out
+
+
+def round_counts(rows: list[dict]) -> dict[int, tuple[int, int]]:
+    """Clutter round index -> (successes, attempts)."""
+    out: dict[int, tuple[int, int]] = {}
+    for r in rows:
+        s, n = out.get(r["index"], (0, 0))
+        out[r["index"]] = (s + bool(r["success"]), n + 1)
+    return out
+
+
+def per_scene(a: dict[int, bool], b: dict[int, bool]) -> dict:
+    """The scenes both ran: how many only `a` and only `b` succeeded in, and McNemar's p."""
+    common = sorted(a.keys() & b.keys())
+    only_a = sum(a[i] and not b[i] for i in common)
+    only_b = sum(b[i] and not a[i] for i in common)
+    return {
+        "scenes": len(common),
+        "only_reference": only_a,
+        "only_method": only_b,
+        "p": mcnemar_p(only_a, only_b),
+    }
+
+
+def per_attempt(a: dict[int, tuple[int, int]], b: dict[int, tuple[int, int]]) -> dict:
+    """Success per attempt of `a` minus `b` over the rounds both ran, with its paired bootstrap 95% interval."""
+    common = sorted(a.keys() & b.keys())
+    if not common:
+        return {"rounds": 0, "difference": None, "ci": None}
+    counts = np.array([[*a[i], *b[i]] for i in common], dtype=float)  # (rounds, 4): sa, na, sb, nb
+    picks = np.random.default_rng(SEED).integers(len(common), size=(RESAMPLES, len(common)))
+    sums = counts[picks].sum(axis=1)  # every round has an attempt, so no sum of attempts is 0
+    diffs = sums[:, 0] / sums[:, 1] - sums[:, 2] / sums[:, 3]
+    total = counts.sum(axis=0)
+    lo, hi = np.percentile(diffs, [2.5, 97.5])
+    return {"rounds": len(common), "difference": float(total[0] / total[1] - total[2] / total[3]),
+            "ci": [float(lo), float(hi)]}  # fmt: skip
+
+
+def compare(trials: list[dict], kinds: list[str], methods: list[str], camera: str) -> dict:
+    """{"reference": the cascade (else the first method), kind: {method: per_scene or per_attempt}} over the
+    trials placed by `camera`; empty where fewer than two methods ran."""
+    if len(methods) < 2:
+        return {}
+    reference = "cascade" if "cascade" in methods else methods[0]
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for r in trials:
+        if r["camera"] == camera:
+            groups.setdefault((r["kind"], r["method"]), []).append(r)
+    out: dict = {"reference": reference}
+    for kind in kinds:
+        ref = groups.get((kind, reference))
+        if not ref:
+            continue
+        out[kind] = {}
+        for m in methods:
+            rows = groups.get((kind, m))
+            if m == reference or not rows:
+                continue
+            if kind in PER_SCENE:
+                out[kind][m] = per_scene(scene_outcomes(ref, kind), scene_outcomes(rows, kind))
+            else:
+                out[kind][m] = per_attempt(round_counts(ref), round_counts(rows))
+    return out
+
+
+def _cell(result: dict | None) -> str:
+    if result is None:
+        return "-"
+    if "p" in result:
+        return f"{result['only_reference']} / {result['only_method']}, p = {result['p']:.2g}"
+    if result["difference"] is None:
+        return "-"
+    lo, hi = result["ci"]
+    return f"{100 * result['difference']:+.1f} points [{100 * lo:+.1f}, {100 * hi:+.1f}]"
+
+
+def explained(paired: dict) -> str:
+    """What the table's cells are."""
+    reference = paired["reference"]
+    return (f"Per-scene kinds: scenes only {reference} succeeded in / only the method did, and the exact McNemar p of "
+            f"that split. Clutter: {reference}'s success per attempt minus the method's, with a paired bootstrap "
+            "95% interval over the rounds.")  # fmt: skip
+
+
+def table(paired: dict, label: Callable[[str], str] = str) -> list[str]:
+    """Per method (named by `label`) and kind, the scenes only the reference / only the method succeeded in with
+    McNemar's p, and clutter's difference per attempt with its interval; [] with nothing to compare."""
+    kinds = [k for k in paired if k != "reference"]
+    methods = list(dict.fromkeys(m for k in kinds for m in paired[k]))
+    if not methods:
+        return []
+    lines = ["| method | " + " | ".join(kinds) + " |", "|---" * (len(kinds) + 1) + "|"]
+    return lines + [
+        f"| {label(m)} | " + " | ".join(_cell(paired[k].get(m)) for k in kinds) + " |" for m in methods
+    ]
+
+
+def markdown(paired: dict) -> list[str]:
+    """The section of `grasp-eval sim`'s table.md: a heading, what the cells are, the table."""
+    rows = table(paired)
+    if not rows:
+        return []
+    return [f"## Paired against {paired['reference']} (the same scenes)", "", explained(paired), "", *rows]
