@@ -11,7 +11,7 @@ from pathlib import Path
 from evaluate.cliargs import add_proposal_options
 from evaluate.sim import paired
 from evaluate.sim.methods import BASELINES, METHODS, MODEL_METHODS, check_bundle, peer_names
-from evaluate.sim.report import markdown, scene_notes, summarise, table_csv
+from evaluate.sim.report import markdown, scene_notes, seed_note, summarise, table_csv
 from evaluate.sim.runner import Job, Settings, calibration_error, claim, run
 from evaluate.sim.scene import SceneConfig
 from evaluate.sim.trials import Placements
@@ -29,7 +29,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--peer", type=Path, action="append", default=[], metavar="BUNDLE", help="a peer's bundle")
     p.add_argument("--kind", default="all", help=f"{', '.join(KINDS)} or all (default)")
     p.add_argument("--scenes", type=int, required=True, help="scenes per kind (clutter: rounds)")
-    p.add_argument("--seed", type=int, default=0, help="scene i of kind K draws from (seed, K, i)")
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="scene i of kind K draws from (seed, K, i); 0, 5 and 7 tuned the protocol, so their figures are "
+        "selection figures (default 0)",
+    )
     p.add_argument("-o", "--output", type=Path, required=True, help="run directory (re-run it to resume)")
     p.add_argument(
         "--methods",
@@ -136,7 +142,7 @@ def run_command(args: argparse.Namespace) -> int:
     summary = summarise(trials, scenes, kinds, names, cameras)
     pairs = paired.compare(trials, kinds, names, cameras[0])
     notes = scene_notes(scenes, kinds)
-    title = f"Simulated grasping trials: seed {args.seed}, {args.scenes} scenes per kind, test objects"
+    title = f"Simulated grasping trials: seed {args.seed}{seed_note(args.seed)}, {args.scenes} scenes per kind, test objects"
     title += ", grasps placed by the calibrated camera" if error is not None else ""
     write_text(
         args.output / "summary.json",

@@ -10,7 +10,14 @@ import numpy as np
 from evaluate.report import fmt, plot
 from evaluate.report.runs import SimRun
 from evaluate.sim import paired
-from evaluate.sim.report import PER_SCENE, PLACEMENTS, below_threshold_note, method_order, scene_mean
+from evaluate.sim.report import (
+    PER_SCENE,
+    PLACEMENTS,
+    below_threshold_note,
+    method_order,
+    scene_mean,
+    seed_note,
+)
 
 METHODS = {
     "cascade": "cascade",
@@ -124,7 +131,9 @@ def _scenes(run: SimRun) -> str:
     scenes = f"{counts.pop()} scenes per kind" if len(counts) == 1 else "scenes per kind as listed"
     seed = run.settings.get("seed")
     placed = ", grasps placed by the calibrated camera" if primary_camera(run) == "calibrated" else ""
-    return scenes + (f", seed {seed}" if seed is not None else "") + ", test objects" + placed
+    return (
+        scenes + (f", seed {seed}{seed_note(seed)}" if seed is not None else "") + ", test objects" + placed
+    )
 
 
 def _table3_cells(run: SimRun, entries: dict[str, dict | None]) -> list[str]:

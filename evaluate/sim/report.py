@@ -20,6 +20,11 @@ from evaluate.stats import wilson_interval
 
 PER_SCENE = ("single", "multiple", "occluded")  # kinds of one outcome per scene
 RETRIEVAL = "occluded"  # the kind whose scenes are target retrievals (several attempts, one outcome)
+TUNING_SEEDS = {  # trial seeds that decided something (docs/sim-eval.md, "Seeds and folds")
+    0: "the occluded selection, the click and the retrieval rule",
+    5: "q_sigma, point_margin and the central-third labels",
+    7: "GR-ConvNet's demo recipe",
+}
 REASON_COLUMNS = {
     "nothing_grasped": "missed",
     "slipped": "slipped",
@@ -27,6 +32,13 @@ REASON_COLUMNS = {
     "no_grasp_found": "no grasp",
     "wrong_object": "wrong object",
 }
+
+
+def seed_note(seed: int | None) -> str:
+    """'' for a trial seed no decision used; else a note that its figures are selection figures, and why."""
+    if seed not in TUNING_SEEDS:
+        return ""
+    return f" (a tuning seed, which chose {TUNING_SEEDS[seed]}: selection figures)"
 
 
 def entry(rows: list[dict], clutter: bool) -> dict:

@@ -70,6 +70,7 @@ def test_the_summary_has_every_kind_and_method_and_the_tables_are_written(baseli
     pairs = json.loads((out / "summary.json").read_text())["paired"]  # the first method is the reference
     assert pairs["reference"] == "random" and all(set(pairs[k]) == {"heuristic", "oracle"} for k in KINDS)
     assert "## Paired against random (the same scenes)" in table
+    assert table.startswith("# Simulated grasping trials: seed 5 (a tuning seed, which chose q_sigma")
 
 
 def test_clutter_rounds_end_by_the_rules_and_occluded_successes_lift_the_target(baseline_run):

@@ -180,3 +180,14 @@ def test_the_report_pairs_each_method_with_the_cascade_where_the_summary_has_the
     assert "Paired" not in "\n".join(
         report_sim.section([load_run(tmp_path / "summary.json")], Figures(tmp_path))
     )
+
+
+def test_runs_on_a_tuning_seed_are_labelled_selection_figures_and_others_are_not(tmp_path):
+    from evaluate.sim.report import TUNING_SEEDS, seed_note
+
+    assert all("selection figures" in seed_note(s) for s in TUNING_SEEDS) and set(TUNING_SEEDS) == {0, 5, 7}
+    assert seed_note(1000) == seed_note(4000) == seed_note(None) == ""
+    for seed, labelled in ((5, True), (4000, False)):
+        (tmp_path / "summary.json").write_text(json.dumps({"results": SUMMARY, "run": {"seed": seed}}))
+        (line,) = report_sim.headline([load_run(tmp_path / "summary.json")])
+        assert (f"seed {seed} (a tuning seed" in line) == labelled and f"seed {seed}" in line
