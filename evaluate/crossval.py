@@ -49,6 +49,11 @@ NETS = ("cascade", *GENERATIVE)
 ORACLE = "(oracle detector)"  # each cascade's row with the true masks, and with its likeliest detection kept
 LIKELIEST = "(likeliest detection kept)"
 ANALYSES = ((ORACLE, VARIANTS["oracle detector"]), (LIKELIEST, VARIANTS["likeliest detection kept"]))
+MASK_ROWS = {
+    "heuristic": "mask heuristic (true masks)",
+    "random": "random grasp (true masks)",
+}  # baselines' rows
+
 FOLD_SETS = ("val_fold=false", "keep_best=false", "early_stop=0")
 
 
@@ -323,7 +328,7 @@ def _methods(plan: Plan, bundles: dict[str, Path]) -> list[tuple[str, Path | Non
                 )
             )
     rows.append(("depth heuristic", None, DepthHeuristic, None))
-    rows.append(("mask heuristic (true masks)", None, lambda: MaskBaseline("heuristic"), None))
+    rows += [(name, None, lambda b=b: MaskBaseline(b), None) for b, name in MASK_ROWS.items()]
     return rows
 
 
@@ -343,7 +348,7 @@ def score_fold(plan: Plan, fold: int, root: Path, bundles: dict[str, Path]) -> l
         with GraspFile(path) as f:
             masked = mask_method(f) != "none"
         for name, bundle, make, options in _methods(plan, bundles):
-            if (name.startswith("mask heuristic") or name.endswith(ORACLE)) and not masked:
+            if (name in MASK_ROWS.values() or name.endswith(ORACLE)) and not masked:
                 continue
             folder = root / "eval" / path.stem / folder_name(name)
             score = folder / "score.json"
@@ -435,7 +440,7 @@ def check_names(plan: Plan) -> None:
         *plan.nets,
         *(f"{n} {suffix}" for n in plan.nets for suffix in (ORACLE, LIKELIEST)),
         "depth heuristic",
-        "mask heuristic (true masks)",
+        *MASK_ROWS.values(),
     }
     folders = {folder_name(n) for n in taken}
     for name in plan.compare:

@@ -55,7 +55,8 @@ def test_a_shrunken_crossval_over_the_real_samples(dev, capsys):
     summary = json.loads((out / "cv/crossval.json").read_text())
     methods = {(m["data"], m["method"]) for m in summary["methods"]}
     for f in files:
-        for method in ("cascade", "grconvnet", "depth heuristic", "mask heuristic (true masks)"):
+        for method in ("cascade", "grconvnet", "depth heuristic", "mask heuristic (true masks)",
+                       "random grasp (true masks)"):  # fmt: skip
             assert (f.stem, method) in methods
             assert f"| {f.stem} | {method} |" in table
     for m in summary["methods"]:

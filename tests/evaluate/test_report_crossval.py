@@ -85,6 +85,7 @@ def test_the_table_has_every_method_with_mean_std_folds_and_pooled_hits(cv, tmp_
     text = write_report([cv], out, OPTIONS).read_text()
     roles = {"cascade": "trained per fold", "depth heuristic": "baseline (no training)",
              "mask heuristic (true masks)": "baseline (no training)",
+             "random grasp (true masks)": "baseline (no training)",
              "cascade (oracle detector)": "analysis: the same bundle given the true masks",
              "cascade (likeliest detection kept)": "analysis: the same bundle keeping its likeliest detection"}  # fmt: skip
     cells = _expected_cells(summary)
