@@ -6,6 +6,7 @@
     grasp-train show-config NET --preset NAME [--set key=value ...]
     grasp-train bundle --detector RUN --ynet RUN --qnet RUN -o MODEL_DIR
     grasp-train bundle --generative RUN -o MODEL_DIR
+    grasp-train score --model MODEL_DIR [--net NAME,...] --data FILE ... [--split NAME/PART] [-o SCORE.json]
 
 `torchrun --nproc_per_node N -m train NET ...` runs the same command data-parallel (docs/train.md).
 """
@@ -22,6 +23,7 @@ from graspdata import __version__
 from graspdata.commandline import run
 from train.bundle import register as register_bundle
 from train.config import RunConfig, load_file, load_preset, parse_sets, preset_names
+from train.score import register as register_score
 from train.tasks import NETS, configured
 
 RESUME_KEYS = ("steps", "workers", "early_stop", "device", "threads")  # keys --set may change on --resume
@@ -52,6 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
     _config_args(show)
     show.set_defaults(func=_show)
     register_bundle(sub)
+    register_score(sub)
     return parser
 
 

@@ -8,6 +8,7 @@ validation due then is done first on resume).
 
 from __future__ import annotations
 
+import contextlib
 import math
 import signal
 import time
@@ -83,6 +84,32 @@ def scheduler_for(config: RunConfig, optimizer: torch.optim.Optimizer) -> torch.
 def _ignore_sigint(_: int) -> None:
     """DataLoader workers leave Ctrl-C to the main process, which checkpoints before it stops."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def validation_values(
+    task: Task,
+    model: nn.Module,
+    dataset: Any,
+    config: RunConfig,
+    device: torch.device,
+    autocast: Any = None,
+) -> dict[str, float]:
+    """The task's validation metrics of `model` (put in eval mode, no gradients) over `dataset`: the first
+    `val_limit` items of an even spread, in fixed batches. The loader draws its seeds from its own generator,
+    never from the global RNG that training reads (the detector's box sampling), so validating leaves the
+    training unchanged and `grasp-train score` repeats a run's validation exactly."""
+    batches = fixed_batches(len(dataset), config.batch_size, config.val_limit)
+    loader = DataLoader(
+        dataset,
+        batch_sampler=batches,
+        num_workers=config.workers,
+        collate_fn=task.collate,
+        worker_init_fn=_ignore_sigint if config.workers else None,
+        generator=torch.Generator().manual_seed(config.seed),
+    )
+    model.eval()
+    with torch.no_grad(), autocast or contextlib.nullcontext():
+        return task.validate(model, loader, device)
 
 
 class Trainer:
@@ -333,20 +360,10 @@ class Trainer:
         return bool(c.early_stop) and s.stale >= c.early_stop
 
     def validate(self) -> dict[str, float]:
-        """The task's validation metrics. The loader draws its seeds from its own generator, never from the global
-        RNG that training reads (the detector's box sampling), so validating leaves the training unchanged."""
-        batches = fixed_batches(len(self.val_set), self.config.batch_size, self.config.val_limit)
-        loader = DataLoader(
-            self.val_set,
-            batch_sampler=batches,
-            num_workers=self.config.workers,
-            collate_fn=self.task.collate,
-            worker_init_fn=_ignore_sigint if self.config.workers else None,
-            generator=torch.Generator().manual_seed(self.config.seed),
+        """The task's validation metrics (validation_values), the model back in training mode after."""
+        values = validation_values(
+            self.task, self.net, self.val_set, self.config, self.device, self._autocast(training=False)
         )
-        self.net.eval()
-        with torch.no_grad(), self._autocast(training=False):
-            values = self.task.validate(self.net, loader, self.device)
         self._train_mode()
         return values
 

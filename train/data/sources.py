@@ -93,6 +93,17 @@ def select(
     return with_extra(selection, [GraspFile(p) for p in resolve_paths(extra, registry)] if extra else [])
 
 
+def scoring(entries: list[str], spec: str = "", registry: Path = DEFAULT_REGISTRY) -> Selection:
+    """A selection that only validates: every sample of `entries`, or the part `spec` (NAME/PART; NAME alone is
+    its test part) of each: what `grasp-train score` scores a trained network on. Nothing trains; the train part
+    names the same samples only because a task builds its training set (and checks its labels) beside the
+    validation set."""
+    files = [GraspFile(p) for p in resolve_paths(entries, registry)]
+    val = [_part(f, spec, "test") for f in files]
+    empty = [np.zeros(0, np.int64)] * len(files)
+    return Selection(files, {"train": val, "val": val, "test": empty}, f"score {spec or 'all'}")
+
+
 def with_extra(selection: Selection, extra: list[GraspFile]) -> Selection:
     """The selection with every sample of the `extra` files added to its training part."""
     if not extra:
