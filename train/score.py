@@ -43,6 +43,7 @@ def score_network(
     validated = (entry.get("summary") or {}).get("data", {})
     return {
         "net": entry["net"],
+        "run": entry.get("run"),
         "items": len(items),
         "val_limit": config.val_limit,
         "metrics": values,
@@ -55,6 +56,7 @@ def score(model: Path, nets: list[str], data: list[str], split: str, device: str
     """The score record of every named network (all of the bundle's when `nets` is empty)."""
     bundle = Bundle(model)
     names = nets or list(bundle.networks)
+    split = f"{split}/test" if split and "/" not in split else split  # NAME alone: its test part
     for name in names:
         bundle.entry(name)  # an unknown name is one line before anything is scored
     return {
@@ -93,6 +95,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _run(args: argparse.Namespace) -> int:
     record = score(args.model, [n for n in args.net.split(",") if n], args.data, args.split, args.device)
     if args.output:
+        args.output.parent.mkdir(parents=True, exist_ok=True)
         write_text(args.output, json.dumps(record, indent=2) + "\n")
     print(table(record))
     return 0

@@ -27,8 +27,11 @@ from graspdata.errors import GraspDataError
 
 KINDS = ("training", "rect", "ablate", "speed", "detector-ap", "sim", "crossval")
 SIM_FORMAT = "graspkit-sim-eval"  # run.json's format (evaluate.sim.runner)
-KNOWN = "a training, rect, ablate, crossval or sim run directory, or a speed, detector-ap or sim JSON file"
+KNOWN = (
+    "a training, rect, ablate, crossval or sim run directory, or a speed, detector-ap, score or sim JSON file"
+)
 DETECTOR_AP_FORMAT = "graspkit-detector-ap"  # grasp-eval detector-ap's JSON (evaluate.detector_ap)
+NETSCORE_FORMAT = "graspkit-netscore"  # grasp-train score's JSON (train.score)
 AP_ROW = {"images", "objects", "box_ap50", "box_ap", "mask_ap50", "mask_ap"}
 
 
@@ -87,6 +90,13 @@ class DetectorAPRun(Run):
     result: dict[str, Any] = field(default_factory=dict)  # {model, data, split, kinds: {kind: {images, ...}}}
 
     kind = "detector-ap"
+
+
+@dataclass
+class NetScoreRun(Run):
+    record: dict[str, Any] = field(default_factory=dict)  # {bundle, data, split, networks: {name: {...}}}
+
+    kind = "netscore"
 
 
 @dataclass
@@ -256,6 +266,12 @@ def _json_file(path: Path) -> Run:
         return SpeedRun(path, result=data)
     if isinstance(data, dict) and data.get("format") == DETECTOR_AP_FORMAT:
         return _detector_ap(path, data)
+    if (
+        isinstance(data, dict)
+        and data.get("format") == NETSCORE_FORMAT
+        and isinstance(data.get("networks"), dict)
+    ):
+        return NetScoreRun(path, record=data)
     if isinstance(data, dict) and ("results" in data or is_sim_results(data)):
         return _sim(path, data, {})
     raise GraspDataError(f"not a run of a known kind (expected {KNOWN})", path)

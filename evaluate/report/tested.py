@@ -17,8 +17,9 @@ from evaluate.predict import folder_name
 from evaluate.rectmetric import split_indices
 from evaluate.report import fmt
 from evaluate.report.ablate import is_baseline
+from evaluate.report.metrics import SHORT, baselines_of, label, value
 from evaluate.report.rect import model_name, what
-from evaluate.report.runs import AblateRun, CrossvalRun, RectRun, Run, TrainingRun
+from evaluate.report.runs import AblateRun, CrossvalRun, NetScoreRun, RectRun, Run, TrainingRun
 from graspdata.errors import GraspDataError
 from graspdata.format import GraspFile
 from train.bundle import Bundle
@@ -33,7 +34,7 @@ class Scoring:
 
     where: str  # e.g. "rect run rect (tiny.h5, image-50-25-25-seed0/test, exact IoU, top-1)"
     result: str  # e.g. "cascade 50.0% [15.0-85.0%] (2/4)"
-    data: str  # the data file it scored
+    data: str | tuple[str, ...]  # the data file (or files) it scored
     split: str | None  # the part it scored (None: every sample)
     weights: Weights = field(default_factory=dict)
 
@@ -103,9 +104,38 @@ def _crossval(run: CrossvalRun) -> list[Scoring]:
     ]
 
 
+def _netscore(run: NetScoreRun) -> list[Scoring]:
+    """Each network's own validation metric on the scored part (the one its run chose its checkpoint by), with
+    the same-sample baselines that validation computes."""
+    r = run.record
+    files = tuple(str(d) for d in r.get("data", []))
+    where = (
+        f"score run {run.name} ({', '.join(Path(f).name for f in files)}, {r.get('split') or 'all samples'})"
+    )
+    out = []
+    for name, n in r["networks"].items():
+        metric, values = n.get("selection", {}).get("metric"), n.get("metrics", {})
+        if metric not in values or not n.get("run"):
+            continue
+        bases = [
+            f"{SHORT.get(b, label(b))} {value(b, values[b])}"
+            for b in baselines_of(n["net"], metric)
+            if b in values
+        ]
+        result = f"{name} {label(metric)} {value(metric, values[metric])} of {n.get('items')} items"
+        result += f" ({', '.join(bases)})" if bases else ""
+        weights = {
+            Path(
+                n["run"]
+            ).resolve(): f"{n['selection'].get('checkpoint')} checkpoint, step {n['selection'].get('step')}"
+        }
+        out.append(Scoring(where, result, files, r.get("split") or None, weights))
+    return out
+
+
 def scores(runs: Sequence[Run]) -> list[Scoring]:
     """Every score of a bundle among the runs."""
-    readers = {"rect": _rect, "ablate": _ablate, "crossval": _crossval}
+    readers = {"rect": _rect, "ablate": _ablate, "crossval": _crossval, "netscore": _netscore}
     return [s for run in runs if run.kind in readers for s in readers[run.kind](run)]
 
 
@@ -136,13 +166,18 @@ def _used(config: str) -> dict[Path, np.ndarray] | None:
 def held_out(run: TrainingRun, score: Scoring) -> bool | None:
     """Whether no sample the score counted trained or validated the run (None: the data is not at hand)."""
     used = _used(json.dumps(run.record.get("config", {}), sort_keys=True, default=str))
-    data = Path(score.data)
-    if used is None or not data.is_file():
+    files = (score.data,) if isinstance(score.data, str) else score.data
+    if used is None or not files or not all(Path(f).is_file() for f in files):
         return None
+    return all(_apart(Path(f), score.split, used) for f in files)
+
+
+def _apart(data: Path, split: str | None, used: dict[Path, np.ndarray]) -> bool:
+    """Whether none of the samples `split` scores in `data` trained or validated the run."""
     if data.resolve() not in used:
         return True
     with GraspFile(data) as f:
-        scored = split_indices(f, score.split) if score.split else np.arange(len(f))
+        scored = split_indices(f, split) if split else np.arange(len(f))
     return not np.intersect1d(scored, used[data.resolve()]).size
 
 

@@ -64,6 +64,13 @@ def test_a_shrunken_demo_runs_end_to_end_and_its_report_holds_this_runs_numbers(
         assert every["images"] == sum(v["images"] for k, v in kinds.items() if k != "all") > 0
         row = f"| all | {every['images']} | {every['objects']} |"
         assert any(line.startswith(row) for line in lines), name
+    for bundle, nets in (("cascade-sim", ["ynet", "qnet"]), ("grconvnet-sim", ["grconvnet"])):
+        record = json.loads((out / "eval" / f"score-{bundle}.json").read_text())  # each test figure, on fold1
+        assert record["split"].endswith("/fold1") and list(record["networks"]) == nets, bundle
+        for net, scored in record["networks"].items():  # beside its selection figure, not marked as seen
+            assert f"score run score-{bundle} (held-out.h5, {record['split']}): {net} " in report, net
+            assert scored["selection"]["split"].endswith("/fold0"), net
+    assert "NOT a test part" not in report
     for name, seed in CAPTURE_SEEDS.items():  # each capture on its seed (test objects': none a decision saw)
         with GraspFile(out / "data" / f"{name}.h5") as f:
             assert all(i.startswith(f"sim/s{seed}-") for i in f.ids), name

@@ -64,3 +64,29 @@ def test_a_score_on_the_samples_that_trained_the_network_is_marked(tiny, rects, 
     cell = _cells(lines, "qnet")[_cells(lines, "run").index(SCORED)]
     assert cell.startswith("rect run train (")
     assert cell.endswith("(NOT a test part: some of these samples trained or validated it)")
+
+
+@pytest.mark.parametrize("part, mark", [("test", ""), ("val", " (NOT a test part")])
+def test_a_score_run_gives_each_network_its_own_metric_on_the_part_marked_unless_held_out(
+    tiny, tmp_path, part, mark
+):
+    from train.cli import main as train_main
+
+    out = tmp_path / f"score-{part}.json"
+    argv = ["score", "--model", str(tiny.bundle), "--net", "ynet,qnet", "--data", str(tiny.data), "--split",
+            f"{SPLIT}/{part}", "-o", str(out)]  # fmt: skip
+    assert train_main(argv) == 0
+    record = json.loads(out.read_text())
+    runs = load_runs([tiny.runs["ynet"], tiny.runs["qnet"], tiny.runs["detector"], out])
+    lines = training.section([r for r in runs if r.kind == "training"], plot.Figures(tmp_path), runs)
+    column = _cells(lines, "run").index(SCORED)
+    for net, metric in (("ynet", "angle within 30 deg"), ("qnet", "Q-Net's point on a positive")):
+        scored = record["networks"][net]
+        cell = _cells(lines, net)[column]
+        value = training.value(
+            scored["selection"]["metric"], scored["metrics"][scored["selection"]["metric"]]
+        )
+        start = f"score run score-{part} (tiny.h5, {SPLIT}/{part}): {net} {metric} {value} of {scored['items']} items"
+        assert cell.startswith(start), cell
+        assert (mark in cell) if mark else cell.endswith(f"step {scored['selection']['step']}"), cell
+    assert _cells(lines, "detector")[column] == "none in this report"  # only the networks it scored
