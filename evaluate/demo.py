@@ -124,9 +124,6 @@ class Demo:
 
 
 STAGES = 8
-# The simulation bundles' networks that held-out fold0 validated, scored by `grasp-train score` on fold1 (the
-# detector validated on its own scenes; its test figure is detector-ap's)
-SCORED = {"cascade": "ynet,qnet", "peer": ""}
 # The training runs, longest first among those ready ("" is the fine-tuning on simulation plus the real training
 # folds). In the fifth whole demo, on one thread of 2 cores beside another run, in seconds: the detector 610 and
 # 113, the peer 325 and 261, Y-Net 178 and 84, Q-Net 123 and 128 (docs/train.md)
@@ -278,15 +275,17 @@ def bundle(d: Demo, suffix: str) -> None:
 
 def evaluate(d: Demo) -> None:
     cascade, peer = d.path("bundles", "cascade"), d.path("bundles", d.plan.peer)
-    d.heading("rectangle metric: ablations, peer and baselines on held-out fold1; each simulation run's own "
-              "validation metric there (its test figure); detector AP by scene kind")  # fmt: skip
+    d.heading("rectangle metric: ablations, peer and baselines on held-out fold1; the simulation-trained Y-Net, "
+              "Q-Net and peer by their own validation metric there (the detector validated on its own scenes: its "
+              "test figure is its AP by scene kind)")  # fmt: skip
     d.run("evaluate", "ablate", "--model", cascade, "--peer", peer, "--data", d.path("data", "held-out.h5"),
           "--split", f"{HELD}/fold1", "-o", d.path("eval", "ablate"), "--quiet")  # fmt: skip
-    for name, nets in SCORED.items():  # fold0 chose their checkpoints: fold1 gives the figure beside it
-        name = d.plan.peer if name == "peer" else name
-        d.run("train", "score", "--model", d.path("bundles", f"{name}-sim"), *(("--net", nets) if nets else ()),
-              "--data", d.path("data", "held-out.h5"), "--split", f"{HELD}/fold1",
-              "-o", d.path("eval", f"score-{name}-sim.json"))  # fmt: skip
+    for bundle, nets in (
+        ("cascade", "ynet,qnet"),
+        (d.plan.peer, d.plan.peer),
+    ):  # fold0 chose their checkpoints
+        d.run("train", "score", "--model", d.path("bundles", f"{bundle}-sim"), "--net", nets, "--data",
+              d.path("data", "held-out.h5"), "--split", f"{HELD}/fold1", "-o", d.path("eval", f"score-{bundle}-sim.json"))  # fmt: skip
     real = real_files(d)
     for suffix in ("-sim", "") if real else ("",):  # scenes nothing chose on, 20 of each kind
         d.run("evaluate", "detector-ap", "--model", d.path("bundles", "cascade" + suffix), "--data",

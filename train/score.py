@@ -20,7 +20,9 @@ import torch
 from graspdata.atomic import write_text
 from graspdata.errors import GraspDataError
 from train.bundle import Bundle
+from train.data.sampler import fixed_batches
 from train.data.sources import scoring
+from train.distributed import pick_device
 from train.engine import validation_values
 from train.tasks import task_class
 
@@ -28,44 +30,55 @@ FORMAT, VERSION = "graspkit-netscore", 1
 
 
 def score_network(
-    bundle: Bundle, name: str, data: list[str], split: str, device: str = "cpu"
+    bundle: Bundle, name: str, data: list[str], split: str, device: torch.device
 ) -> dict[str, Any]:
     """Network `name` of the bundle on the part `split` of `data` (every sample when empty): its validation
-    metrics, how many items they cover, and the selection figure its bundle records."""
+    metrics, the items they counted, and the selection figure its bundle records (none from a last checkpoint)."""
     entry, config = bundle.entry(name), bundle.config(name)
     task = task_class(entry["net"])(config, scoring(data, split))
     _, items = task.datasets()
     if len(items) == 0:
         raise GraspDataError(f"{name}: nothing to score in {split or 'these files'} (no labelled item)")
-    model = bundle.model(name, device)
-    values = validation_values(task, model, items, config, torch.device(device))
-    (metric, value), *_ = (entry.get("metric") or {None: None}).items()
+    if config.threads:
+        torch.set_num_threads(config.threads)  # the run's own: the threads change a sum's last digits
+    model = bundle.model(name, device, channels_last=config.channels_last)
+    amp = (
+        device.type == "cuda" and config.amp
+    )  # validation as the run's: float16 on CUDA with amp, else float32
+    autocast = torch.autocast(device.type, dtype=torch.float16, enabled=amp)
+    values = validation_values(task, model, items, config, device, autocast)
+    chosen = entry.get("metric") or {}
+    metric = next(iter(chosen), config.best_metric or task.best[0])
     validated = (entry.get("summary") or {}).get("data", {})
     return {
         "net": entry["net"],
         "run": entry.get("run"),
-        "items": len(items),
-        "val_limit": config.val_limit,
+        "items": sum(len(b) for b in fixed_batches(len(items), config.batch_size, config.val_limit)),
+        "available": len(items),
+        "device": str(device),
+        "precision": "float16" if amp else "float32",
         "metrics": values,
-        "selection": {"metric": metric, "value": value, "checkpoint": entry.get("checkpoint"),
+        "selection": {"metric": metric, "value": chosen.get(metric), "checkpoint": entry.get("checkpoint"),
                       "step": entry.get("step"), "files": validated.get("files"), "split": validated.get("split")},
     }  # fmt: skip
 
 
 def score(model: Path, nets: list[str], data: list[str], split: str, device: str = "cpu") -> dict[str, Any]:
     """The score record of every named network (all of the bundle's when `nets` is empty)."""
+    if split and "/" not in split:
+        raise GraspDataError(f"--split: name the part to score, {split}/PART (e.g. image-2fold-seed0/fold1)")
     bundle = Bundle(model)
     names = nets or list(bundle.networks)
-    split = f"{split}/test" if split and "/" not in split else split  # NAME alone: its test part
     for name in names:
         bundle.entry(name)  # an unknown name is one line before anything is scored
+    where = pick_device(device)
     return {
         "format": FORMAT,
         "version": VERSION,
-        "bundle": str(model),
-        "data": [str(d) for d in data],
+        "bundle": str(Path(model).resolve()),
+        "data": [str(Path(d).resolve()) if Path(d).exists() else str(d) for d in data],
         "split": split,
-        "networks": {name: score_network(bundle, name, data, split, device) for name in names},
+        "networks": {name: score_network(bundle, name, data, split, where) for name in names},
     }
 
 
@@ -74,7 +87,14 @@ def table(record: dict[str, Any]) -> str:
     lines = [f"{record['bundle']} on {record['split'] or 'every sample'} of {', '.join(record['data'])}"]
     for name, r in record["networks"].items():
         chosen = r["selection"]
-        lines.append(f"  {name} ({r['items']} items; chosen by {chosen['metric']} = {chosen['value']})")
+        how = (
+            f"chosen by {chosen['metric']} = {chosen['value']}"
+            if chosen["value"] is not None
+            else "no selection"
+        )
+        lines.append(
+            f"  {name} ({r['items']} of {r['available']} items; {chosen['checkpoint']} checkpoint, {how})"
+        )
         lines += [f"    {metric:<16} {value:.4f}" for metric, value in r["metrics"].items()]
     return "\n".join(lines)
 
@@ -86,8 +106,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--data", nargs="+", required=True, metavar="FILE_OR_NAME", help="unified files to score on"
     )
-    p.add_argument("--split", default="", help="the part to score: NAME/PART, NAME alone its test part")
-    p.add_argument("--device", default="cpu", help="torch device (default cpu)")
+    p.add_argument("--split", default="", help="the part to score, NAME/PART (default: every sample)")
+    p.add_argument(
+        "--device", choices=("auto", "cpu", "cuda"), default="cpu", help="torch device (default cpu)"
+    )
     p.add_argument("-o", "--output", type=Path, help="write the record as JSON here")
     p.set_defaults(func=_run)
 

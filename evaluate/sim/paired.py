@@ -18,6 +18,7 @@ from evaluate.sim.report import PER_SCENE, RETRIEVAL
 
 RESAMPLES = 4000
 SEED = 0  # the bootstrap's generator: the same trials give the same interval
+MIN_ROUNDS = 10  # fewer clutter rounds get no interval: a percentile bootstrap of a handful is too narrow
 
 
 def mcnemar_p(only_a: int, only_b: int) -> float:
@@ -39,12 +40,12 @@ def scene_outcomes(rows: list[dict], kind: str) -> dict[int, bool]:
     return out
 
 
-def round_counts(rows: list[dict]) -> dict[int, tuple[int, int]]:
-    """Clutter round index -> (successes, attempts)."""
-    out: dict[int, tuple[int, int]] = {}
+def round_counts(rows: list[dict]) -> dict[int, tuple[int, int, int]]:
+    """Clutter round index -> (successes, attempts, objects placed)."""
+    out: dict[int, tuple[int, int, int]] = {}
     for r in rows:
-        s, n = out.get(r["index"], (0, 0))
-        out[r["index"]] = (s + bool(r["success"]), n + 1)
+        s, n, _ = out.get(r["index"], (0, 0, 0))
+        out[r["index"]] = (s + bool(r["success"]), n + 1, int(r.get("objects", 0)))
     return out
 
 
@@ -61,19 +62,32 @@ def per_scene(a: dict[int, bool], b: dict[int, bool]) -> dict:
     }
 
 
-def per_attempt(a: dict[int, tuple[int, int]], b: dict[int, tuple[int, int]]) -> dict:
-    """Success per attempt of `a` minus `b` over the rounds both ran, with its paired bootstrap 95% interval."""
+def per_attempt(a: dict[int, tuple[int, int, int]], b: dict[int, tuple[int, int, int]]) -> dict:
+    """Over the rounds both ran: success per attempt of `a` minus `b`, and the share of placed objects cleared
+    of `a` minus `b` (its denominator the same for both), each pooled, with paired bootstrap 95% intervals (None
+    below MIN_ROUNDS rounds, too few to resample)."""
     common = sorted(a.keys() & b.keys())
+    counts = np.array([[*a[i], *b[i]] for i in common], dtype=float).reshape(-1, 6)  # sa, na, oa, sb, nb, ob
+    out: dict = {"rounds": len(common), "difference": None, "ci": None, "cleared": None, "cleared_ci": None}
     if not common:
-        return {"rounds": 0, "difference": None, "ci": None}
-    counts = np.array([[*a[i], *b[i]] for i in common], dtype=float)  # (rounds, 4): sa, na, sb, nb
+        return out
+    total = counts.sum(axis=0)
+    out["difference"] = float(total[0] / total[1] - total[3] / total[4])
+    if total[2] > 0:
+        out["cleared"] = float((total[0] - total[3]) / total[2])
+    if len(common) < MIN_ROUNDS:
+        return out
     picks = np.random.default_rng(SEED).integers(len(common), size=(RESAMPLES, len(common)))
     sums = counts[picks].sum(axis=1)  # every round has an attempt, so no sum of attempts is 0
-    diffs = sums[:, 0] / sums[:, 1] - sums[:, 2] / sums[:, 3]
-    total = counts.sum(axis=0)
-    lo, hi = np.percentile(diffs, [2.5, 97.5])
-    return {"rounds": len(common), "difference": float(total[0] / total[1] - total[2] / total[3]),
-            "ci": [float(lo), float(hi)]}  # fmt: skip
+    out["ci"] = _interval(sums[:, 0] / sums[:, 1] - sums[:, 3] / sums[:, 4])
+    if total[2] > 0:
+        out["cleared_ci"] = _interval((sums[:, 0] - sums[:, 3]) / sums[:, 2])
+    return out
+
+
+def _interval(values: np.ndarray) -> list[float]:
+    lo, hi = np.percentile(values, [2.5, 97.5])
+    return [float(lo), float(hi)]
 
 
 def compare(trials: list[dict], kinds: list[str], methods: list[str], camera: str) -> dict:
@@ -103,6 +117,11 @@ def compare(trials: list[dict], kinds: list[str], methods: list[str], camera: st
     return out
 
 
+def _points(value: float, ci: list[float] | None) -> str:
+    interval = f" [{100 * ci[0]:+.1f}, {100 * ci[1]:+.1f}]" if ci else ""
+    return f"{100 * value:+.1f}{interval}"
+
+
 def _cell(result: dict | None) -> str:
     if result is None:
         return "-"
@@ -110,16 +129,21 @@ def _cell(result: dict | None) -> str:
         return f"{result['only_reference']} / {result['only_method']}, p = {result['p']:.2g}"
     if result["difference"] is None:
         return "-"
-    lo, hi = result["ci"]
-    return f"{100 * result['difference']:+.1f} points [{100 * lo:+.1f}, {100 * hi:+.1f}]"
+    text = f"{_points(result['difference'], result['ci'])} per attempt"
+    if result.get("cleared") is not None:
+        text += f", {_points(result['cleared'], result.get('cleared_ci'))} cleared"
+    few = "" if result["ci"] else ", too few for an interval"
+    return f"{text} ({result['rounds']} rounds{few})"
 
 
 def explained(paired: dict) -> str:
     """What the table's cells are."""
     reference = paired["reference"]
     return (f"Per-scene kinds: scenes only {reference} succeeded in / only the method did, and the exact McNemar p of "
-            f"that split. Clutter: {reference}'s success per attempt minus the method's, with a paired bootstrap "
-            "95% interval over the rounds.")  # fmt: skip
+            f"that split. Clutter: {reference}'s success per attempt minus the method's, and its share of the "
+            "placed objects cleared minus the method's, in points, with paired bootstrap 95% intervals over the "
+            f"rounds (none below {MIN_ROUNDS} rounds). The p values and intervals are not corrected for the "
+            "number of comparisons.")  # fmt: skip
 
 
 def table(paired: dict, label: Callable[[str], str] = str) -> list[str]:

@@ -34,11 +34,19 @@ REASON_COLUMNS = {
 }
 
 
+SEEN_SEEDS = {  # trial seeds no decision rested on, but looked at beside one (docs/sim-eval.md, "Seeds and folds")
+    1000: "the CPU presets' float32 detector and GR-ConvNet's undecayed rate, on 2026-12-24",
+}
+
+
 def seed_note(seed: int | None) -> str:
-    """'' for a trial seed no decision used; else a note that its figures are selection figures, and why."""
-    if seed not in TUNING_SEEDS:
-        return ""
-    return f" (a tuning seed, which chose {TUNING_SEEDS[seed]}: selection figures)"
+    """'' for a trial seed no decision used or looked at; else what it chose (selection figures) or was seen
+    beside."""
+    if seed in TUNING_SEEDS:
+        return f" (a tuning seed, which chose {TUNING_SEEDS[seed]}: selection figures)"
+    if seed in SEEN_SEEDS:
+        return f" (seen beside two decisions resting on other data: {SEEN_SEEDS[seed]})"
+    return ""
 
 
 def entry(rows: list[dict], clutter: bool) -> dict:

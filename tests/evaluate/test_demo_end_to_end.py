@@ -70,7 +70,7 @@ def test_a_shrunken_demo_runs_end_to_end_and_its_report_holds_this_runs_numbers(
         for net, scored in record["networks"].items():  # beside its selection figure, not marked as seen
             assert f"score run score-{bundle} (held-out.h5, {record['split']}): {net} " in report, net
             assert scored["selection"]["split"].endswith("/fold0"), net
-    assert "NOT a test part" not in report
+    assert "NOT a test part" not in report and "not at hand" not in report  # checked, and held out
     for name, seed in CAPTURE_SEEDS.items():  # each capture on its seed (test objects': none a decision saw)
         with GraspFile(out / "data" / f"{name}.h5") as f:
             assert all(i.startswith(f"sim/s{seed}-") for i in f.ids), name

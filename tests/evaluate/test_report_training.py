@@ -4,6 +4,7 @@ the same report that score its weights, marking a part that is not held out from
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import pytest
@@ -90,3 +91,19 @@ def test_a_score_run_gives_each_network_its_own_metric_on_the_part_marked_unless
         assert cell.startswith(start), cell
         assert (mark in cell) if mark else cell.endswith(f"step {scored['selection']['step']}"), cell
     assert _cells(lines, "detector")[column] == "none in this report"  # only the networks it scored
+
+
+def test_a_score_over_two_files_is_marked_when_only_the_second_was_seen(tiny, tmp_path):
+    from train.cli import main as train_main
+
+    copy = tmp_path / "copy.h5"
+    shutil.copy(tiny.data, copy)  # the same samples under another path: none of them trained the run
+    out = tmp_path / "score.json"
+    argv = ["score", "--model", str(tiny.bundle), "--net", "qnet", "--data", str(copy), str(tiny.data),
+            "--split", f"{SPLIT}/val", "-o", str(out)]  # fmt: skip
+    assert train_main(argv) == 0
+    runs = load_runs([tiny.runs["qnet"], out])
+    lines = training.section([runs[0]], plot.Figures(tmp_path), runs)
+    cell = _cells(lines, "qnet")[_cells(lines, "run").index(SCORED)]
+    assert cell.startswith(f"score run score (copy.h5, tiny.h5, {SPLIT}/val): qnet ")
+    assert cell.endswith("(NOT a test part: some of these samples trained or validated it)")

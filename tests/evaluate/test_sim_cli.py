@@ -69,6 +69,14 @@ def test_the_summary_has_every_kind_and_method_and_the_tables_are_written(baseli
     assert rows[0].startswith("kind,method,camera,successes") and len(rows) == 1 + 4 * 3
     pairs = json.loads((out / "summary.json").read_text())["paired"]  # the first method is the reference
     assert pairs["reference"] == "random" and all(set(pairs[k]) == {"heuristic", "oracle"} for k in KINDS)
+    for kind in (
+        "single",
+        "multiple",
+        "occluded",
+    ):  # the discordant scenes differ as the tables' successes do
+        for method, pair in pairs[kind].items():
+            gap = summary[kind]["random"]["successes"] - summary[kind][method]["successes"]
+            assert pair["only_reference"] - pair["only_method"] == gap, (kind, method)
     assert "## Paired against random (the same scenes)" in table
     assert table.startswith("# Simulated grasping trials: seed 5 (a tuning seed, which chose q_sigma")
 

@@ -51,31 +51,43 @@ def test_an_occluded_scene_counts_by_its_last_attempt_the_retrieval():
     assert out["occluded"]["centre"]["only_reference"] == 0 and out["occluded"]["centre"]["only_method"] == 1
 
 
-def rounds(method, counts):
-    """Clutter rounds of (successes, attempts), the successes first in each."""
+def rounds(method, counts, objects=6):
+    """Clutter rounds of (successes, attempts), the successes first in each, `objects` placed in each."""
     rows = []
     for i, (s, n) in enumerate(counts):
-        rows += [trial("cluttered", i, method, k < s, k) for k in range(n)]
+        rows += [trial("cluttered", i, method, k < s, k) | {"objects": objects} for k in range(n)]
     return rows
 
 
-def test_clutter_gives_the_pooled_difference_per_attempt_inside_a_reproducible_interval():
-    a = [(5, 5), (4, 6), (5, 5), (3, 6), (5, 5), (4, 5)]
-    b = [(4, 6), (3, 7), (5, 6), (2, 7), (4, 6), (4, 6)]
+def test_clutter_gives_the_pooled_differences_inside_reproducible_intervals():
+    a = [(5, 5), (4, 6), (5, 5), (3, 6), (5, 5), (4, 5)] * 2
+    b = [(4, 6), (3, 7), (5, 6), (2, 7), (4, 6), (4, 6)] * 2
     trials = rounds("cascade", a) + rounds("centre", b)
     out = paired.compare(trials, ["cluttered"], ["cascade", "centre"], "true")["cluttered"]["centre"]
-    assert out["rounds"] == 6
-    assert out["difference"] == pytest.approx(26 / 32 - 22 / 38)
-    lo, hi = out["ci"]
-    assert lo < out["difference"] < hi and lo > 0  # the cascade is ahead in every round
-    again = paired.compare(trials, ["cluttered"], ["cascade", "centre"], "true")["cluttered"]["centre"]
-    assert again == out
+    assert out["rounds"] == 12
+    assert out["difference"] == pytest.approx(52 / 64 - 44 / 76)
+    assert out["cleared"] == pytest.approx((52 - 44) / 72)  # the same objects placed for both
+    for value, (lo, hi) in ((out["difference"], out["ci"]), (out["cleared"], out["cleared_ci"])):
+        assert lo <= value <= hi and lo >= 0  # the cascade is never behind in a round
+    assert paired.compare(trials, ["cluttered"], ["cascade", "centre"], "true")["cluttered"]["centre"] == out
 
 
-def test_the_same_method_against_itself_is_no_difference():
+def test_the_bootstrap_resamples_whole_rounds():
+    """Half the rounds go all to the cascade, half are ties: resampling rounds sees that spread (about +-0.3),
+    resampling attempts one by one would not (about +-0.14)."""
+    a = [(5, 5)] * 10
+    b = [(0, 5)] * 5 + [(5, 5)] * 5
+    out = paired.compare(
+        rounds("cascade", a) + rounds("centre", b), ["cluttered"], ["cascade", "centre"], "true"
+    )
+    lo, hi = out["cluttered"]["centre"]["ci"]
+    assert out["cluttered"]["centre"]["difference"] == 0.5 and lo < 0.3 and hi > 0.7
+
+
+def test_too_few_rounds_give_the_difference_without_an_interval():
     trials = rounds("cascade", [(3, 5), (4, 4)]) + rounds("copy", [(3, 5), (4, 4)])
     out = paired.compare(trials, ["cluttered"], ["cascade", "copy"], "true")["cluttered"]["copy"]
-    assert out["difference"] == 0 and out["ci"] == [0, 0]
+    assert out["difference"] == 0 and out["ci"] is None and out["cleared_ci"] is None
 
 
 def test_only_the_named_camera_counts_and_the_first_method_is_the_reference_without_a_cascade():
@@ -98,9 +110,10 @@ def test_a_method_absent_from_a_kind_is_left_out_of_it():
 
 def test_the_markdown_section_gives_each_cell():
     trials = scenes("single", "cascade", [1, 1, 0]) + scenes("single", "centre", [0, 1, 1])
-    trials += rounds("cascade", [(2, 2)]) + rounds("centre", [(1, 2)])
+    trials += rounds("cascade", [(2, 2)], objects=4) + rounds("centre", [(1, 2)], objects=4)
     out = paired.compare(trials, ["single", "cluttered"], ["cascade", "centre"], "true")
     lines = paired.markdown(out)
     assert lines[0] == "## Paired against cascade (the same scenes)"
-    assert "| centre | 1 / 1, p = 1 | +50.0 points [+50.0, +50.0] |" in lines
+    cell = "+50.0 per attempt, +25.0 cleared (1 rounds, too few for an interval)"
+    assert f"| centre | 1 / 1, p = 1 | {cell} |" in lines
     assert paired.markdown({}) == []

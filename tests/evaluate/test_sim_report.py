@@ -175,7 +175,10 @@ def test_the_report_pairs_each_method_with_the_cascade_where_the_summary_has_the
     (tmp_path / "summary.json").write_text(json.dumps({"results": SUMMARY, "paired": pairs}))
     text = "\n".join(report_sim.section([load_run(tmp_path / "summary.json")], Figures(tmp_path)))
     assert "Paired against cascade on the same scenes." in text
-    assert f"| {report_sim.label('random')} | 3 / 1, p = 0.62 | +25.0 points [+10.0, +40.0] |" in text
+    assert (
+        f"| {report_sim.label('random')} | 3 / 1, p = 0.62 | +25.0 [+10.0, +40.0] per attempt (20 rounds) |"
+        in text
+    )
     (tmp_path / "summary.json").write_text(json.dumps({"results": SUMMARY}))  # written before the pairs
     assert "Paired" not in "\n".join(
         report_sim.section([load_run(tmp_path / "summary.json")], Figures(tmp_path))
@@ -186,7 +189,7 @@ def test_runs_on_a_tuning_seed_are_labelled_selection_figures_and_others_are_not
     from evaluate.sim.report import TUNING_SEEDS, seed_note
 
     assert all("selection figures" in seed_note(s) for s in TUNING_SEEDS) and set(TUNING_SEEDS) == {0, 5, 7}
-    assert seed_note(1000) == seed_note(4000) == seed_note(None) == ""
+    assert seed_note(4000) == seed_note(None) == "" and "seen beside two decisions" in seed_note(1000)
     for seed, labelled in ((5, True), (4000, False)):
         (tmp_path / "summary.json").write_text(json.dumps({"results": SUMMARY, "run": {"seed": seed}}))
         (line,) = report_sim.headline([load_run(tmp_path / "summary.json")])

@@ -11,6 +11,7 @@ import signal
 import pytest
 import torch
 import yaml
+from safetensors.torch import load_file
 
 from graspdata.errors import GraspDataError
 from graspdata.splits import SplitSpec, add_splits
@@ -337,7 +338,15 @@ def test_resume_refuses_another_number_of_data_files():
 def test_a_bundle_reads_each_checkpoint_once_and_holds_the_chosen_weights(
     tmp_path, tiny_file, monkeypatch, which
 ):
+    real_validate, calls = YNetTask.validate, []
+
+    def worse(self, *args):  # each validation worse than the one before: best.pt is step 4's, last.pt step 12's
+        calls.append(1)
+        return {**real_validate(self, *args), "acc_30": 1 / len(calls)}
+
+    monkeypatch.setattr(YNetTask, "validate", worse)
     code, run = ynet(tmp_path, tiny_file, "run", "workers=0")
+    assert checkpoint.load(run / "checkpoints" / "best.pt")["step"] == 4
     assert code == 0
     read = []
     real_load = checkpoint.load
@@ -355,3 +364,6 @@ def test_a_bundle_reads_each_checkpoint_once_and_holds_the_chosen_weights(
         index["networks"]["ynet"]["checkpoint"] == which
         and index["networks"]["ynet"]["step"] == saved["step"]
     )
+    weights = load_file(tmp_path / "bundle" / "ynet.safetensors")  # the chosen checkpoint's weights
+    assert weights.keys() == saved["model"].keys()
+    assert all(torch.equal(weights[k], saved["model"][k]) for k in weights)

@@ -8,6 +8,7 @@ import json
 
 import pytest
 
+from graspdata.format import GraspFile
 from train import checkpoint
 from train.bundle import CASCADE
 from train.cli import main
@@ -62,24 +63,41 @@ def test_scored_on_its_validation_part_a_network_repeats_its_best_validation(tmp
     assert SPLIT in chosen["split"]
 
 
-def test_the_test_part_is_other_samples_and_the_command_writes_the_record(tmp_path, tiny_file, capsys):
+def positives(data, part: str) -> int:
+    """The positive grasps of a split part (each one of Y-Net's crops), counted from the file itself."""
+    name, _, which = part.partition("/")
+    with GraspFile(data) as f:
+        return sum(int(f.grasps(int(i)).positive.sum()) for i in f.splits()[name][which])
+
+
+def test_the_test_part_is_scored_whole_and_the_command_writes_the_record(tmp_path, tiny_file, capsys):
     _, bundle = bundled(tmp_path, tiny_file, "ynet")
     out = tmp_path / "score.json"
-    argv = ["score", "--model", str(bundle), "--net", "ynet,qnet", "--data", str(tiny_file), "--split", SPLIT,
-            "-o", str(out)]  # fmt: skip
+    argv = ["score", "--model", str(bundle), "--net", "ynet,qnet", "--data", str(tiny_file), "--split",
+            f"{SPLIT}/test", "-o", str(out)]  # fmt: skip
     assert main(argv) == 0
     record = json.loads(out.read_text())
-    assert (
-        record["format"] == FORMAT
-        and record["split"] == SPLIT
-        and list(record["networks"]) == ["ynet", "qnet"]
+    assert (record["format"], record["split"], list(record["networks"])) == (
+        FORMAT,
+        f"{SPLIT}/test",
+        ["ynet", "qnet"],
     )
+    ynet = record["networks"]["ynet"]
+    assert ynet["items"] == ynet["available"] == positives(tiny_file, f"{SPLIT}/test") > 0
+    assert (ynet["device"], ynet["precision"]) == ("cpu", "float32")
     val = score(bundle, ["ynet"], [str(tiny_file)], f"{SPLIT}/val")["networks"]["ynet"]
-    assert (
-        record["networks"]["ynet"]["items"] != val["items"]
-        or record["networks"]["ynet"]["metrics"] != val["metrics"]
-    )
+    assert val["available"] == positives(tiny_file, f"{SPLIT}/val") and val["metrics"] != ynet["metrics"]
     assert "ynet (" in capsys.readouterr().out
+
+
+def test_val_limit_caps_the_items_as_in_the_runs_validation(tmp_path, tiny_file, monkeypatch):
+    """A bundle whose config validates on 3 items scores 3 of the part's crops, the first of an even spread."""
+    _, bundle = bundled(tmp_path, tiny_file, "ynet")
+    index = json.loads((bundle / "bundle.json").read_text())
+    index["networks"]["ynet"]["config"]["val_limit"] = 3
+    (bundle / "bundle.json").write_text(json.dumps(index))
+    record = score(bundle, ["ynet"], [str(tiny_file)], f"{SPLIT}/test")["networks"]["ynet"]
+    assert record["items"] == 3 < record["available"] == positives(tiny_file, f"{SPLIT}/test")
 
 
 @pytest.mark.parametrize(
@@ -87,6 +105,7 @@ def test_the_test_part_is_other_samples_and_the_command_writes_the_record(tmp_pa
     [
         (["--net", "peer"], "the bundle has no peer network (it has detector, ynet, qnet)"),
         (["--split", "nope/test"], "no split part nope/test (the file has: image-50-25-25-seed0/"),
+        (["--split", SPLIT], f"--split: name the part to score, {SPLIT}/PART"),
     ],
 )
 def test_a_wrong_network_or_part_is_one_line(tmp_path, tiny_file, capsys, args, message):

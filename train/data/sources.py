@@ -94,12 +94,12 @@ def select(
 
 
 def scoring(entries: list[str], spec: str = "", registry: Path = DEFAULT_REGISTRY) -> Selection:
-    """A selection that only validates: every sample of `entries`, or the part `spec` (NAME/PART; NAME alone is
-    its test part) of each: what `grasp-train score` scores a trained network on. Nothing trains; the train part
-    names the same samples only because a task builds its training set (and checks its labels) beside the
-    validation set."""
+    """A selection that only validates: every sample of `entries`, or the part `spec` (NAME/PART) of each: what
+    `grasp-train score` scores a trained network on. Only `grasp-train score` takes it, and nothing trains; its
+    train part names the same samples because a task builds its training set (and checks its labels) beside
+    the validation set, lazily."""
     files = [GraspFile(p) for p in resolve_paths(entries, registry)]
-    val = [_part(f, spec, "test") for f in files]
+    val = [_part(f, spec, "") for f in files]
     empty = [np.zeros(0, np.int64)] * len(files)
     return Selection(files, {"train": val, "val": val, "test": empty}, f"score {spec or 'all'}")
 
