@@ -340,7 +340,7 @@ def test_a_bundle_reads_each_checkpoint_once_and_holds_the_chosen_weights(
 ):
     real_validate, calls = YNetTask.validate, []
 
-    def worse(self, *args):  # each validation worse than the one before: best.pt is step 4's, last.pt step 12's
+    def worse(self, *args):  # each validation worse than the last: best.pt is step 4's, last.pt 12's
         calls.append(1)
         return {**real_validate(self, *args), "acc_30": 1 / len(calls)}
 
