@@ -34,8 +34,8 @@ REASON_COLUMNS = {
 }
 
 
-SEEN_SEEDS = {  # trial seeds no decision rested on, but looked at beside one (docs/sim-eval.md, "Seeds and folds")
-    1000: "the CPU presets' float32 detector and GR-ConvNet's undecayed rate, on 2026-12-24",
+SEEN_SEEDS = {  # trial seeds no decision rested on, but looked at beside one: how many
+    1000: "two",  # the CPU presets' float32 detector and GR-ConvNet's undecayed rate, on 2026-12-24
 }
 
 
@@ -45,7 +45,8 @@ def seed_note(seed: int | None) -> str:
     if seed in TUNING_SEEDS:
         return f" (a tuning seed, which chose {TUNING_SEEDS[seed]}: selection figures)"
     if seed in SEEN_SEEDS:
-        return f" (seen beside two decisions resting on other data: {SEEN_SEEDS[seed]})"
+        where = 'docs/sim-eval.md, "Seeds and folds"'
+        return f" (seen beside {SEEN_SEEDS[seed]} decisions that rested on other data: {where})"
     return ""
 
 
