@@ -42,9 +42,8 @@ def score_network(
     if config.threads:
         torch.set_num_threads(config.threads)  # the run's own: the threads change a sum's last digits
     model = bundle.model(name, device, channels_last=config.channels_last)
-    amp = (
-        device.type == "cuda" and config.amp
-    )  # validation as the run's: float16 on CUDA with amp, else float32
+    # validated as the run validated: float16 on CUDA with amp, else float32
+    amp = device.type == "cuda" and config.amp
     autocast = torch.autocast(device.type, dtype=torch.float16, enabled=amp)
     values = validation_values(task, model, items, config, device, autocast)
     chosen = entry.get("metric") or {}
