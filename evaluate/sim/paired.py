@@ -14,7 +14,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from evaluate.sim.report import PER_SCENE, RETRIEVAL
+from evaluate.sim.report import PER_SCENE, RETRIEVAL, by_scene, grouped
 
 RESAMPLES = 4000
 SEED = 0  # the bootstrap's generator: the same trials give the same interval
@@ -33,20 +33,14 @@ def mcnemar_p(only_a: int, only_b: int) -> float:
 
 def scene_outcomes(rows: list[dict], kind: str) -> dict[int, bool]:
     """Scene index -> success: an occluded scene's retrieval (its last attempt), else the scene's one attempt."""
-    out: dict[int, bool] = {}
-    for r in sorted(rows, key=lambda r: (r["index"], r["attempt"])):
-        if kind == RETRIEVAL or r["index"] not in out:
-            out[r["index"]] = bool(r["success"])
-    return out
+    last = -1 if kind == RETRIEVAL else 0
+    return {i: bool(attempts[last]["success"]) for i, attempts in by_scene(rows).items()}
 
 
 def round_counts(rows: list[dict]) -> dict[int, tuple[int, int, int]]:
     """Clutter round index -> (successes, attempts, objects placed)."""
-    out: dict[int, tuple[int, int, int]] = {}
-    for r in rows:
-        s, n, _ = out.get(r["index"], (0, 0, 0))
-        out[r["index"]] = (s + bool(r["success"]), n + 1, int(r.get("objects", 0)))
-    return out
+    return {i: (sum(bool(r["success"]) for r in attempts), len(attempts), int(attempts[0].get("objects", 0)))
+            for i, attempts in by_scene(rows).items()}  # fmt: skip
 
 
 def per_scene(a: dict[int, bool], b: dict[int, bool]) -> dict:
@@ -96,18 +90,15 @@ def compare(trials: list[dict], kinds: list[str], methods: list[str], camera: st
     if len(methods) < 2:
         return {}
     reference = "cascade" if "cascade" in methods else methods[0]
-    groups: dict[tuple[str, str], list[dict]] = {}
-    for r in trials:
-        if r["camera"] == camera:
-            groups.setdefault((r["kind"], r["method"]), []).append(r)
+    groups = grouped(trials)
     out: dict = {"reference": reference}
     for kind in kinds:
-        ref = groups.get((kind, reference))
+        ref = groups.get((kind, reference, camera))
         if not ref:
             continue
         out[kind] = {}
         for m in methods:
-            rows = groups.get((kind, m))
+            rows = groups.get((kind, m, camera))
             if m == reference or not rows:
                 continue
             if kind in PER_SCENE:

@@ -70,13 +70,27 @@ def entry(rows: list[dict], clutter: bool) -> dict:
     return out
 
 
+def grouped(trials: list[dict]) -> dict[tuple[str, str, str], list[dict]]:
+    """The trial rows by (kind, method, camera)."""
+    groups: dict[tuple[str, str, str], list[dict]] = {}
+    for r in trials:
+        groups.setdefault((r["kind"], r["method"], r["camera"]), []).append(r)
+    return groups
+
+
+def by_scene(rows: list[dict]) -> dict[int, list[dict]]:
+    """One method's rows of one kind by scene (or clutter round) index, each scene's in attempt order."""
+    scenes: dict[int, list[dict]] = {}
+    for r in sorted(rows, key=lambda r: (r["index"], r["attempt"])):
+        scenes.setdefault(r["index"], []).append(r)
+    return scenes
+
+
 def retrieval_entry(rows: list[dict]) -> dict:
     """Per scene one retrieval: entry() of the scenes' last attempts (successes = targets lifted, attempts =
     scenes, reasons = why the failed ones ended), first_attempt (rate), first_attempt_ci, first_successes, and
     grasp_attempts (every attempt made)."""
-    rounds: dict[int, list[dict]] = {}
-    for r in sorted(rows, key=lambda r: (r["index"], r["attempt"])):
-        rounds.setdefault(r["index"], []).append(r)
+    rounds = by_scene(rows)
     out = entry([attempts[-1] for attempts in rounds.values()], clutter=False)
     first = sum(attempts[0]["success"] for attempts in rounds.values())
     n = len(rounds)
@@ -113,9 +127,7 @@ def summarise(
     """{kind: {method: the entry of its primary placement (cameras[0], named under "camera") + seconds per
     scene, and the entry of each other placement it ran under that placement's name}}; a method that does not
     run in a kind (cascade-oracle-target outside occluded scenes) is left out of it."""
-    groups: dict[tuple, list[dict]] = {}
-    for r in trials:
-        groups.setdefault((r["kind"], r["method"], r["camera"]), []).append(r)
+    groups = grouped(trials)
     out: dict[str, dict] = {}
     for kind in kinds:
         times = [s["seconds"] for s in scenes if s["scene"]["kind"] == kind]
