@@ -280,10 +280,8 @@ def evaluate(d: Demo) -> None:
               "test figure is its AP by scene kind)")  # fmt: skip
     d.run("evaluate", "ablate", "--model", cascade, "--peer", peer, "--data", d.path("data", "held-out.h5"),
           "--split", f"{HELD}/fold1", "-o", d.path("eval", "ablate"), "--quiet")  # fmt: skip
-    for bundle, nets in (
-        ("cascade", "ynet,qnet"),
-        (d.plan.peer, d.plan.peer),
-    ):  # fold0 chose their checkpoints
+    # fold0 chose these networks' checkpoints: fold1 gives each its test figure
+    for bundle, nets in (("cascade", "ynet,qnet"), (d.plan.peer, d.plan.peer)):
         d.run("train", "score", "--model", d.path("bundles", f"{bundle}-sim"), "--net", nets, "--data",
               d.path("data", "held-out.h5"), "--split", f"{HELD}/fold1", "-o", d.path("eval", f"score-{bundle}-sim.json"))  # fmt: skip
     real = real_files(d)

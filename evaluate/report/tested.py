@@ -124,10 +124,9 @@ def _netscore(run: NetScoreRun) -> list[Scoring]:
         ]
         result = f"{name} {label(metric)} {value(metric, values[metric])} of {n.get('items')} items"
         result += f" ({', '.join(bases)})" if bases else ""
+        chosen = n["selection"]
         weights = {
-            Path(
-                n["run"]
-            ).resolve(): f"{n['selection'].get('checkpoint')} checkpoint, step {n['selection'].get('step')}"
+            Path(n["run"]).resolve(): f"{chosen.get('checkpoint')} checkpoint, step {chosen.get('step')}"
         }
         out.append(Scoring(where, result, files, r.get("split") or None, weights))
     return out
