@@ -146,17 +146,26 @@ def planned_steps(plan: Plan) -> dict[str, tuple[int, int]]:
 
 
 def capture(d: Demo) -> None:
-    p = d.plan
     d.heading("capture simulated scenes (PyBullet; grasp labels from simulated trials)")
-    jobs = (("train", p.labelled, "train", "mixed", RANDOMIZE),
-            ("masks", p.masks_only, "train", "occluded,cluttered", (*RANDOMIZE, "--candidates", "0")),
+    for args in capture_commands(d).values():
+        d.run("graspdata", *args)
+
+
+def capture_commands(d: Demo, randomize: tuple[str, ...] = RANDOMIZE) -> dict[str, tuple[str, ...]]:
+    """Each capture's `graspdata` arguments by name, the training scenes randomised by `randomize`
+    (bench/randomize_ablation.py swaps it)."""
+    p = d.plan
+    jobs = (("train", p.labelled, "train", "mixed", randomize),
+            ("masks", p.masks_only, "train", "occluded,cluttered", (*randomize, "--candidates", "0")),
             ("held-out", p.held_out, "test", "mixed", ("--jitter",)),
             ("detector-val", p.detector_val, "test", "mixed", ("--jitter", "--candidates", "0")),
             ("detector-test", p.detector_test, "test", "mixed", ("--jitter", "--candidates", "0")))  # fmt: skip
+    commands = {}
     for name, scenes, objects, kinds, extra in jobs:
-        seed = p.seed + CAPTURE_SEEDS[name]
-        d.run("graspdata", "capture", "--kind", kinds, "--scenes", str(scenes), "--seed", str(seed),
-              "--objects", objects, "-o", d.path("capture", name), "--quiet", *extra)  # fmt: skip
+        seed = str(p.seed + CAPTURE_SEEDS[name])
+        commands[name] = ("capture", "--kind", kinds, "--scenes", str(scenes), "--seed", seed, "--objects", objects,
+                          "-o", d.path("capture", name), "--quiet", *extra)  # fmt: skip
+    return commands
 
 
 def convert(d: Demo) -> None:

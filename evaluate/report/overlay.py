@@ -54,9 +54,13 @@ def _candidates(ax, candidates: list[tuple[float, float, float, float]]) -> None
         ax.plot([u - du, u + du], [v - dv, v + dv], color="orange", lw=0.8, alpha=0.7)
 
 
+def _count(n: int, thing: str) -> str:
+    return f"{n} {thing}" + ("" if n == 1 else "s")
+
+
 def _grasps(ax, row: Row) -> None:
-    others = f", {len(row.grasps) - 1} other grasps (yellow)" if len(row.grasps) > 1 else ""
-    _axes(ax, row, f"{row.title}\npicked (red){others}, {len(row.candidates)} candidates (orange)")
+    others = f", {_count(len(row.grasps) - 1, 'other grasp')} (yellow)" if len(row.grasps) > 1 else ""
+    _axes(ax, row, f"{row.title}\npicked (red){others}\n{_count(len(row.candidates), 'candidate')} (orange)")
     _candidates(ax, row.candidates)
     if len(row.grasps) > 1:
         draw_rects(ax, row.grasps[1:], "yellow", 1.0, alpha=0.8)
@@ -95,10 +99,11 @@ def rows_figure(rows: list[Row], panel: tuple[float, float] = PANEL):
         _grasps(ax[truth], row)
         heat = _quality(ax[truth + 1], row) or heat
         height = _height(ax[truth + 2], row) if row.height is not None else height
-    if heat is not None:
-        fig.colorbar(heat, ax=axes[:, truth + 1].tolist(), shrink=0.6, label="quality")
-    if height is not None:
-        fig.colorbar(height, ax=axes[:, truth + 2].tolist(), shrink=0.6, label="height (m)")
+    for image, col, label in ((heat, truth + 1, "quality"), (height, truth + 2, "height (m)")):
+        if image is not None:  # under its own column, so that no bar sits between two columns of images
+            fig.colorbar(
+                image, ax=axes[:, col].tolist(), location="bottom", shrink=0.8, aspect=25, label=label
+            )
     return fig
 
 
