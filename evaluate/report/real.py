@@ -134,7 +134,8 @@ def row(data: GraspFile, truth: Truth, o: Outcome, s: Scored, model: Model) -> R
     points = np.asarray([c[:2] for c in candidates]) if candidates else None
     view = bounds(arrays["rgb"].shape, [grasps, positives], points)
     label = f" ({s.label})" if s.label else ""
-    title = f"{o.sample_id}{label}: top-1 {'correct' if o.correct else 'wrong'}, IoU {o.iou:.2f}"
+    # the name on its own line: Jacquard's (a view and a 32-digit ShapeNet id) is as wide as the panel
+    title = f"{o.sample_id}{label}\ntop-1 {'correct' if o.correct else 'wrong'}, IoU {o.iou:.2f}"
     return Row(title, arrays["rgb"], grasps, candidates, quality, height, positives, view)
 
 
