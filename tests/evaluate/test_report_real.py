@@ -144,10 +144,10 @@ def test_the_rows_start_with_the_worst_and_show_the_scored_top1(rects):
     with GraspFile(rects["data"]) as f:
         rows = real.rows(f, [real.scored(pred_path, bundle=None)], OPTIONS)
         again = real.rows(f, [real.scored(pred_path)], OPTIONS)
-        truth = {r.title.split(":")[0]: f.grasps(f.index_of(r.title.split(":")[0])) for r in rows}
-    ids = [r.title.split(":")[0] for r in rows]
+        truth = {r.title.split("\n")[0]: f.grasps(f.index_of(r.title.split("\n")[0])) for r in rows}
+    ids = [r.title.split("\n")[0] for r in rows]
     assert len(rows) == 6 and ids[0] == worst and ids[-1] == best
-    assert ids == [r.title.split(":")[0] for r in again]
+    assert ids == [r.title.split("\n")[0] for r in again]
     for sid, row in zip(ids, rows, strict=True):
         k = pred.sample_id.index(sid)
         np.testing.assert_array_equal(row.grasps, pred.grasps(k)[0])  # the run's own predictions, as scored
