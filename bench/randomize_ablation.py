@@ -26,6 +26,8 @@ import shutil
 import time
 from pathlib import Path
 
+import numpy as np
+
 from evaluate.demo import (
     HELD,
     QUICK,
@@ -36,6 +38,10 @@ from evaluate.demo import (
     conversion_jobs,
     training_jobs,
 )
+from evaluate.predictions import read_predictions
+from evaluate.report.picks import outcomes
+from evaluate.sim.paired import mcnemar_p
+from graspdata.format import GraspFile
 from graspdata.sim.randomize import COMPONENTS
 
 HEIGHTS = ("--height-range", "0.3", "1.2")  # the demo's, read by the camera component only
@@ -70,7 +76,7 @@ def main() -> None:
                 for w in WEIGHTS
             )  # fmt: skip
             print(f"all: the demo's cascade-sim weights byte for byte: {'yes' if same else 'no'}", flush=True)
-    table = summary(results)
+    table = summary(results, {name: per_image(args.output / name) for name in results})
     (args.output / "ablation.md").write_text(table, encoding="utf-8")
     (args.output / "ablation.json").write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
     print("\n" + table, end="")
@@ -133,8 +139,28 @@ def rows(d: Demo, run: str) -> list[dict]:
         return [{k: r[k] for k in ("data", "method", "correct", "scored")} for r in json.load(f)]
 
 
-def summary(results: dict[str, dict]) -> str:
-    """One row per variant, the baselines under it (the same in every variant: they train nothing)."""
+def per_image(out: Path) -> dict[str, bool]:
+    """Whether the variant's cascade hits each real image (file stem/sample id -> top-1 correct)."""
+    hits = {}
+    for name in REAL:
+        stem = Path(name).stem
+        pred = read_predictions(out / "eval" / "real" / stem / "cascade" / "predictions.h5")
+        with GraspFile(out / "data" / name) as data:
+            for o in outcomes(pred, data, np.arange(len(data)), "exact"):
+                hits[f"{stem}/{o.sample_id}"] = o.correct
+    return hits
+
+
+def paired(a: dict[str, bool], b: dict[str, bool]) -> str:
+    """Images only `a` hits / only `b` hits, and the exact McNemar p of that split."""
+    only_a = sum(a[k] and not b[k] for k in a)
+    only_b = sum(b[k] and not a[k] for k in a)
+    return f"{only_a} / {only_b}, p = {mcnemar_p(only_a, only_b):.2g}"
+
+
+def summary(results: dict[str, dict], images: dict[str, dict[str, bool]]) -> str:
+    """One row per variant, paired image by image with `all` where it ran; the baselines under it (the same in
+    every variant: they train nothing)."""
 
     def hits(result: dict, data: str, method: str) -> str:
         row = next((r for r in result["rows"] if r["data"] == data and r["method"] == method), None)
@@ -144,13 +170,15 @@ def summary(results: dict[str, dict]) -> str:
              ("real-jacquard.h5", "cascade"), ("real-jacquard.h5", "oracle detector"),
              ("held-out.h5", "cascade"))  # fmt: skip
     head = ("| `--randomize` | Cornell (cascade) | Cornell (oracle detector) | Jacquard (cascade) | "
-            "Jacquard (oracle detector) | box AP@0.5 Cornell / Jacquard | held-out sim fold1 | "
-            "box AP@0.5 sim test | minutes |\n|---|---|---|---|---|---|---|---|---|\n")  # fmt: skip
+            "Jacquard (oracle detector) | real images only `all` / only this variant hits | box AP@0.5 Cornell / "
+            "Jacquard | held-out sim fold1 | box AP@0.5 sim test | minutes |\n"
+            "|---|---|---|---|---|---|---|---|---|---|\n")  # fmt: skip
     lines = []
     for name, r in results.items():
         ap = r["box_ap50"]
+        pair = paired(images["all"], images[name]) if "all" in images and name != "all" else "-"
         lines.append(
-            f"| {name} | " + " | ".join(hits(r, *c) for c in cells[:4]) + f" | {ap['real-cornell']:.3f} / "
+            f"| {name} | " + " | ".join(hits(r, *c) for c in cells[:4]) + f" | {pair} | {ap['real-cornell']:.3f} / "
             f"{ap['real-jacquard']:.3f} | {hits(r, *cells[4])} | {ap['detector-test']:.3f} | {r['seconds'] / 60:.1f} |"
         )  # fmt: skip
     first = next(iter(results.values()))
