@@ -11,9 +11,12 @@ unrandomised and shared). Every variant is then scored by the same code on the s
 - the demo's held-out simulated scenes of test objects (fold1) and its detector test scenes.
 The baselines (depth heuristic, mask heuristic and random grasp on the true masks) are scored beside them.
 Those real images chose parts of the recipe (docs/crossval.md), so every real figure is a development figure.
-On the demo's code path, `all` retrains the demo's cascade-sim byte for byte (printed as a check).
+On the demo's code path, `all` retrains the demo's cascade-sim byte for byte (printed as a check). Each further
+`--seeds` value repeats the variants on other training scenes (the demo's `--seed`): how far `all` moves with its
+scenes alone is the yardstick for what any one component changes.
 
-    python bench/randomize_ablation.py --demo demo -o /tmp/dr [--variants all none no-depth ...] [--quick]
+    python bench/randomize_ablation.py --demo demo -o /tmp/dr [--variants all none no-depth ...] [--seeds 0 1]
+        [--quick]
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ import json
 import os
 import shutil
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -61,25 +65,38 @@ def main() -> None:
     parser.add_argument("-o", "--output", type=Path, required=True)
     parser.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=list(VARIANTS))
     parser.add_argument(
+        "--seeds", type=int, nargs="+", default=[0], help="the demo's --seed: each moves every training scene"
+    )
+    parser.add_argument(
         "--quick", action="store_true", help="the demo's --quick plan: a smoke run in minutes"
     )
     args = parser.parse_args()
     missing = [n for n in SHARED if not (args.demo / "data" / n).is_file()]
     if missing:
         raise SystemExit(f"{args.demo}: no data/{missing[0]}; give a finished demo with ../shared/realdata")
-    plan, results = QUICK if args.quick else Plan(), {}
-    for name in args.variants:
-        results[name] = variant(args.demo.resolve(), args.output.resolve() / name, VARIANTS[name], plan)
-        if name == "all" and not args.quick and (args.demo / "bundles" / "cascade-sim").is_dir():
-            same = all(
-                filecmp.cmp(args.output / name / "bundles" / "cascade-sim" / w, args.demo / "bundles" / "cascade-sim" / w, shallow=False)
-                for w in WEIGHTS
-            )  # fmt: skip
-            print(f"all: the demo's cascade-sim weights byte for byte: {'yes' if same else 'no'}", flush=True)
-    table = summary(results, {name: per_image(args.output / name) for name in results})
+    results, images, bases = {}, {}, {}
+    for seed in args.seeds:
+        plan = replace(QUICK if args.quick else Plan(), seed=seed)
+        for name in args.variants:
+            row, folder = (name, name) if seed == 0 else (f"{name} (seed {seed})", f"{name}-seed{seed}")
+            out = args.output.resolve() / folder
+            results[row] = variant(args.demo.resolve(), out, VARIANTS[name], plan)
+            images[row], bases[row] = per_image(out), "all" if seed == 0 else f"all (seed {seed})"
+        if seed == 0 and "all" in args.variants and not args.quick:
+            check_reproduced(args.output / "all", args.demo)
+    table = summary(results, images, bases)
     (args.output / "ablation.md").write_text(table, encoding="utf-8")
     (args.output / "ablation.json").write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
     print("\n" + table, end="")
+
+
+def check_reproduced(out: Path, demo: Path) -> None:
+    """Print whether `all` retrained the demo's own simulation-only cascade byte for byte."""
+    theirs = demo / "bundles" / "cascade-sim"
+    if theirs.is_dir():
+        ours = out / "bundles" / "cascade-sim"
+        same = all(filecmp.cmp(ours / w, theirs / w, shallow=False) for w in WEIGHTS)
+        print(f"all: the demo's cascade-sim weights byte for byte: {'yes' if same else 'no'}", flush=True)
 
 
 def variant(demo: Path, out: Path, randomize: tuple[str, ...], plan: Plan) -> dict:
@@ -158,9 +175,9 @@ def paired(a: dict[str, bool], b: dict[str, bool]) -> str:
     return f"{only_a} / {only_b}, p = {mcnemar_p(only_a, only_b):.2g}"
 
 
-def summary(results: dict[str, dict], images: dict[str, dict[str, bool]]) -> str:
-    """One row per variant, paired image by image with `all` where it ran; the baselines under it (the same in
-    every variant: they train nothing)."""
+def summary(results: dict[str, dict], images: dict[str, dict[str, bool]], bases: dict[str, str]) -> str:
+    """One row per variant and seed, paired image by image with `all` of its seed where that ran; the baselines
+    under it (the same in every variant: they train nothing)."""
 
     def hits(result: dict, data: str, method: str) -> str:
         row = next((r for r in result["rows"] if r["data"] == data and r["method"] == method), None)
@@ -176,7 +193,8 @@ def summary(results: dict[str, dict], images: dict[str, dict[str, bool]]) -> str
     lines = []
     for name, r in results.items():
         ap = r["box_ap50"]
-        pair = paired(images["all"], images[name]) if "all" in images and name != "all" else "-"
+        base = bases[name]
+        pair = paired(images[base], images[name]) if base in images and name != base else "-"
         lines.append(
             f"| {name} | " + " | ".join(hits(r, *c) for c in cells[:4]) + f" | {pair} | {ap['real-cornell']:.3f} / "
             f"{ap['real-jacquard']:.3f} | {hits(r, *cells[4])} | {ap['detector-test']:.3f} | {r['seconds'] / 60:.1f} |"
