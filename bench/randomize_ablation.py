@@ -43,6 +43,7 @@ from evaluate.demo import (
     training_jobs,
 )
 from evaluate.predictions import read_predictions
+from evaluate.rectmetric import read_truth
 from evaluate.report.picks import outcomes
 from evaluate.sim.paired import mcnemar_p
 from graspdata.format import GraspFile
@@ -65,52 +66,61 @@ def main() -> None:
     parser.add_argument("-o", "--output", type=Path, required=True)
     parser.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=list(VARIANTS))
     parser.add_argument(
-        "--seeds", type=int, nargs="+", default=[0], help="the demo's --seed: each moves every training scene"
-    )
+        "--seeds", type=int, nargs="+", default=[0],
+        help="the demo's --seed k: labelled scenes of capture seed k, mask-only ones of k+1 (so seeds 1 apart "
+             "share scenes: take them 2 apart); the training seed stays the preset's",
+    )  # fmt: skip
     parser.add_argument(
         "--quick", action="store_true", help="the demo's --quick plan: a smoke run in minutes"
     )
     args = parser.parse_args()
-    missing = [n for n in SHARED if not (args.demo / "data" / n).is_file()]
+    demo, output = args.demo.resolve(), args.output.resolve()
+    missing = [n for n in SHARED if not (demo / "data" / n).is_file()]
     if missing:
-        raise SystemExit(f"{args.demo}: no data/{missing[0]}; give a finished demo with ../shared/realdata")
-    results, images, bases = {}, {}, {}
+        raise SystemExit(f"{demo}: no data/{missing[0]}; give a finished demo with ../shared/realdata")
     for seed in args.seeds:
         plan = replace(QUICK if args.quick else Plan(), seed=seed)
         for name in args.variants:
-            row, folder = (name, name) if seed == 0 else (f"{name} (seed {seed})", f"{name}-seed{seed}")
-            out = args.output.resolve() / folder
-            results[row] = variant(args.demo.resolve(), out, VARIANTS[name], plan)
-            images[row], bases[row] = per_image(out), "all" if seed == 0 else f"all (seed {seed})"
-        if seed == 0 and "all" in args.variants and not args.quick:
-            check_reproduced(args.output / "all", args.demo)
-    table = summary(results, images, bases)
-    (args.output / "ablation.md").write_text(table, encoding="utf-8")
-    (args.output / "ablation.json").write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
+            recipe = {"randomize": list(VARIANTS[name]), "seed": seed, "plan": "quick" if args.quick else "demo",
+                      "demo": str(demo)}  # fmt: skip
+            variant(demo, output / folder(name, seed), recipe, plan)
+    table = summary(output, check_reproduced(output / "all", demo))
+    (output / "ablation.md").write_text(table, encoding="utf-8")
     print("\n" + table, end="")
 
 
-def check_reproduced(out: Path, demo: Path) -> None:
-    """Print whether `all` retrained the demo's own simulation-only cascade byte for byte."""
-    theirs = demo / "bundles" / "cascade-sim"
-    if theirs.is_dir():
-        ours = out / "bundles" / "cascade-sim"
-        same = all(filecmp.cmp(ours / w, theirs / w, shallow=False) for w in WEIGHTS)
-        print(f"all: the demo's cascade-sim weights byte for byte: {'yes' if same else 'no'}", flush=True)
+def folder(name: str, seed: int) -> str:
+    return name if seed == 0 else f"{name}-seed{seed}"
 
 
-def variant(demo: Path, out: Path, randomize: tuple[str, ...], plan: Plan) -> dict:
-    """Capture, convert, train, bundle and score one variant (a variant scored before is read back)."""
+def check_reproduced(out: Path, demo: Path) -> str:
+    """Whether `all` (seed 0) retrained the demo's own simulation-only cascade byte for byte, as a line."""
+    theirs, ours = demo / "bundles" / "cascade-sim", out / "bundles" / "cascade-sim"
+    if not theirs.is_dir() or not ours.is_dir():
+        return "The demo's cascade-sim was not compared: the demo or `all` (seed 0) has no bundle."
+    same = all(filecmp.cmp(ours / w, theirs / w, shallow=False) for w in WEIGHTS)
+    why = "" if same else " (expected only for the demo's own seed, plan and CPU code path)"
+    return f"`all` (seed 0) retrains the demo's cascade-sim weights byte for byte: {'yes' if same else 'no'}{why}."
+
+
+def variant(demo: Path, out: Path, recipe: dict, plan: Plan) -> None:
+    """Capture, convert, train, bundle and score one variant; one scored before with the same recipe is kept,
+    one scored with another is refused."""
     done = out / "result.json"
     if done.is_file():
-        return json.loads(done.read_text(encoding="utf-8"))
+        before = json.loads(done.read_text(encoding="utf-8"))
+        if before.get("recipe") != recipe:
+            raise SystemExit(
+                f"{out}: scored with another recipe ({before.get('recipe')}); remove it or use another -o"
+            )
+        return
     shutil.rmtree(out, ignore_errors=True)
     (out / "data").mkdir(parents=True)
     for name in SHARED:
         os.symlink(demo / "data" / name, out / "data" / name)
     d = Demo(out, plan)
     start = time.perf_counter()
-    commands = capture_commands(d, randomize)
+    commands = capture_commands(d, tuple(recipe["randomize"]))
     for name in ("train", "masks"):
         d.run("graspdata", *commands[name])
     d.side_by_side([j for j in conversion_jobs(d) if j.name in ("convert-train", "convert-masks")])
@@ -118,9 +128,8 @@ def variant(demo: Path, out: Path, randomize: tuple[str, ...], plan: Plan) -> di
     bundle = d.path("bundles", "cascade-sim")
     d.run("train", "bundle", *(x for n in NETS for x in (f"--{n}", d.path("runs", f"{n}-sim"))), "-o", bundle)
     built = time.perf_counter() - start
-    result = {"randomize": list(randomize), "seconds": round(built), **scores(d, bundle)}
+    result = {"recipe": recipe, "build_seconds": round(built), **scores(d, bundle)}
     done.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
-    return result
 
 
 def scores(d: Demo, bundle: str) -> dict:
@@ -156,28 +165,67 @@ def rows(d: Demo, run: str) -> list[dict]:
         return [{k: r[k] for k in ("data", "method", "correct", "scored")} for r in json.load(f)]
 
 
-def per_image(out: Path) -> dict[str, bool]:
-    """Whether the variant's cascade hits each real image (file stem/sample id -> top-1 correct)."""
+def per_image(out: Path, result: dict) -> dict[str, bool]:
+    """Whether the variant's cascade hits each scored real image (file stem/sample id -> top-1 correct), checked
+    against the hits its ablate run counted."""
     hits = {}
     for name in REAL:
         stem = Path(name).stem
         pred = read_predictions(out / "eval" / "real" / stem / "cascade" / "predictions.h5")
         with GraspFile(out / "data" / name) as data:
-            for o in outcomes(pred, data, np.arange(len(data)), "exact"):
-                hits[f"{stem}/{o.sample_id}"] = o.correct
+            scored = np.flatnonzero(read_truth(data).count > 0)  # as the rectangle metric scores them
+            found = {f"{stem}/{o.sample_id}": o.correct for o in outcomes(pred, data, scored, "exact")}
+        counted = next(r["correct"] for r in result["rows"] if r["data"] == name and r["method"] == "cascade")
+        if sum(found.values()) != counted:
+            raise SystemExit(
+                f"{out}: {sum(found.values())} hits on {name} image by image, {counted} in its table"
+            )
+        hits.update(found)
     return hits
 
 
 def paired(a: dict[str, bool], b: dict[str, bool]) -> str:
-    """Images only `a` hits / only `b` hits, and the exact McNemar p of that split."""
+    """Images only `a` hits / only `b` hits, and the exact McNemar p of that split (conditional on the two
+    trained cascades: it says nothing of how a recipe's cascades vary with their scenes)."""
+    if a.keys() != b.keys():
+        raise SystemExit("two variants scored different real images; rerun both")
     only_a = sum(a[k] and not b[k] for k in a)
     only_b = sum(b[k] and not a[k] for k in a)
     return f"{only_a} / {only_b}, p = {mcnemar_p(only_a, only_b):.2g}"
 
 
-def summary(results: dict[str, dict], images: dict[str, dict[str, bool]], bases: dict[str, str]) -> str:
-    """One row per variant and seed, paired image by image with `all` of its seed where that ran; the baselines
-    under it (the same in every variant: they train nothing)."""
+def collected(output: Path) -> list[tuple[str, Path, dict]]:
+    """(row name, folder, result) of every variant scored under `output`, by seed, then in VARIANTS' order."""
+    found = []
+    for path in output.glob("*/result.json"):
+        result = json.loads(path.read_text(encoding="utf-8"))
+        name, seed = (
+            next(n for n, a in VARIANTS.items() if list(a) == result["recipe"]["randomize"]),
+            result["recipe"]["seed"],
+        )
+        found.append(
+            (
+                (seed, list(VARIANTS).index(name)),
+                name if seed == 0 else f"{name} (seed {seed})",
+                path.parent,
+                result,
+            )
+        )
+    return [(row, out, result) for _, row, out, result in sorted(found, key=lambda t: t[0])]  # fmt: skip
+
+
+def base_of(row: str, rows: set[str]) -> str:
+    """The row a variant is paired with: `all` of its seed, else (and for `all` of another seed) seed 0's."""
+    name, _, seed = row.partition(" (seed ")
+    same = f"all (seed {seed}" if seed else "all"
+    return same if name != "all" and same in rows else "all"
+
+
+def summary(output: Path, reproduced: str) -> str:
+    """One row per variant and seed scored under `output`, each paired image by image with `all` (base_of); the
+    baselines under them (the same in every variant: they train nothing)."""
+    found = collected(output)
+    images = {row: per_image(out, result) for row, out, result in found}
 
     def hits(result: dict, data: str, method: str) -> str:
         row = next((r for r in result["rows"] if r["data"] == data and r["method"] == method), None)
@@ -187,26 +235,27 @@ def summary(results: dict[str, dict], images: dict[str, dict[str, bool]], bases:
              ("real-jacquard.h5", "cascade"), ("real-jacquard.h5", "oracle detector"),
              ("held-out.h5", "cascade"))  # fmt: skip
     head = ("| `--randomize` | Cornell (cascade) | Cornell (oracle detector) | Jacquard (cascade) | "
-            "Jacquard (oracle detector) | real images only `all` / only this variant hits | box AP@0.5 Cornell / "
-            "Jacquard | held-out sim fold1 | box AP@0.5 sim test | minutes |\n"
-            "|---|---|---|---|---|---|---|---|---|---|\n")  # fmt: skip
+            "Jacquard (oracle detector) | real images only the paired `all` / only this hits (McNemar, given the "
+            "two cascades) | box AP@0.5 Cornell / Jacquard | held-out sim fold1 | box AP@0.5 sim test | build "
+            "minutes |\n|---|---|---|---|---|---|---|---|---|---|\n")  # fmt: skip
     lines = []
-    for name, r in results.items():
-        ap = r["box_ap50"]
-        base = bases[name]
-        pair = paired(images[base], images[name]) if base in images and name != base else "-"
+    for row, _, r in found:
+        ap, base = r["box_ap50"], base_of(row, set(images))
+        pair = (
+            f"{paired(images[base], images[row])} (against {base})" if base in images and base != row else "-"
+        )
         lines.append(
-            f"| {name} | " + " | ".join(hits(r, *c) for c in cells[:4]) + f" | {pair} | {ap['real-cornell']:.3f} / "
-            f"{ap['real-jacquard']:.3f} | {hits(r, *cells[4])} | {ap['detector-test']:.3f} | {r['seconds'] / 60:.1f} |"
+            f"| {row} | " + " | ".join(hits(r, *c) for c in cells[:4]) + f" | {pair} | {ap['real-cornell']:.3f} / "
+            f"{ap['real-jacquard']:.3f} | {hits(r, *cells[4])} | {ap['detector-test']:.3f} | {r['build_seconds'] / 60:.1f} |"
         )  # fmt: skip
-    first = next(iter(results.values()))
+    first = found[0][2]
     base = sorted({r["method"] for r in first["rows"]} - {"cascade", "oracle detector"})
     under = "; ".join(
         f"{m}: Cornell {hits(first, 'real-cornell.h5', m)}, Jacquard {hits(first, 'real-jacquard.h5', m)}, "
         f"held-out {hits(first, 'held-out.h5', m)}"
         for m in base
     )
-    return head + "\n".join(lines) + f"\n\nBaselines on the same images: {under}.\n"
+    return head + "\n".join(lines) + f"\n\nBaselines on the same images: {under}.\n\n{reproduced}\n"
 
 
 if __name__ == "__main__":
