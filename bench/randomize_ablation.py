@@ -45,7 +45,7 @@ from evaluate.demo import (
 from evaluate.predictions import read_predictions
 from evaluate.rectmetric import read_truth
 from evaluate.report.picks import outcomes
-from evaluate.sim.paired import mcnemar_p
+from evaluate.sim.paired import per_scene
 from graspdata.format import GraspFile
 from graspdata.sim.randomize import COMPONENTS
 
@@ -175,7 +175,7 @@ def per_image(out: Path, result: dict) -> dict[str, bool]:
         with GraspFile(out / "data" / name) as data:
             scored = np.flatnonzero(read_truth(data).count > 0)  # as the rectangle metric scores them
             found = {f"{stem}/{o.sample_id}": o.correct for o in outcomes(pred, data, scored, "exact")}
-        counted = next(r["correct"] for r in result["rows"] if r["data"] == name and r["method"] == "cascade")
+        counted = row_of(result, name, "cascade")["correct"]
         if sum(found.values()) != counted:
             raise SystemExit(
                 f"{out}: {sum(found.values())} hits on {name} image by image, {counted} in its table"
@@ -184,14 +184,19 @@ def per_image(out: Path, result: dict) -> dict[str, bool]:
     return hits
 
 
+def row_of(result: dict, data: str, method: str) -> dict | None:
+    """The scored row of `method` on the data file named `data` (None where it did not run)."""
+    return next((r for r in result["rows"] if r["data"] == data and r["method"] == method), None)
+
+
 def paired(a: dict[str, bool], b: dict[str, bool]) -> str:
-    """Images only `a` hits / only `b` hits, and the exact McNemar p of that split (conditional on the two
-    trained cascades: it says nothing of how a recipe's cascades vary with their scenes)."""
+    """Images only `a` hits / only `b` hits, and the exact McNemar p of that split (evaluate.sim.paired's, as
+    the trials pair scenes; conditional on the two trained cascades: it says nothing of how a recipe's cascades
+    vary with their scenes)."""
     if a.keys() != b.keys():
         raise SystemExit("two variants scored different real images; rerun both")
-    only_a = sum(a[k] and not b[k] for k in a)
-    only_b = sum(b[k] and not a[k] for k in a)
-    return f"{only_a} / {only_b}, p = {mcnemar_p(only_a, only_b):.2g}"
+    split = per_scene(a, b)
+    return f"{split['only_reference']} / {split['only_method']}, p = {split['p']:.2g}"
 
 
 def collected(output: Path) -> list[tuple[str, Path, dict]]:
@@ -228,7 +233,7 @@ def summary(output: Path, reproduced: str) -> str:
     images = {row: per_image(out, result) for row, out, result in found}
 
     def hits(result: dict, data: str, method: str) -> str:
-        row = next((r for r in result["rows"] if r["data"] == data and r["method"] == method), None)
+        row = row_of(result, data, method)
         return "-" if row is None else f"{row['correct']}/{row['scored']}"
 
     cells = (("real-cornell.h5", "cascade"), ("real-cornell.h5", "oracle detector"),
