@@ -46,7 +46,7 @@ from graspdata.threads import one_blas_thread
 from train.bundle import Bundle
 from train.data.detector import detector_image, fit_size
 from train.data.height import HEIGHT_RULE, crop_height, flattened, height_image, image_support
-from train.data.qnet import object_crop_side, qnet_input
+from train.data.qnet import object_crop_side, opening_unit, qnet_input
 from train.data.reader import crop_matrix, rgb_tensor
 from train.data.ynet import crop_side
 from train.tasks.qnet import JAW_RATIO
@@ -346,6 +346,11 @@ class Cascade:
         side = object_crop_side(obj.rect, c["crop_margin"], c["crop_min"])
         return crop_matrix(obj.rect[0], obj.rect[1], side, c["crop_size"]), c["crop_size"]
 
+    def _opening_unit(self, obj: DetectedObject) -> float:
+        """Image pixels per unit of Q-Net's opening channel (bundles from before `opening_ref` read "crop")."""
+        c = self.q_conv
+        return opening_unit(obj.rect, c.get("opening_ref", "crop"), c["crop_margin"], c["crop_min"])
+
     def points(self, filled: np.ndarray, objects: list[DetectedObject]) -> list[Point]:
         """(u, v, Q) per object: Q-Net's best pixel on the object's mask (or the rectangle centre)."""
         return [c[0] for c in self.point_candidates(filled, objects)]
@@ -367,20 +372,20 @@ class Cascade:
         self.heatmaps = [(q, matrix) for q, (matrix, _) in zip(pred, frames, strict=True)]
         out = []
         for obj, q, o, (matrix, m) in zip(objects, pred, openings, frames, strict=True):
-            side = object_crop_side(obj.rect, self.q_conv["crop_margin"], self.q_conv["crop_min"])
+            unit = self._opening_unit(obj)
             smooth = cv2.GaussianBlur(o, (0, 0), self.options.q_sigma) if self.options.q_sigma > 0 else o
             if self.options.point == "centre":
                 cu, cv = matrix @ np.array([obj.rect[0], obj.rect[1], 1.0])
                 k = int(np.clip(round(cv), 0, len(q) - 1)) * len(q) + int(np.clip(round(cu), 0, len(q) - 1))
                 out.append(
-                    [(float(obj.rect[0]), float(obj.rect[1]), float(q.flat[k]), float(smooth.flat[k] * side))]
+                    [(float(obj.rect[0]), float(obj.rect[1]), float(q.flat[k]), float(smooth.flat[k] * unit))]
                 )
                 continue
             inverse = cv2.invertAffineTransform(matrix)
             found = []
             for k in self._peaks(q, m):
                 u, v = inverse @ np.array([k % q.shape[1], k // q.shape[1], 1.0])
-                found.append((float(u), float(v), float(q.flat[k]), float(smooth.flat[k] * side)))
+                found.append((float(u), float(v), float(q.flat[k]), float(smooth.flat[k] * unit)))
             out.append(found)
         return out
 

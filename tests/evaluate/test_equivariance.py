@@ -2,7 +2,7 @@
 scaled place, with the same angle, the opening scaled and the same rectangle-metric outcome.
 
 The networks are stand-ins that are equivariant themselves (Q-Net: the crop's highest point, a fixed opening
-fraction; Y-Net: across the crop's dominant edge direction), so what is tested is everything around them: the
+fraction of the crop's side or of the object's short side, as its bundle's `opening_ref` says; Y-Net: across the crop's dominant edge direction), so what is tested is everything around them: the
 support fit, the detector's input, the crops, the opening and the finishing."""
 
 from __future__ import annotations
@@ -22,13 +22,20 @@ BAR = ((100.0, 80.0), (70.0, 22.0), -30.0)  # cv2 rotated rect: centre, size, an
 
 
 class HighestPoint(nn.Module):
-    """Q-Net stand-in: quality = the crop's height over its maximum (the bar's middle); opening = 0.2 of the
-    crop's side."""
+    """Q-Net stand-in: quality = the crop's height over its maximum (the bar's middle); a constant opening
+    channel."""
+
+    def __init__(self, opening: float):
+        super().__init__()
+        self.opening = opening
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         h = x[:, :1].clamp(min=0)
         q = h / h.flatten(1).amax(1).clamp(min=1e-6)[:, None, None, None]
-        return torch.cat([q, torch.full_like(q, 0.2)], 1)
+        return torch.cat([q, torch.full_like(q, self.opening)], 1)
+
+
+OPENINGS = {"crop": 0.2, "object": 1.3}  # a share of the crop (1.5 x the bar's 70 px) or of its 22 px width
 
 
 class AcrossTheEdges(nn.Module):
@@ -84,8 +91,9 @@ def scaled(params: np.ndarray, s: float) -> np.ndarray:
     return out
 
 
+@pytest.mark.parametrize("ref", list(OPENINGS))
 @pytest.mark.parametrize("detector", ["oracle", "model"])
-def test_resizing_by_half_and_double_scales_the_grasp(tiny, detector, monkeypatch, one_thread):
+def test_resizing_by_half_and_double_scales_the_grasp(tiny, detector, ref, monkeypatch, one_thread):
     if detector == "model":  # Mask R-CNN runs on the image fitted into its box; the bar stands for its output
         real = Cascade._detect
 
@@ -95,18 +103,30 @@ def test_resizing_by_half_and_double_scales_the_grasp(tiny, detector, monkeypatc
 
         monkeypatch.setattr(Cascade, "_detect", detect)
     cascade = Cascade(Bundle(tiny.bundle), "cpu", CascadeOptions(detector=detector))
-    cascade.qnet, cascade.ynet = HighestPoint(), AcrossTheEdges()
+    cascade.qnet, cascade.ynet = HighestPoint(OPENINGS[ref]), AcrossTheEdges()
     cascade.y_conv = {**cascade.y_conv, "crop_scale": "grasp", "crop_min": 8}
-    cascade.q_conv = {**cascade.q_conv, "crop_min": 8, "jaw_ratio": 0.5}
+    cascade.q_conv = {**cascade.q_conv, "crop_min": 8, "jaw_ratio": 0.5, "opening_ref": ref}
     image, truth = scene()
-    ref = cascade(image["rgb"], image["depth"], instance_mask=image["mask"])[0]
-    assert rect_match(ref.params, truth)  # the stand-ins find a true grasp at the original size
+    first = cascade(image["rgb"], image["depth"], instance_mask=image["mask"])[0]
+    assert rect_match(first.params, truth)  # the stand-ins find a true grasp at the original size
     for s in (0.5, 2.0):
         small = resized(image, s)
         g = cascade(small["rgb"], small["depth"], instance_mask=small["mask"])[0]
-        centre = (np.array([ref.u, ref.v]) + 0.5) * s - 0.5
+        centre = (np.array([first.u, first.v]) + 0.5) * s - 0.5
         assert np.hypot(g.u - centre[0], g.v - centre[1]) <= 1.0 + 0.05 * BAR[1][0] * s, s  # 5 % of the bar
-        assert abs((g.theta - ref.theta + np.pi / 2) % np.pi - np.pi / 2) <= np.deg2rad(4), s
-        assert g.opening == pytest.approx(ref.opening * s, rel=0.1), s
-        assert g.jaw == pytest.approx(ref.jaw * s, rel=0.1), s
+        assert abs((g.theta - first.theta + np.pi / 2) % np.pi - np.pi / 2) <= np.deg2rad(4), s
+        assert g.opening == pytest.approx(first.opening * s, rel=0.1), s
+        assert g.jaw == pytest.approx(first.jaw * s, rel=0.1), s
         assert rect_match(g.params, scaled(truth, s)), s
+
+
+@pytest.mark.parametrize(("ref", "unit"), [("crop", 1.5 * BAR[1][0]), ("object", BAR[1][1])])
+def test_the_opening_channel_is_read_in_the_bundles_unit(tiny, ref, unit, one_thread):
+    cascade = Cascade(Bundle(tiny.bundle), "cpu", CascadeOptions(detector="oracle", q_sigma=0))
+    cascade.qnet = HighestPoint(0.5)
+    cascade.q_conv = {**cascade.q_conv, "crop_min": 8, "opening_ref": ref}
+    image, _ = scene()
+    filled = cascade.fit(image["depth"])
+    (obj,) = cascade.objects(image["rgb"], filled, image["mask"])
+    ((best, *_),) = cascade.point_candidates(filled, [obj])
+    assert best[3] == pytest.approx(0.5 * unit, rel=0.15)  # the rasterised bar is 1-3 px larger than drawn

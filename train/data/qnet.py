@@ -6,8 +6,9 @@ centre of the object's minimum-area rectangle, `crop_margin` times the rectangle
 the height above the support fitted to the whole image (train.data.height; metres / HEIGHT_SCALE), with the
 object's mask as a second channel when `inputs` is depth+mask. With `opening_head`, the target also holds the
 opening of the grasp covering each pixel as a fraction of the crop's side (0 where no grasp covers it), so
-the opening scales with the object like the crop. The cascade cuts the same crop around a detected object's
-rectangle at inference.
+the opening scales with the object like the crop; `opening_ref` "object" instead takes it as a fraction of the
+object's rectangle's short side, so it follows the object's width and not its length (opening_unit). The cascade
+cuts the same crop around a detected object's rectangle at inference and reads the opening the same way.
 """
 
 from __future__ import annotations
@@ -28,6 +29,17 @@ FIELDS = ("depth_filled", "instance_mask", "quality", "width")
 def object_crop_side(rect: np.ndarray, margin: float, minimum: float) -> float:
     """The side (px) of the square crop around an object's minimum-area rectangle."""
     return max(float(max(rect[3], rect[4])) * margin, float(minimum))
+
+
+OPENING_REFS = ("crop", "object")
+
+
+def opening_unit(rect: np.ndarray, ref: str, margin: float, minimum: float) -> float:
+    """The image pixels one unit of Q-Net's opening channel stands for: the crop's side ("crop") or the short
+    side of the object's minimum-area rectangle ("object")."""
+    if ref == "object":
+        return max(float(min(rect[3], rect[4])), 1.0)
+    return object_crop_side(rect, margin, minimum)
 
 
 def qnet_input(height: np.ndarray, mask: np.ndarray | None) -> torch.Tensor:
@@ -61,9 +73,10 @@ class QNetCrops(Dataset):
         mask = out["instance_mask"] == instance
         height = self.reader.height_crop(f, i, out["depth_filled"], matrix)
         x = qnet_input(height, mask if c.inputs == "depth+mask" else None)
+        unit = c.crop_size * (opening_unit(rect, c.opening_ref, c.crop_margin, c.crop_min) / side)  # crop px
         return {
             "input": x,
             "quality": torch.from_numpy(out["quality"].astype(np.float32))[None],
-            "opening": torch.from_numpy(out["width"].astype(np.float32) / c.crop_size)[None],
+            "opening": torch.from_numpy(out["width"].astype(np.float32) / unit)[None],
             "mask": torch.from_numpy(mask),
         }

@@ -22,7 +22,7 @@ from torch import nn
 from train.config import ConfigError, RunConfig
 from train.data.height import HEIGHT_RULE, HEIGHT_SCALE
 from train.data.items import objects_with_grasps
-from train.data.qnet import QNetCrops
+from train.data.qnet import OPENING_REFS, QNetCrops
 from train.data.reader import Reader
 from train.models.qnet import QNet
 from train.tasks.base import Task
@@ -38,9 +38,13 @@ class QNetConfig(RunConfig):
     jitter: float = 0.1
     opening_head: bool = True
     opening_weight: float = 1.0
+    opening_ref: str = "crop"
     best_metric: str = "hit_rate"
 
-    CHOICES: typing.ClassVar[dict[str, tuple[str, ...]]] = {"inputs": ("depth", "depth+mask")}
+    CHOICES: typing.ClassVar[dict[str, tuple[str, ...]]] = {
+        "inputs": ("depth", "depth+mask"),
+        "opening_ref": OPENING_REFS,
+    }
     POSITIVE: typing.ClassVar[tuple[str, ...]] = ("crop_size", "crop_margin")
 
     def check(self) -> None:
@@ -126,11 +130,15 @@ class QNetTask(Task):
             f"{HEIGHT_SCALE} m",
             "height_rule": HEIGHT_RULE,
             "depth": "depth_filled",
-            "outputs": ["quality", "opening / crop side"] if c.opening_head else ["quality"],
+            "outputs": ["quality", f"opening / {OPENING_UNITS[c.opening_ref]}"]
+            if c.opening_head
+            else ["quality"],
+            "opening_ref": c.opening_ref,
             "jaw_ratio": jaw_ratio(self.selection) if self.selection is not None else JAW_RATIO,
         }
 
 
+OPENING_UNITS = {"crop": "crop side", "object": "object's short side"}
 JAW_RATIO = 0.5  # jaw / opening where no training grasps say otherwise (the peers' rule)
 
 
