@@ -1,4 +1,4 @@
-"""Q-Net's opening read as a share of its crop (`opening_ref=crop`) or of the object's short side (`object`): the
+"""Q-Net's opening read as a share of its crop (`opening_ref=crop`) or of the object's width (`object`): the
 simulation-only cascade of each given draw with its Q-Net retrained under each reference, everything else kept.
 
 A draw is a folder with the demo's layout (a `make demo` output, or a variant of bench/randomize_ablation.py):
@@ -23,8 +23,10 @@ import argparse
 import filecmp
 import json
 import os
+import shutil
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 from evaluate.demo import HELD, REAL, Demo, Plan, training_jobs
 from evaluate.schedule import Job
@@ -70,20 +72,19 @@ def prepared(draw: Path, out: Path) -> Demo:
 
 
 def qnet_jobs(name: str, d: Demo) -> list[Job]:
-    """The demo's simulation Q-Net run, once per reference, each into runs/qnet-<ref> (a finished one is kept)."""
+    """The demo's simulation Q-Net run, once per reference, each into a fresh runs/qnet-<ref>."""
     base = next(j for j in training_jobs(d, []) if j.name == "qnet-sim")
     jobs = []
     for ref in REFS:
         out = d.path("runs", f"qnet-{ref}")
-        if (Path(out) / "summary.json").is_file():
-            continue
+        shutil.rmtree(out, ignore_errors=True)
         args = list(base.args)
         args[args.index("--out") + 1] = out
         jobs.append(replace(base, name=f"{name}-qnet-{ref}", args=(*args, f"opening_ref={ref}")))
     return jobs
 
 
-def scored(d: Demo, ref: str) -> dict:
+def scored(d: Demo, ref: str) -> dict[str, Any]:
     """The cascade with Q-Net `ref`: its rectangle-metric rows on the real files and sim fold 0, and Q-Net's own
     validation at its kept checkpoint."""
     bundle = d.path("bundles", f"cascade-{ref}")
@@ -130,7 +131,7 @@ def reproduced(draws: dict[str, Path], output: Path) -> str:
     )
 
 
-def summary(results: dict) -> str:
+def summary(results: dict[str, dict[str, dict[str, Any]]]) -> str:
     """One row per draw and reference: hits of the cascade and of the oracle detector, and Q-Net's validation."""
     cells = [(f, m) for f in (*REAL, "held-out.h5") for m in ("cascade", "oracle detector")]
 

@@ -2,8 +2,9 @@
 scaled place, with the same angle, the opening scaled and the same rectangle-metric outcome.
 
 The networks are stand-ins that are equivariant themselves (Q-Net: the crop's highest point, a fixed opening
-fraction of the crop's side or of the object's short side, as its bundle's `opening_ref` says; Y-Net: across the crop's dominant edge direction), so what is tested is everything around them: the
-support fit, the detector's input, the crops, the opening and the finishing."""
+fraction of the crop's side or of the object's short side, as its bundle's `opening_ref` says; Y-Net: across
+the crop's dominant edge direction), so what is tested is everything around them: the support fit, the
+detector's input, the crops, the opening and the finishing."""
 
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ from torch import nn
 from evaluate.cascade import Cascade, CascadeOptions
 from graspdata.geometry import rect_match
 from train.bundle import Bundle
+from train.data.qnet import OBJECT_UNIT
 
 H, W = 160, 200
 BAR = ((100.0, 80.0), (70.0, 22.0), -30.0)  # cv2 rotated rect: centre, size, angle (deg, OpenCV's sense)
@@ -35,7 +37,10 @@ class HighestPoint(nn.Module):
         return torch.cat([q, torch.full_like(q, self.opening)], 1)
 
 
-OPENINGS = {"crop": 0.2, "object": 1.3}  # a share of the crop (1.5 x the bar's 70 px) or of its 22 px width
+OPENINGS = {
+    "crop": 0.2,
+    "object": 1.3 / OBJECT_UNIT,
+}  # a share of the crop (1.5 x the bar's 70 px) or 1.3 widths
 
 
 class AcrossTheEdges(nn.Module):
@@ -120,13 +125,17 @@ def test_resizing_by_half_and_double_scales_the_grasp(tiny, detector, ref, monke
         assert rect_match(g.params, scaled(truth, s)), s
 
 
-@pytest.mark.parametrize(("ref", "unit"), [("crop", 1.5 * BAR[1][0]), ("object", BAR[1][1])])
-def test_the_opening_channel_is_read_in_the_bundles_unit(tiny, ref, unit, one_thread):
+@pytest.mark.parametrize("ref", ["crop", "object", None])
+def test_the_opening_channel_is_read_in_the_bundles_unit(tiny, ref, one_thread):
+    """None: a bundle from before `opening_ref`, read as "crop"."""
     cascade = Cascade(Bundle(tiny.bundle), "cpu", CascadeOptions(detector="oracle", q_sigma=0))
-    cascade.qnet = HighestPoint(0.5)
-    cascade.q_conv = {**cascade.q_conv, "crop_min": 8, "opening_ref": ref}
+    cascade.qnet = HighestPoint(0.2)
+    conventions = {k: v for k, v in cascade.q_conv.items() if k != "opening_ref"}
+    cascade.q_conv = {**conventions, "crop_min": 8, **({"opening_ref": ref} if ref else {})}
     image, _ = scene()
     filled = cascade.fit(image["depth"])
     (obj,) = cascade.objects(image["rgb"], filled, image["mask"])
     ((best, *_),) = cascade.point_candidates(filled, [obj])
-    assert best[3] == pytest.approx(0.5 * unit, rel=0.15)  # the rasterised bar is 1-3 px larger than drawn
+    short, long = sorted(obj.rect[3:5])
+    unit = OBJECT_UNIT * short if ref == "object" else cascade.q_conv["crop_margin"] * long
+    assert best[3] == pytest.approx(0.2 * unit, rel=1e-5)

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from graspdata.format import GraspFile
-from train.data.qnet import QNetCrops, object_crop_side, opening_unit
+from train.config import ConfigError
+from train.data.qnet import OBJECT_UNIT, QNetCrops, object_crop_side, opening_unit
 from train.data.reader import Reader
 from train.tasks.qnet import QNetConfig
 
@@ -25,16 +26,15 @@ def test_the_opening_label_times_its_unit_is_the_grasp_width(bars_file, ref):
             covered = label[label > 0]
             unit = opening_unit(rect, ref, config.crop_margin, config.crop_min)
             assert np.median(covered) * unit == pytest.approx(WIDTH, rel=0.02), (ref, sample)
+            assert covered.max() < 1, (ref, sample)  # within the channel's sigmoid
 
 
 def test_the_object_unit_is_the_short_side_and_the_crop_unit_the_crop():
     rect = np.array([50.0, 40.0, 0.3, 12.0, 60.0])
-    assert opening_unit(rect, "object", 1.5, 48.0) == 12.0
+    assert opening_unit(rect, "object", 1.5, 48.0) == OBJECT_UNIT * 12.0
     assert opening_unit(rect, "crop", 1.5, 48.0) == object_crop_side(rect, 1.5, 48.0) == 90.0
 
 
 def test_an_unknown_reference_is_refused():
-    from train.config import ConfigError
-
     with pytest.raises(ConfigError, match="opening_ref"):
         QNetConfig(opening_ref="metres").check()

@@ -6,8 +6,9 @@ centre of the object's minimum-area rectangle, `crop_margin` times the rectangle
 the height above the support fitted to the whole image (train.data.height; metres / HEIGHT_SCALE), with the
 object's mask as a second channel when `inputs` is depth+mask. With `opening_head`, the target also holds the
 opening of the grasp covering each pixel as a fraction of the crop's side (0 where no grasp covers it), so
-the opening scales with the object like the crop; `opening_ref` "object" instead takes it as a fraction of the
-object's rectangle's short side, so it follows the object's width and not its length (opening_unit). The cascade
+the opening scales with the object like the crop; `opening_ref` "object" instead takes it as a fraction of
+OBJECT_UNIT times the object's rectangle's short side, so it follows the object's width and not its length
+(opening_unit). The cascade
 cuts the same crop around a detected object's rectangle at inference and reads the opening the same way.
 """
 
@@ -31,14 +32,16 @@ def object_crop_side(rect: np.ndarray, margin: float, minimum: float) -> float:
     return max(float(max(rect[3], rect[4])) * margin, float(minimum))
 
 
-OPENING_REFS = ("crop", "object")
+# The channel is a sigmoid, so its unit must exceed every label: the simulated training grasps open up to 3.8
+# times their object's short side at the 99th percentile (small objects: the chord plus the 2 cm margin).
+OBJECT_UNIT = 4.0
+OPENING_REFS = {"crop": "crop side", "object": f"{OBJECT_UNIT:g} x the object rectangle's short side"}
 
 
 def opening_unit(rect: np.ndarray, ref: str, margin: float, minimum: float) -> float:
-    """The image pixels one unit of Q-Net's opening channel stands for: the crop's side ("crop") or the short
-    side of the object's minimum-area rectangle ("object")."""
+    """The image pixels that one unit of Q-Net's opening channel stands for (OPENING_REFS)."""
     if ref == "object":
-        return max(float(min(rect[3], rect[4])), 1.0)
+        return max(OBJECT_UNIT * float(min(rect[3], rect[4])), 1.0)
     return object_crop_side(rect, margin, minimum)
 
 

@@ -12,7 +12,8 @@ from train.models.init import init_xavier
 class QNet(nn.Module):
     """Two stride-2 3x3 conv layers (16, 32), `blocks` residual blocks (32), two transposed convs (32, 16),
     each with BatchNorm and ReLU, and a 3x3 conv to `outputs` sigmoid channels of the input's size: the grasp
-    quality, then (outputs 2) the opening as a fraction of the crop's side.
+    quality, then (outputs 2) the opening as a fraction of its unit (the crop's side by default:
+    train.data.qnet.OPENING_REFS).
 
     The paper gives the widths and the quality output; strides, kernels, the output conv and the opening
     channel are ours. H and W must be multiples of 4 (the two halvings are undone exactly).

@@ -2,11 +2,11 @@
 
 Loss: smooth L1 between the sigmoid output and the quality label; with `opening_head` (ours, not the
 paper's), plus `opening_weight` times the smooth L1 of the opening channel against the opening label (a
-fraction of the crop's side) on the pixels a positive grasp covers. Validation: the loss and the rate at which
-the best pixel on the object's mask falls on a positive label, next to two same-run baselines on the same
-crops: the crop centre (the rectangle centre) and a random pixel of the mask; with the opening head, the
-median relative error of the opening at that pixel, next to a constant opening (the median of the
-validation crops' own openings, a baseline that has seen the answers).
+fraction of the unit `opening_ref` names: train.data.qnet.OPENING_REFS) on the pixels a positive grasp
+covers. Validation: the loss and the rate at which the best pixel on the object's mask falls on a positive
+label, next to two same-run baselines on the same crops: the crop centre (the rectangle centre) and a random
+pixel of the mask; with the opening head, the median relative error of the opening at that pixel, next to a
+constant opening (the median of the validation crops' own openings, a baseline that has seen the answers).
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ class QNetConfig(RunConfig):
 
     CHOICES: typing.ClassVar[dict[str, tuple[str, ...]]] = {
         "inputs": ("depth", "depth+mask"),
-        "opening_ref": OPENING_REFS,
+        "opening_ref": tuple(OPENING_REFS),
     }
     POSITIVE: typing.ClassVar[tuple[str, ...]] = ("crop_size", "crop_margin")
 
@@ -130,7 +130,7 @@ class QNetTask(Task):
             f"{HEIGHT_SCALE} m",
             "height_rule": HEIGHT_RULE,
             "depth": "depth_filled",
-            "outputs": ["quality", f"opening / {OPENING_UNITS[c.opening_ref]}"]
+            "outputs": ["quality", f"opening / {OPENING_REFS[c.opening_ref]}"]
             if c.opening_head
             else ["quality"],
             "opening_ref": c.opening_ref,
@@ -138,7 +138,6 @@ class QNetTask(Task):
         }
 
 
-OPENING_UNITS = {"crop": "crop side", "object": "object's short side"}
 JAW_RATIO = 0.5  # jaw / opening where no training grasps say otherwise (the peers' rule)
 
 
