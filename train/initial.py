@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 from safetensors.torch import load_file
 from torch import Tensor, nn
@@ -23,6 +24,34 @@ KEEPS_BN = ("detector", "grconvnet")
 (`freeze_bn`) in the demo and in `grasp-eval crossval`. With them moving, GR-ConvNet's quality map went flat;
 the detector's fine-tuning lost less AP with them kept. Twenty scenes did not decide it for Y-Net and Q-Net, and
 GG-CNN2 has no BatchNorm (docs/train.md, "Fine-tuning and BatchNorm")."""
+
+
+MUST_MATCH = {"qnet": {"opening_ref": "crop"}}
+"""Config keys whose value a run must share with its init (what a weight means: the unit of Q-Net's opening
+channel), each with the value that a source recorded before the key existed had."""
+
+
+def check_matches(net: str, source: str | Path, config: Any) -> None:
+    """Refuse, in one line, an init whose run or bundle recorded another value of a MUST_MATCH key (a bare
+    weights file records none and is not checked)."""
+    recorded = _recorded(net, Path(source))
+    for key, before in MUST_MATCH.get(net, {}).items():
+        theirs, ours = recorded.get(key, before), getattr(config, key)
+        if recorded and theirs != ours:
+            raise GraspDataError(
+                f"init: trained with {key}={theirs}, this run has {key}={ours}; set {key}={theirs} or start "
+                "from another run",
+                source,
+            )
+
+
+def _recorded(net: str, path: Path) -> dict[str, Any]:
+    """The config a run recorded, or a bundle's conventions for `net` ({} for a weights file)."""
+    if (path / "bundle.json").is_file():
+        return dict((_bundle_entry(net, path)[1] or {}).get("conventions", {}))
+    if (path / "config.yaml").is_file():
+        return dict(RunDir.open(path).record()["config"])
+    return {}
 
 
 def initial_state(net: str, source: str | Path) -> dict[str, Tensor]:
@@ -49,9 +78,16 @@ def initialise(model: nn.Module, net: str, source: str | Path) -> None:
     load_weights(model, initial_state(net, source), source, shape_hint=SHAPE_HINTS.get(net, ""))
 
 
-def _from_bundle(net: str, path: Path) -> dict[str, Tensor]:
+def _bundle_entry(net: str, path: Path) -> tuple[list[str], dict[str, Any] | None]:
+    """The names of a bundle's networks, and the entry of `net` among them (None without one)."""
     networks = json.loads((path / "bundle.json").read_text(encoding="utf-8")).get("networks", {})
-    entry = next((e for name, e in networks.items() if name == net or e.get("net") == net), None)
+    return list(networks), next(
+        (e for name, e in networks.items() if name == net or e.get("net") == net), None
+    )
+
+
+def _from_bundle(net: str, path: Path) -> dict[str, Tensor]:
+    networks, entry = _bundle_entry(net, path)
     if entry is None:
         raise GraspDataError(f"init: the bundle has no {net} network (it has {', '.join(networks)})", path)
     try:

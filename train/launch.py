@@ -15,7 +15,7 @@ from train.data.overlap import check_disjoint
 from train.data.sources import select
 from train.engine import Trainer, lr_factor
 from train.fingerprint import fingerprint
-from train.initial import initialise
+from train.initial import check_matches, initialise
 from train.runs import RunDir
 from train.tasks import task_class
 
@@ -55,6 +55,7 @@ def train(
         trainer = Trainer(task, device, dist)
         if saved is None:
             if config.init:
+                check_matches(net, config.init, config)
                 initialise(trainer.net, net, config.init)
             run = _create(out, net, config, origin or "", files, dist)
         else:

@@ -4,16 +4,18 @@ validate without a held-out fold (val_fold false), as the cross-validation and t
 from __future__ import annotations
 
 import json
+from types import SimpleNamespace
 
 import pytest
 import torch
 
+from graspdata.errors import GraspDataError
 from graspdata.splits import SplitSpec, add_splits
 from tests.factories import make_file
 from tests.train.test_tasks import SETS, train
 from train.bundle import Bundle
 from train.cli import main
-from train.initial import initial_state
+from train.initial import check_matches, initial_state
 
 
 def _weights(run) -> dict[str, torch.Tensor]:
@@ -138,3 +140,30 @@ def test_a_detector_init_of_another_width_names_the_keys_that_size_it(tmp_path):
     narrow = build_detector("resnet18_fpn", backbone_width=16, **small)
     with pytest.raises(GraspDataError, match=r"\(64,\) != \(16,\).*backbone_width=0"):
         initialise(narrow, "detector", tmp_path / "w64.safetensors")
+
+
+def test_an_init_with_another_opening_unit_is_one_line(tmp_path, tiny_file, capsys):
+    first = train(tmp_path / "a", tiny_file, "qnet")  # opening_ref crop, the default
+    capsys.readouterr()
+    argv = ["qnet", "--preset", "demo-cpu", "--data", str(tiny_file), "--out", str(tmp_path / "q"), "--set",
+            "steps=1", "workers=0", f"init={first}", "opening_ref=object", *SETS["qnet"]]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "init: trained with opening_ref=crop, this run has opening_ref=object" in err
+    assert len(err.strip().splitlines()) == 1 and not (tmp_path / "q" / "qnet").exists()
+
+
+@pytest.mark.parametrize(
+    "conventions, ours, refused",
+    [({}, "object", True), ({}, "crop", False), ({"opening_ref": "object"}, "object", False)],
+)
+def test_a_bundle_from_before_opening_ref_counts_as_crop(tmp_path, conventions, ours, refused):
+    entry = {"net": "qnet", "weights": "qnet.safetensors", "conventions": {"input": "depth", **conventions}}
+    (tmp_path / "bundle.json").write_text(json.dumps({"networks": {"qnet": entry}}))
+    config = SimpleNamespace(opening_ref=ours)
+    if refused:
+        with pytest.raises(GraspDataError, match="opening_ref=crop"):
+            check_matches("qnet", tmp_path, config)
+    else:
+        check_matches("qnet", tmp_path, config)
+    check_matches("qnet", tmp_path / "weights.safetensors", config)  # a bare weights file records nothing
