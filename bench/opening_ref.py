@@ -14,7 +14,7 @@ come from this code. Each cascade is scored by the same code on:
   same error of a constant opening in that reference's units).
 The untouched simulated test fold 1 is not scored here.
 
-    python bench/opening_ref.py --draws /tmp/dr/all /tmp/dr/all-seed1 /tmp/dr/all-seed2 -o /tmp/or
+    python bench/opening_ref.py --draws /tmp/dr/all /tmp/dr/all-seed1 /tmp/dr/all-seed2 -o /tmp/opening-ref
 """
 
 from __future__ import annotations

@@ -150,7 +150,7 @@ def test_an_init_with_another_opening_unit_is_one_line(tmp_path, tiny_file, caps
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert "init: trained with opening_ref=crop, this run has opening_ref=object" in err
-    assert len(err.strip().splitlines()) == 1 and not (tmp_path / "q" / "qnet").exists()
+    assert len(err.strip().splitlines()) == 1 and not (tmp_path / "q").exists()
 
 
 @pytest.mark.parametrize(

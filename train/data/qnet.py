@@ -32,8 +32,9 @@ def object_crop_side(rect: np.ndarray, margin: float, minimum: float) -> float:
     return max(float(max(rect[3], rect[4])) * margin, float(minimum))
 
 
-# The channel is a sigmoid, so its unit must exceed every label: the simulated training grasps open up to 3.8
-# times their object's short side at the 99th percentile (small objects: the chord plus the 2 cm margin).
+# The channel is a sigmoid, so its unit must exceed nearly every label: on 90 objects of the demo's training
+# scenes the grasps open 1.32 short sides at the median, 3.76 at the 99th percentile and 4.06 at most (small
+# objects: the chord plus the 2 cm margin); the few above the unit saturate.
 OBJECT_UNIT = 4.0
 OPENING_REFS = {"crop": "crop side", "object": f"{OBJECT_UNIT:g} x the object rectangle's short side"}
 
