@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -118,3 +119,14 @@ def rss_mb() -> tuple[float, float]:
     """This process's resident memory and its peak so far, MB (Linux /proc)."""
     fields = dict(line.split(":", 1) for line in Path("/proc/self/status").read_text().splitlines())
     return int(fields["VmRSS"].split()[0]) / 1e3, int(fields["VmHWM"].split()[0]) / 1e3
+
+
+def ablate_rows(path: str | Path) -> list[dict]:
+    """The (data, method, correct, scored) of every row of a `grasp-eval ablate` run's ablate.json."""
+    with open(path, encoding="utf-8") as f:
+        return [{k: r[k] for k in ("data", "method", "correct", "scored")} for r in json.load(f)]
+
+
+def row_of(rows: list[dict], data: str, method: str) -> dict | None:
+    """The scored row of `method` on the data file named `data` (None where it did not run)."""
+    return next((r for r in rows if r["data"] == data and r["method"] == method), None)

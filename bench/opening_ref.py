@@ -20,13 +20,18 @@ The untouched simulated test fold 1 is not scored here.
 from __future__ import annotations
 
 import argparse
+import csv
 import filecmp
 import json
 import os
 import shutil
+import sys
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import ablate_rows, row_of
 
 from evaluate.demo import HELD, REAL, Demo, Plan, training_jobs
 from evaluate.schedule import Job
@@ -98,22 +103,17 @@ def scored(d: Demo, ref: str) -> dict[str, Any]:
           "--quiet")  # fmt: skip
     d.run("evaluate", "ablate", "--model", bundle, *variants, "--data", d.path("data", "held-out.h5"), "--split",
           SIM_FOLD, "-o", d.path("eval", ref, "sim-fold0"), "--quiet")  # fmt: skip
-    rows = []
-    for run in ("real", "sim-fold0"):
-        with open(d.path("eval", ref, run, "ablate.json"), encoding="utf-8") as f:
-            rows += [{k: r[k] for k in ("data", "method", "correct", "scored")} for r in json.load(f)]
+    rows = [r for run in ("real", "sim-fold0") for r in ablate_rows(d.path("eval", ref, run, "ablate.json"))]
     return {"rows": rows, "qnet_val": kept_validation(Path(d.path("runs", f"qnet-{ref}")))}
 
 
 def kept_validation(run: Path) -> dict[str, float]:
     """Q-Net's validation metrics at the checkpoint its run kept (its best by hit rate)."""
     summary = json.loads((run / "summary.json").read_text(encoding="utf-8"))
-    lines = (run / "metrics.csv").read_text(encoding="utf-8").splitlines()
-    head = lines[0].split(",")
-    for line in lines[1:]:
-        row = dict(zip(head, line.split(","), strict=True))
-        if row["phase"] == "val" and int(row["step"]) == summary["best_step"]:
-            return {k: float(row[k]) for k in ("hit_rate", "opening_error", "constant_error")}
+    with open(run / "metrics.csv", encoding="utf-8", newline="") as f:
+        for row in csv.DictReader(f):
+            if row["phase"] == "val" and int(row["step"]) == summary["best_step"]:
+                return {k: float(row[k]) for k in ("hit_rate", "opening_error", "constant_error")}
     raise SystemExit(f"{run}: no validation row at its kept step {summary['best_step']}")
 
 
@@ -136,7 +136,7 @@ def summary(results: dict[str, dict[str, dict[str, Any]]]) -> str:
     cells = [(f, m) for f in (*REAL, "held-out.h5") for m in ("cascade", "oracle detector")]
 
     def hits(rows: list[dict], data: str, method: str) -> str:
-        row = next((r for r in rows if r["data"] == data and r["method"] == method), None)
+        row = row_of(rows, data, method)
         return "-" if row is None else f"{row['correct']}/{row['scored']}"
 
     lines = [

@@ -26,11 +26,15 @@ import filecmp
 import json
 import os
 import shutil
+import sys
 import time
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import ablate_rows, row_of
 
 from evaluate.demo import (
     HELD,
@@ -139,7 +143,8 @@ def scores(d: Demo, bundle: str) -> dict:
           "-o", d.path("eval", "real"), "--quiet")  # fmt: skip
     d.run("evaluate", "ablate", "--model", bundle, "--variants", "cascade", "--data", d.path("data", "held-out.h5"),
           "--split", f"{HELD}/fold1", "-o", d.path("eval", "held-out"), "--quiet")  # fmt: skip
-    out = {"rows": rows(d, "real") + rows(d, "held-out"), "box_ap50": {}}
+    out = {"rows": [r for run in ("real", "held-out") for r in ablate_rows(d.path("eval", run, "ablate.json"))],
+           "box_ap50": {}}  # fmt: skip
     for name, files, proposals in [(Path(f).stem, [f], "1000") for f in real] + [
         ("detector-test", [d.path("data", "detector-test.h5")], "0")
     ]:
@@ -160,11 +165,6 @@ def scores(d: Demo, bundle: str) -> dict:
     return out
 
 
-def rows(d: Demo, run: str) -> list[dict]:
-    with open(d.path("eval", run, "ablate.json"), encoding="utf-8") as f:
-        return [{k: r[k] for k in ("data", "method", "correct", "scored")} for r in json.load(f)]
-
-
 def per_image(out: Path, result: dict) -> dict[str, bool]:
     """Whether the variant's cascade hits each scored real image (file stem/sample id -> top-1 correct), checked
     against the hits its ablate run counted."""
@@ -175,18 +175,13 @@ def per_image(out: Path, result: dict) -> dict[str, bool]:
         with GraspFile(out / "data" / name) as data:
             scored = np.flatnonzero(read_truth(data).count > 0)  # as the rectangle metric scores them
             found = {f"{stem}/{o.sample_id}": o.correct for o in outcomes(pred, data, scored, "exact")}
-        counted = row_of(result, name, "cascade")["correct"]
+        counted = row_of(result["rows"], name, "cascade")["correct"]
         if sum(found.values()) != counted:
             raise SystemExit(
                 f"{out}: {sum(found.values())} hits on {name} image by image, {counted} in its table"
             )
         hits.update(found)
     return hits
-
-
-def row_of(result: dict, data: str, method: str) -> dict | None:
-    """The scored row of `method` on the data file named `data` (None where it did not run)."""
-    return next((r for r in result["rows"] if r["data"] == data and r["method"] == method), None)
 
 
 def paired(a: dict[str, bool], b: dict[str, bool]) -> str:
@@ -233,7 +228,7 @@ def summary(output: Path, reproduced: str) -> str:
     images = {row: per_image(out, result) for row, out, result in found}
 
     def hits(result: dict, data: str, method: str) -> str:
-        row = row_of(result, data, method)
+        row = row_of(result["rows"], data, method)
         return "-" if row is None else f"{row['correct']}/{row['scored']}"
 
     cells = (("real-cornell.h5", "cascade"), ("real-cornell.h5", "oracle detector"),

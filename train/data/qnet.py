@@ -8,8 +8,8 @@ object's mask as a second channel when `inputs` is depth+mask. With `opening_hea
 opening of the grasp covering each pixel as a fraction of the crop's side (0 where no grasp covers it), so
 the opening scales with the object like the crop; `opening_ref` "object" instead takes it as a fraction of
 OBJECT_UNIT times the object's rectangle's short side, so it follows the object's width and not its length
-(opening_unit). The cascade
-cuts the same crop around a detected object's rectangle at inference and reads the opening the same way.
+(opening_unit). The cascade cuts the same crop around a detected object's rectangle at inference and reads the
+opening the same way.
 """
 
 from __future__ import annotations
