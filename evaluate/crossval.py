@@ -372,6 +372,17 @@ def trained_networks(plan: Plan) -> list[str]:
     return [n for method in plan.nets for n in (CASCADE if method == "cascade" else (method,))]
 
 
+def run_warnings(plan: Plan, root: Path) -> dict[str, str]:
+    """The warning each of a fold's training runs ended with (train.engine: a collapsed peer), by network."""
+    warned = {}
+    for net in trained_networks(plan):
+        summary = root / "runs" / net / "summary.json"
+        text = json.loads(summary.read_text(encoding="utf-8")).get("warning") if summary.is_file() else None
+        if text:
+            warned[net] = text
+    return warned
+
+
 def configs(plan: Plan) -> dict[str, dict[str, Any]]:
     """Each trained network's config as the preset and the code's defaults give it now, before a fold's own keys:
     a preset or a default changed between a crossval's start and its resume (`backbone_width`, say) would
@@ -457,12 +468,16 @@ def crossval(plan: Plan, out: Path) -> dict[str, Any]:
     claim(plan, out)
     steps = Steps()
     scored: dict[int, list[dict[str, Any]]] = {}
+    warned: dict[str, dict[str, str]] = {}
 
     def score(fold: int) -> None:
         root = out / f"fold{fold}"
         if not plan.quiet:
             print(f"\n[crossval] scoring fold {fold + 1}/{plan.folds} of {plan.split}", flush=True)
         scored[fold] = score_fold(plan, fold, root, bundle_fold(plan, root, steps))
+        warned[f"fold{fold}"] = run_warnings(plan, root)
+        for net, text in warned[f"fold{fold}"].items():
+            print(f"[crossval] fold {fold + 1} {net}: warning: {text}", flush=True)
         if not plan.quiet:
             print(fold_lines(scored[fold]), flush=True)
 
@@ -472,7 +487,8 @@ def crossval(plan: Plan, out: Path) -> dict[str, Any]:
                "data": [str(p) for p in plan.data], "extra_data": [str(p) for p in plan.extra],
                "init": plan.init, "compare": {k: str(v) for k, v in plan.compare.items()},
                "selection_folds": list(plan.selection), "folds": rows,
-               "methods": aggregate(rows, plan.selection)}  # fmt: skip
+               "methods": aggregate(rows, plan.selection),
+               "warnings": {fold: w for fold, w in sorted(warned.items()) if w}}  # fmt: skip
     write_text(out / "crossval.json", json.dumps(summary, indent=2) + "\n")
     write_text(out / "crossval.csv", _csv(rows))
     write_text(out / "crossval.md", markdown(summary) + "\n")
@@ -545,4 +561,12 @@ def markdown(summary: dict[str, Any]) -> str:
             f"| {m['data']} | {m['method']} | {_pct(m['mean'])} | {_pct(m['std'])} | {folds} "
             f"| {m['correct']}/{m['scored']} | {ci} | {picked} |"
         )
+    warned = [
+        (fold, net, text)
+        for fold, runs in (summary.get("warnings") or {}).items()
+        for net, text in runs.items()
+    ]
+    if warned:
+        lines += ["", "Training runs that ended with a warning (their rows measure what it says):"]
+        lines += [f"- {fold} {net}: {text}" for fold, net, text in warned]
     return "\n".join(lines)

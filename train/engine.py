@@ -52,6 +52,7 @@ class State:
     sums: dict[str, float] = field(default_factory=dict)
     count: int = 0
     last_val: dict[str, float] = field(default_factory=dict)
+    last_train: dict[str, float] = field(default_factory=dict)  # the last logged training means
     val_pending: bool = False  # a Ctrl-C put off the validation due at `step`: the resumed run does it first
 
     def to_dict(self) -> dict[str, Any]:
@@ -248,6 +249,7 @@ class Trainer:
             self._accumulate(values)
             if s.step % c.log_every == 0 or s.step == c.steps:
                 row = self._train_row()
+                s.last_train = {k: row[k] for k in self.task.train_metrics if k in row}
                 bar.set_postfix(loss=f"{row['loss']:.4g}")
                 self._write(metrics, row)
                 self._write(timings, clock.row(s.step, c.batch_size))
@@ -410,8 +412,12 @@ class Trainer:
         if not self.dist.main:
             return
         s = self.state
+        warning = self.task.warning(s.last_train) if s.last_train else None
+        if warning:
+            print(f"grasp-train: warning: {self.task.name}: {warning}", flush=True)
         self.run.write_summary(
             {
+                "warning": warning,
                 "net": self.task.name,
                 "step": s.step,
                 "steps": self.config.steps,

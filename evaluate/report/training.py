@@ -38,13 +38,15 @@ def reached(run: TrainingRun) -> str:
 
 
 def caveat(run: TrainingRun) -> str:
-    """Where the run's validation chose nothing (cross-validation folds, keep_best off), what it was instead."""
-    config = run.record.get("config", {})
+    """Where the run's validation chose nothing (cross-validation folds, keep_best off), what it was instead;
+    and the warning the run ended with (train.engine), if any."""
+    config, warning = run.record.get("config", {}), run.summary.get("warning")
+    said = f" (warning: {warning})" if warning else ""
     if config.get("val_fold") is False:
-        return " (val_fold=false: measured on the training part, it chose nothing)"
+        return " (val_fold=false: measured on the training part, it chose nothing)" + said
     if config.get("keep_best") is False:
-        return " (keep_best=false: no checkpoint was kept by it)"
-    return ""
+        return " (keep_best=false: no checkpoint was kept by it)" + said
+    return said
 
 
 def on_test(run: TrainingRun, found: list[tested.Scoring]) -> str:

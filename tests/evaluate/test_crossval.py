@@ -396,3 +396,17 @@ def test_a_scored_folds_hits_print_one_aligned_line_a_method():
     assert [line.split() for line in lines] == [["real-cornell", "cascade", "3/4"],
                                                 ["real-jacquard", "depth", "heuristic", "2/4"]]  # fmt: skip
     assert len({line.rindex(" ") for line in lines}) == 1  # the hits in one column
+
+
+def test_a_fold_run_that_ended_with_a_warning_is_named_under_the_table(tmp_path):
+    from evaluate.crossval import markdown, run_warnings
+
+    plan = Plan([tmp_path / "x.h5"], "image", 2, 0, ("cascade", "grconvnet"), "real-cpu")
+    for net, warning in (("grconvnet", "its quality map is nearly constant"), ("qnet", None)):
+        (tmp_path / "runs" / net).mkdir(parents=True)
+        (tmp_path / "runs" / net / "summary.json").write_text(json.dumps({"warning": warning}))
+    warned = run_warnings(plan, tmp_path)
+    assert warned == {"grconvnet": "its quality map is nearly constant"}  # a run without summary: none
+    summary = {"split": "s", "preset": "p", "methods": [], "warnings": {"fold1": warned}}
+    assert markdown(summary).endswith("- fold1 grconvnet: its quality map is nearly constant")
+    assert "warning" not in markdown({**summary, "warnings": {}})

@@ -107,3 +107,11 @@ def test_a_score_over_two_files_is_marked_when_only_the_second_was_seen(tiny, tm
     cell = _cells(lines, "qnet")[_cells(lines, "run").index(SCORED)]
     assert cell.startswith(f"score run score (copy.h5, tiny.h5, {SPLIT}/val): qnet ")
     assert cell.endswith("(NOT a test part: some of these samples trained or validated it)")
+
+
+def test_a_run_that_ended_with_a_warning_says_so_in_its_row(tiny, tmp_path):
+    (run,) = load_runs([tiny.runs["grconvnet"]])
+    assert "warning" not in training.caveat(run)
+    run.summary["warning"] = "its quality map is nearly constant"
+    (row,) = [x for x in training.section([run], plot.Figures(tmp_path)) if x.startswith("| grconvnet |")]
+    assert "(warning: its quality map is nearly constant)" in row

@@ -45,6 +45,10 @@ class Task:
         """The val_metrics over the validation batches (model in eval mode, no gradients)."""
         raise NotImplementedError
 
+    def warning(self, means: dict[str, float]) -> str | None:
+        """What the last logged training means (train_metrics) say is wrong with the run; None when nothing."""
+        return None
+
     def conventions(self) -> dict[str, Any]:
         """What a user of the trained weights must know about the inputs (written into bundles)."""
         return {}

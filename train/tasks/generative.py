@@ -28,6 +28,10 @@ from train.models.grconvnet import GRConvNet
 from train.tasks.base import Task
 
 CHANNELS = {"depth": 1, "rgb": 3, "rgbd": 4}
+TERMS = ("loss_quality", "loss_cos2", "loss_sin2", "loss_width")  # one loss term per map
+COLLAPSED = (
+    0.005  # a quality_std below this at the end of training: the network outputs a constant (docs/train.md)
+)
 
 
 @dataclass
@@ -72,7 +76,8 @@ def _each(batches: typing.Iterable) -> typing.Iterator[dict]:
 
 
 class GenerativeTask(Task):
-    train_metrics = ("loss", "loss_quality", "loss_cos2", "loss_sin2", "loss_width")
+    # quality_std: the predicted quality's standard deviation over the batch (the labels lie in [0, 1])
+    train_metrics = ("loss", *TERMS, "quality_std")
     val_metrics = ("val_loss", "rect_acc")
     best = ("rect_acc", "max")
 
@@ -94,9 +99,19 @@ class GenerativeTask(Task):
 
     def loss(self, model, batch, device):
         targets = batch["targets"].to(device, non_blocking=True)
-        terms = self._terms(model(batch["input"].to(device, non_blocking=True)), targets)
-        names = self.train_metrics[1:]
-        return sum(terms), {n: float(t.detach()) for n, t in zip(names, terms, strict=True)}
+        maps = model(batch["input"].to(device, non_blocking=True))
+        terms = self._terms(maps, targets)
+        values = {n: float(t.detach()) for n, t in zip(TERMS, terms, strict=True)}
+        return sum(terms), {**values, "quality_std": float(maps.quality.detach().float().std())}
+
+    def warning(self, means: dict[str, float]) -> str | None:
+        std = means.get("quality_std", 1.0)
+        if std >= COLLAPSED:
+            return None
+        return (
+            f"its quality map is nearly constant (standard deviation {std:.4f} over the last logged steps): "
+            "a collapsed network, whose grasps mean nothing (docs/train.md, 'Fine-tuning and BatchNorm')"
+        )
 
     def validate(self, model, batches, device):
         total, n, hits, scored = 0.0, 0, 0, 0
