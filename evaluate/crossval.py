@@ -477,7 +477,7 @@ def crossval(plan: Plan, out: Path) -> dict[str, Any]:
         scored[fold] = score_fold(plan, fold, root, bundle_fold(plan, root, steps))
         warned[f"fold{fold}"] = run_warnings(plan, root)
         for net, text in warned[f"fold{fold}"].items():
-            print(f"[crossval] fold {fold + 1} {net}: warning: {text}", flush=True)
+            print(f"[crossval] fold{fold} {net}: warning: {text}", flush=True)
         if not plan.quiet:
             print(fold_lines(scored[fold]), flush=True)
 

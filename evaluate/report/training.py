@@ -38,8 +38,7 @@ def reached(run: TrainingRun) -> str:
 
 
 def caveat(run: TrainingRun) -> str:
-    """Where the run's validation chose nothing (cross-validation folds, keep_best off), what it was instead;
-    and the warning the run ended with (train.engine), if any."""
+    """What the run's validation was where it chose nothing (crossval folds, keep_best off); its end warning."""
     config, warning = run.record.get("config", {}), run.summary.get("warning")
     said = f" (warning: {warning})" if warning else ""
     if config.get("val_fold") is False:

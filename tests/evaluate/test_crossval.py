@@ -398,15 +398,41 @@ def test_a_scored_folds_hits_print_one_aligned_line_a_method():
     assert len({line.rindex(" ") for line in lines}) == 1  # the hits in one column
 
 
-def test_a_fold_run_that_ended_with_a_warning_is_named_under_the_table(tmp_path):
+def test_every_fold_runs_warning_is_printed_kept_in_the_json_and_listed_under_the_table(
+    tmp_path, monkeypatch, capsys
+):
+    from evaluate import crossval
+
+    plan = crossval.Plan([tmp_path / "x.h5"], "image", 3, 0, ("cascade", "grconvnet"), "real-cpu", quiet=True)
+    said = {
+        0: "its quality map barely depends on its input",
+        2: "its quality map barely depends on it, again",
+    }
+    for fold in range(3):
+        (tmp_path / f"fold{fold}" / "runs" / "grconvnet").mkdir(parents=True)
+        (tmp_path / f"fold{fold}" / "runs" / "grconvnet" / "summary.json").write_text(
+            json.dumps({"warning": said.get(fold)})
+        )  # qnet and the others have no summary: no warning
+    for name in ("check_split", "check_names", "check_sources", "claim"):
+        monkeypatch.setattr(crossval, name, lambda *args: None)
+    monkeypatch.setattr(crossval, "train_folds", lambda plan, out, steps, score: [score(f) for f in range(3)])
+    monkeypatch.setattr(crossval, "bundle_fold", lambda *args: {})
+    row = {"data": "d", "method": "grconvnet", "correct": 0, "scored": 4, "accuracy": 0.0}
+    monkeypatch.setattr(crossval, "score_fold", lambda plan, fold, root, bundles: [{**row, "fold": fold}])
+    summary = crossval.crossval(plan, tmp_path)
+    assert summary["warnings"] == {f"fold{f}": {"grconvnet": text} for f, text in said.items()}
+    assert json.loads((tmp_path / "crossval.json").read_text())["warnings"] == summary["warnings"]
+    out = capsys.readouterr().out
+    assert all(f"[crossval] fold{f} grconvnet: warning: {text}" in out for f, text in said.items())
+    assert (tmp_path / "crossval.md").read_text().endswith(f"- fold2 grconvnet: {said[2]}\n")
+
+
+def test_a_run_warning_reads_from_its_summary_and_the_table_leaves_out_an_empty_list(tmp_path):
     from evaluate.crossval import markdown, run_warnings
 
     plan = Plan([tmp_path / "x.h5"], "image", 2, 0, ("cascade", "grconvnet"), "real-cpu")
-    for net, warning in (("grconvnet", "its quality map is nearly constant"), ("qnet", None)):
+    for net, warning in (("grconvnet", "its quality map barely depends on its input"), ("qnet", None)):
         (tmp_path / "runs" / net).mkdir(parents=True)
         (tmp_path / "runs" / net / "summary.json").write_text(json.dumps({"warning": warning}))
-    warned = run_warnings(plan, tmp_path)
-    assert warned == {"grconvnet": "its quality map is nearly constant"}  # a run without summary: none
-    summary = {"split": "s", "preset": "p", "methods": [], "warnings": {"fold1": warned}}
-    assert markdown(summary).endswith("- fold1 grconvnet: its quality map is nearly constant")
-    assert "warning" not in markdown({**summary, "warnings": {}})
+    assert run_warnings(plan, tmp_path) == {"grconvnet": "its quality map barely depends on its input"}
+    assert "warning" not in markdown({"split": "s", "preset": "p", "methods": [], "warnings": {}})

@@ -169,3 +169,12 @@ def test_a_broken_crossval_summary_is_one_line(tmp_path):
     (folder / "crossval.json").write_text(json.dumps({"split": "x", "methods": [{"method": "cascade"}]}))
     with pytest.raises(GraspDataError, match="not a cross-validation summary"):
         load_run(folder)
+
+
+def test_fold_runs_that_ended_with_a_warning_are_named_in_the_protocol(cv):
+    from evaluate.report.crossval import protocol
+
+    run = load_run(cv)
+    assert "ended with a warning" not in protocol(run)
+    run.summary["warnings"] = {"fold0": {"grconvnet": "collapsed"}, "fold1": {"grconvnet": "collapsed"}}
+    assert protocol(run).endswith("what it says (crossval.md): fold0 grconvnet, fold1 grconvnet.")

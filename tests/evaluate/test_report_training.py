@@ -112,6 +112,10 @@ def test_a_score_over_two_files_is_marked_when_only_the_second_was_seen(tiny, tm
 def test_a_run_that_ended_with_a_warning_says_so_in_its_row(tiny, tmp_path):
     (run,) = load_runs([tiny.runs["grconvnet"]])
     assert "warning" not in training.caveat(run)
-    run.summary["warning"] = "its quality map is nearly constant"
+    run.summary["warning"] = "its quality map barely depends on its input"
     (row,) = [x for x in training.section([run], plot.Figures(tmp_path)) if x.startswith("| grconvnet |")]
-    assert "(warning: its quality map is nearly constant)" in row
+    assert "(warning: its quality map barely depends on its input)" in row
+    for key in ("val_fold", "keep_best"):  # a crossval fold run, a run that kept no best checkpoint
+        run.record["config"] = {key: False}
+        assert training.caveat(run).startswith(f" ({key}=false: ")
+        assert training.caveat(run).endswith(") (warning: its quality map barely depends on its input)")

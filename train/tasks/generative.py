@@ -7,6 +7,7 @@ validation image (exact polygon IoU > 0.25 and angle within 30 deg of a positive
 
 from __future__ import annotations
 
+import math
 import typing
 from dataclasses import dataclass
 
@@ -29,9 +30,8 @@ from train.tasks.base import Task
 
 CHANNELS = {"depth": 1, "rgb": 3, "rgbd": 4}
 TERMS = ("loss_quality", "loss_cos2", "loss_sin2", "loss_width")  # one loss term per map
-COLLAPSED = (
-    0.005  # a quality_std below this at the end of training: the network outputs a constant (docs/train.md)
-)
+# A quality_input_std below this at the end of training: the network's quality map no longer depends on its input
+COLLAPSED = 0.001
 
 
 @dataclass
@@ -62,6 +62,14 @@ class GRConvNetConfig(GenerativeConfig):
     dropout: float = 0.0
 
 
+def quality_input_std(quality: torch.Tensor) -> float:
+    """How much a batch's predicted quality changes with the input: its standard deviation across the batch at
+    each pixel, averaged over the pixels (quality units; 0 for one map whatever the input, as from a dead layer;
+    NaN for a batch of one)."""
+    q = quality.detach().float()
+    return float(q.std(dim=0, correction=0).mean()) if len(q) > 1 else math.nan
+
+
 def positives(data: GenerativeCrops, k: int) -> np.ndarray:
     """The positive ground-truth rectangles of item k of a dataset."""
     f, i = (int(v) for v in data.rows[k])
@@ -76,8 +84,7 @@ def _each(batches: typing.Iterable) -> typing.Iterator[dict]:
 
 
 class GenerativeTask(Task):
-    # quality_std: the predicted quality's standard deviation over the batch (the labels lie in [0, 1])
-    train_metrics = ("loss", *TERMS, "quality_std")
+    train_metrics = ("loss", *TERMS, "quality_input_std")
     val_metrics = ("val_loss", "rect_acc")
     best = ("rect_acc", "max")
 
@@ -102,15 +109,15 @@ class GenerativeTask(Task):
         maps = model(batch["input"].to(device, non_blocking=True))
         terms = self._terms(maps, targets)
         values = {n: float(t.detach()) for n, t in zip(TERMS, terms, strict=True)}
-        return sum(terms), {**values, "quality_std": float(maps.quality.detach().float().std())}
+        return sum(terms), {**values, "quality_input_std": quality_input_std(maps.quality)}
 
     def warning(self, means: dict[str, float]) -> str | None:
-        std = means.get("quality_std", 1.0)
-        if std >= COLLAPSED:
+        spread = means.get("quality_input_std", math.nan)
+        if not spread < COLLAPSED:  # NaN (batches of one) says nothing
             return None
         return (
-            f"its quality map is nearly constant (standard deviation {std:.4f} over the last logged steps): "
-            "a collapsed network, whose grasps mean nothing (docs/train.md, 'Fine-tuning and BatchNorm')"
+            f"its quality map barely depends on its input (quality_input_std {spread:.5f} over the last logged "
+            "steps): a collapsed network, whose grasps mean nothing (docs/train.md, 'A collapsed peer')"
         )
 
     def validate(self, model, batches, device):
