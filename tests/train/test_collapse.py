@@ -20,11 +20,13 @@ from train.tasks.ynet import YNetTask
 
 def test_the_input_std_is_zero_for_one_map_whatever_the_input_and_the_spread_of_maps_that_differ_by_input():
     structured = torch.linspace(0, 1, 16).reshape(1, 1, 4, 4)
-    assert (
-        quality_input_std(structured.repeat(3, 1, 1, 1)) < 1e-6
-    )  # spatial structure, the same in each image
-    flat = torch.stack([torch.zeros(1, 4, 4), torch.ones(1, 4, 4)])
-    assert quality_input_std(flat) == pytest.approx(0.5)  # each image constant, the images 0 and 1
+    same = structured.repeat(3, 1, 1, 1)  # spatial structure, the same in each image
+    assert quality_input_std(same) < 1e-6
+    flat = torch.stack([torch.zeros(1, 4, 4), torch.ones(1, 4, 4)])  # each image constant, the images 0 and 1
+    assert quality_input_std(flat) == pytest.approx(0.5)
+    moved = torch.zeros(2, 1, 4, 4)  # the same spot, in another place in each image: equal means, equal stds
+    moved[0, 0, 0, 0] = moved[1, 0, 3, 3] = 1.0
+    assert quality_input_std(moved) == pytest.approx(2 * 0.5 / 16)
     assert math.isnan(quality_input_std(structured))  # one image says nothing
 
 
