@@ -101,7 +101,8 @@ def protocol(run: CrossvalRun) -> str:
         f"on the other folds with `{PROTOCOL}` and their last weights were scored on the fold itself, so "
         "every sample is scored once, by the fold that holds it. Mean ± std (percentage points, sample std) "
         "over the folds' accuracies; the pooled hits add the folds' samples, with their Wilson 95% interval; "
-        f"rectangle metric, exact IoU > 0.25, 30 deg, top-1. {checked(run)}{selection_note(run)}{warned_note(run)}"
+        f"rectangle metric, exact IoU > 0.25, 30 deg, top-1. {checked(run)}{selection_note(run)}"
+        + warned_note(run)
     )
 
 
@@ -110,7 +111,8 @@ def warned_note(run: CrossvalRun) -> str:
     warned = [f"{fold} {net}" for fold, nets in (run.summary.get("warnings") or {}).items() for net in nets]
     if not warned:
         return ""
-    return f" These fold runs ended with a warning, and their rows measure what it says (crossval.md): {', '.join(warned)}."
+    said = "These fold runs ended with a warning, and their rows measure what it says (crossval.md)"
+    return f" {said}: {', '.join(warned)}."
 
 
 def selection_note(run: CrossvalRun) -> str:
