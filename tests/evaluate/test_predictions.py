@@ -227,9 +227,29 @@ def test_predict_keeps_the_predictors_order_so_top1_is_the_grasp_it_would_execut
             return [clear, blocked][:top]
 
     monkeypatch.setattr(predict_mod, "check_size", lambda model, data: None)  # no bundle behind it
+    monkeypatch.setattr(predict_mod, "check_training", lambda model: None)
     with GraspFile(data) as f:
         pred = read_predictions(predict(ClearFirst(), "clear-first", f, tmp_path / "p.h5", progress=False))
         top1 = pred.params[pred.offsets[:-1]]
         assert top1[:, 0].tolist() == pytest.approx([t[0] for t in truths])
         assert pred.score.tolist() == pytest.approx([0.2, 0.9] * 3)
         assert score(pred, f, top=1)["accuracy"] == 1.0
+
+
+def test_a_bundle_whose_training_ended_with_a_warning_is_named_once_a_process(tiny, tmp_path, capsys):
+    import json
+    import shutil
+
+    bundle = tmp_path / "bundle"
+    shutil.copytree(tiny.bundle, bundle)
+    record = json.loads((bundle / "bundle.json").read_text())
+    record["networks"]["qnet"]["summary"]["warning"] = "its quality map barely depends on its input"
+    (bundle / "bundle.json").write_text(json.dumps(record))
+    predict_mod.check_training(tiny.bundle)  # nothing to say
+    predict_mod.check_training(bundle)
+    predict_mod.check_training(bundle)
+    err = capsys.readouterr().err
+    assert (
+        err
+        == f"grasp-eval: warning: {bundle}: the training of its qnet ended with: its quality map barely depends on its input\n"
+    )
