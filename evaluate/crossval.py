@@ -43,6 +43,7 @@ from graspdata.format import GraspFile, mask_method
 from train.bundle import CASCADE, GENERATIVE, Bundle
 from train.config import load_preset
 from train.initial import KEEPS_BN
+from train.runs import RunDir
 from train.tasks import configured, task_class
 
 NETS = ("cascade", *GENERATIVE)
@@ -374,13 +375,17 @@ def trained_networks(plan: Plan) -> list[str]:
 
 def run_warnings(plan: Plan, root: Path) -> dict[str, str]:
     """The warning each of a fold's training runs ended with (train.engine: a collapsed peer), by network."""
-    warned = {}
-    for net in trained_networks(plan):
-        summary = root / "runs" / net / "summary.json"
-        text = json.loads(summary.read_text(encoding="utf-8")).get("warning") if summary.is_file() else None
-        if text:
-            warned[net] = text
-    return warned
+    said = {net: RunDir(root / "runs" / net).summary().get("warning") for net in trained_networks(plan)}
+    return {net: text for net, text in said.items() if text}
+
+
+def warned_runs(summary: dict[str, Any]) -> list[tuple[str, str, str]]:
+    """(fold, network, warning) of every fold run a crossval summary lists as ending with a warning."""
+    return [
+        (fold, net, text)
+        for fold, nets in (summary.get("warnings") or {}).items()
+        for net, text in nets.items()
+    ]
 
 
 def configs(plan: Plan) -> dict[str, dict[str, Any]]:
@@ -561,11 +566,7 @@ def markdown(summary: dict[str, Any]) -> str:
             f"| {m['data']} | {m['method']} | {_pct(m['mean'])} | {_pct(m['std'])} | {folds} "
             f"| {m['correct']}/{m['scored']} | {ci} | {picked} |"
         )
-    warned = [
-        (fold, net, text)
-        for fold, runs in (summary.get("warnings") or {}).items()
-        for net, text in runs.items()
-    ]
+    warned = warned_runs(summary)
     if warned:
         lines += ["", "Training runs that ended with a warning (their rows measure what it says):"]
         lines += [f"- {fold} {net}: {text}" for fold, net, text in warned]

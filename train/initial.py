@@ -50,10 +50,8 @@ def _recorded(net: str, path: Path) -> dict[str, Any]:
     if (path / "bundle.json").is_file():
         return dict((_bundle_entry(net, path)[1] or {}).get("conventions", {}))
     if (path / "config.yaml").is_file():
-        record = RunDir.open(
-            path
-        ).record()  # another network's run records nothing here: initial_state says so
-        return dict(record["config"]) if record["net"] == net else {}
+        record = RunDir.open(path).record()
+        return dict(record["config"]) if record["net"] == net else {}  # another's: initial_state says so
     return {}
 
 

@@ -12,6 +12,7 @@ import yaml
 
 from evaluate.crossval import LIKELIEST as LIKELIEST_ROW
 from evaluate.crossval import ORACLE as ORACLE_ROW
+from evaluate.crossval import warned_runs
 from evaluate.report import fmt, plot, real
 from evaluate.report.options import Options
 from evaluate.report.runs import CrossvalRun
@@ -108,7 +109,7 @@ def protocol(run: CrossvalRun) -> str:
 
 def warned_note(run: CrossvalRun) -> str:
     """The fold runs that ended with a warning (train.engine: a collapsed peer), whose rows measure what it says."""
-    warned = [f"{fold} {net}" for fold, nets in (run.summary.get("warnings") or {}).items() for net in nets]
+    warned = [f"{fold} {net}" for fold, net, _ in warned_runs(run.summary)]
     if not warned:
         return ""
     said = "These fold runs ended with a warning, and their rows measure what it says (crossval.md)"
