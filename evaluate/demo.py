@@ -10,7 +10,7 @@ Every step is one graspkit command, printed before it runs, so the demo doubles 
 runs go two at a time, one thread each on 2 cores (`--lanes`; evaluate.schedule), each into its log under
 demo/logs. Outputs go to demo/ (a previous demo there is removed first; a folder holding anything else is
 refused): captures, unified files, training runs, the bundles (demo/bundles/cascade, the one cascade for simulated trials and real images;
-demo/bundles/grconvnet; the simulation-only ones as demo/bundles/*-sim), evaluation runs and
+demo/bundles/ggcnn2, the GG-CNN2 peer; the simulation-only ones as demo/bundles/*-sim), evaluation runs and
 demo/report/report.md. Without ../shared/realdata the demo stops after simulation training's bundles and
 evaluates on simulation only.
 """
@@ -57,7 +57,7 @@ RANDOMIZE = (
 
 TUNES = (("detector", "steps=100 warmup_steps=10 checkpoint_every=50"),  # half of real-cpu's steps: the demo's time
          ("ynet", "steps=100 checkpoint_every=50"), ("qnet", "steps=150 checkpoint_every=75"),
-         ("grconvnet", "steps=100 checkpoint_every=50"))  # fmt: skip
+         ("ggcnn2", "steps=200 checkpoint_every=100"))  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -74,14 +74,14 @@ class Plan:
     speed_images: int = 4  # images `grasp-eval speed` times
     overrides: tuple[tuple[str, str], ...] = ()  # (network, "key=value ...") set over the preset's
     tunes: tuple[tuple[str, str], ...] = TUNES  # the same over real-cpu's, for the fine-tuning
-    peer: str = "grconvnet"
+    peer: str = "ggcnn2"  # GR-ConvNet does not learn its angle in the demo's steps (docs/train.md)
     seed: int = 0
     lanes: int = 2  # training runs at once, the cores shared among them (evaluate.schedule)
 
 
 TINY = "steps=4 val_every=2 val_limit=2"  # val_limit: fine-tuning validates on its training part, 32 images
 SHORT = (("detector", f"{TINY} box_detections_per_img=4"),  # an untrained detector finds dozens
-         ("ynet", TINY), ("qnet", TINY), ("grconvnet", TINY))  # fmt: skip
+         ("ynet", TINY), ("qnet", TINY), ("ggcnn2", TINY))  # fmt: skip
 QUICK = Plan(labelled=8, masks_only=4, held_out=6, detector_val=2, detector_test=4, sim_scenes=2, expand_sources=1,
              speed_images=1, overrides=SHORT, tunes=SHORT)  # fmt: skip
 

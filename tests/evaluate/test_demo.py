@@ -30,9 +30,9 @@ def test_the_demo_trains_each_network_for_its_presets_steps_or_its_tunes():
         "detector": (600, 100),  # demo-cpu's; TUNES' (real-cpu: 200)
         "ynet": (200, 100),
         "qnet": (150, 150),
-        "grconvnet": (100, 100),
+        "ggcnn2": (400, 200),
     }
-    assert demo.planned_steps(demo.QUICK) == dict.fromkeys(("detector", "ynet", "qnet", "grconvnet"), (4, 4))
+    assert demo.planned_steps(demo.QUICK) == dict.fromkeys(("detector", "ynet", "qnet", "ggcnn2"), (4, 4))
 
 
 def test_the_demos_test_scenes_take_seeds_no_decision_has_looked_at():

@@ -15,7 +15,7 @@ from evaluate.report.sim import label
 from graspdata.format import GraspFile
 
 pytestmark = pytest.mark.slow
-NETS = ("detector", "ynet", "qnet", "grconvnet")
+NETS = ("detector", "ynet", "qnet", "ggcnn2")
 
 
 def _rows_with(lines: list[str], name: str, cells: list[str]) -> list[str]:
@@ -32,7 +32,7 @@ def test_a_shrunken_demo_runs_end_to_end_and_its_report_holds_this_runs_numbers(
     )  # fmt: skip
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     assert "report" in result.stdout and "demo finished" in result.stdout
-    for bundle in ("cascade", "grconvnet"):
+    for bundle in ("cascade", "ggcnn2"):
         assert (out / "bundles" / bundle / "bundle.json").is_file()
     report = (out / "report" / "report.md").read_text()
     assert "## Headline" in report and any(p.suffix == ".png" for p in (out / "report").rglob("*"))
@@ -52,7 +52,7 @@ def test_a_shrunken_demo_runs_end_to_end_and_its_report_holds_this_runs_numbers(
     run = json.loads((out / "eval" / "sim" / "run.json").read_text())
     assert run["seed"] >= 1000 and run["calibration"]  # an untouched seed, and the calibrated camera
     ablation = json.loads((out / "eval" / "ablate" / "ablate.json").read_text())
-    assert {row["method"] for row in ablation} >= {"cascade", "oracle detector", "grconvnet"}
+    assert {row["method"] for row in ablation} >= {"cascade", "oracle detector", "ggcnn2"}
     for row in ablation:
         assert row["scored"] > 0
         cells = [f"{row['correct']} / {row['scored']}", fmt.pct(row["accuracy"])]
@@ -64,7 +64,7 @@ def test_a_shrunken_demo_runs_end_to_end_and_its_report_holds_this_runs_numbers(
         assert every["images"] == sum(v["images"] for k, v in kinds.items() if k != "all") > 0
         row = f"| all | {every['images']} | {every['objects']} |"
         assert any(line.startswith(row) for line in lines), name
-    for bundle, nets in (("cascade-sim", ["ynet", "qnet"]), ("grconvnet-sim", ["grconvnet"])):
+    for bundle, nets in (("cascade-sim", ["ynet", "qnet"]), ("ggcnn2-sim", ["ggcnn2"])):
         record = json.loads((out / "eval" / f"score-{bundle}.json").read_text())  # each test figure, on fold1
         assert record["split"].endswith("/fold1") and list(record["networks"]) == nets, bundle
         for net, scored in record["networks"].items():  # beside its selection figure, not marked as seen
@@ -75,7 +75,7 @@ def test_a_shrunken_demo_runs_end_to_end_and_its_report_holds_this_runs_numbers(
         with GraspFile(out / "data" / f"{name}.h5") as f:
             assert all(i.startswith(f"sim/s{seed}-") for i in f.ids), name
     if REALDATA.is_dir():
-        # CI has it: fine-tuned on the real folds, where the detector and the peer keep BatchNorm's statistics
+        # CI has it: fine-tuned on the real folds, where the detector keeps BatchNorm's statistics (GG-CNN2 has none)
         frozen = {net: "freeze_bn: true" in (out / "runs" / net / "config.yaml").read_text() for net in NETS}
-        assert frozen == {"detector": True, "ynet": False, "qnet": False, "grconvnet": True}
+        assert frozen == {"detector": True, "ynet": False, "qnet": False, "ggcnn2": False}
         assert (out / "eval" / "ablate-real" / "ablate.json").is_file()
