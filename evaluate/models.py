@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from dataclasses import asdict
 from pathlib import Path
 from typing import Protocol
@@ -68,9 +69,28 @@ def describe(options: CascadeOptions) -> str:
     return ",".join(f"{k}={v}" for k, v in asdict(options).items() if default[k] != v)
 
 
+_WARNED: set[str] = set()  # the bundles warn_training has spoken about in this process
+
+
+def warn_training(bundle: Bundle) -> None:
+    """Warn, once per bundle and process, about each network whose training run ended with a warning (a
+    collapsed peer: train.engine); its grasps mean little. Every command that loads a bundle to grasp calls it."""
+    if str(bundle.path) in _WARNED:
+        return
+    _WARNED.add(str(bundle.path))
+    for name in bundle.networks:
+        text = bundle.entry(name).get("summary", {}).get("warning")
+        if text:
+            print(
+                f"grasp-eval: warning: {bundle.path}: the training of its {name} ended with: {text}",
+                file=sys.stderr,
+            )
+
+
 def load_predictor(path: str | Path, options: CascadeOptions | None = None, device: str = "cpu") -> Predictor:
     """The predictor of a cascade bundle (with analysis options) or of a peer's bundle."""
     bundle = Bundle(path)
+    warn_training(bundle)
     if bundle.kind == "cascade":
         return CascadePredictor(bundle, options or CascadeOptions(), device)
     if bundle.kind == "generative":

@@ -48,25 +48,6 @@ def check_size(model: str | Path | None, data: GraspFile) -> None:
         )
 
 
-_WARNED: set[str] = set()  # the bundles check_training has spoken about in this process
-
-
-def check_training(model: str | Path | None) -> None:
-    """Warn, once per bundle and process, about each network whose training run ended with a warning (a
-    collapsed peer: train.engine); its grasps mean little."""
-    if model is None or str(model) in _WARNED:
-        return
-    _WARNED.add(str(model))
-    bundle = Bundle(model)
-    for name in bundle.networks:
-        text = bundle.entry(name).get("summary", {}).get("warning")
-        if text:
-            print(
-                f"grasp-eval: warning: {model}: the training of its {name} ended with: {text}",
-                file=sys.stderr,
-            )
-
-
 def predict(
     predictor: Predictor,
     model: str | Path | None,
@@ -82,7 +63,6 @@ def predict(
     (None for a baseline that needs none)."""
     indices = split_indices(data, split) if split else np.arange(len(data))
     check_size(model, data)
-    check_training(model)
     attrs = {"model": "" if model is None else str(model), "model_name": predictor.name, "data": str(data.path), "split": split,
              "options": {**predictor.options, "top": top}}  # fmt: skip
     with PredictionWriter(out, attrs) as writer:

@@ -10,6 +10,7 @@ import argparse
 from pathlib import Path
 
 from evaluate.detect import DEPTH_KINDS, load, run_bundle, write_outputs
+from evaluate.models import warn_training
 from train.bundle import Bundle
 
 
@@ -32,6 +33,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     bundle = Bundle(args.model)
+    warn_training(bundle)
     image = load(args.rgb, args.depth, args.K, args.depth_kind, args.depth_scale)
     found = run_bundle(bundle, image, args.top, args.device)
     about = {"model": str(args.model), "rgb": str(args.rgb), "depth": str(args.depth)}

@@ -227,7 +227,6 @@ def test_predict_keeps_the_predictors_order_so_top1_is_the_grasp_it_would_execut
             return [clear, blocked][:top]
 
     monkeypatch.setattr(predict_mod, "check_size", lambda model, data: None)  # no bundle behind it
-    monkeypatch.setattr(predict_mod, "check_training", lambda model: None)
     with GraspFile(data) as f:
         pred = read_predictions(predict(ClearFirst(), "clear-first", f, tmp_path / "p.h5", progress=False))
         top1 = pred.params[pred.offsets[:-1]]
@@ -236,7 +235,8 @@ def test_predict_keeps_the_predictors_order_so_top1_is_the_grasp_it_would_execut
         assert score(pred, f, top=1)["accuracy"] == 1.0
 
 
-def test_a_bundle_whose_training_ended_with_a_warning_is_named_once_a_process(tiny, tmp_path, capsys):
+def _warned_copy(tiny, tmp_path):
+    """A copy of the tiny cascade bundle whose Q-Net's training ended with a warning."""
     import json
     import shutil
 
@@ -245,11 +245,35 @@ def test_a_bundle_whose_training_ended_with_a_warning_is_named_once_a_process(ti
     record = json.loads((bundle / "bundle.json").read_text())
     record["networks"]["qnet"]["summary"]["warning"] = "its quality map barely depends on its input"
     (bundle / "bundle.json").write_text(json.dumps(record))
-    predict_mod.check_training(tiny.bundle)  # nothing to say
-    predict_mod.check_training(bundle)
-    predict_mod.check_training(bundle)
-    err = capsys.readouterr().err
+    return bundle
+
+
+WARNING = "the training of its qnet ended with: its quality map barely depends on its input"
+
+
+def test_a_bundle_whose_training_ended_with_a_warning_is_named_once_a_process(tiny, tmp_path, capsys):
+    from evaluate.models import load_predictor
+
+    bundle = _warned_copy(tiny, tmp_path)
+    load_predictor(tiny.bundle)  # nothing to say
+    load_predictor(bundle)
+    load_predictor(bundle)
+    assert capsys.readouterr().err == f"grasp-eval: warning: {bundle}: {WARNING}\n"
+
+
+def test_the_simulated_trials_and_detect_name_a_warned_bundle_too(tiny, tmp_path, capsys):
+    from evaluate.cli import main
+    from evaluate.sim.methods import check_bundle
+
+    bundle = _warned_copy(tiny, tmp_path)
+    check_bundle(bundle, "cascade", "--model")
+    assert capsys.readouterr().err == f"grasp-eval: warning: {bundle}: {WARNING}\n"
+    other = _warned_copy(tiny, tmp_path / "other")
+    missing = str(tmp_path / "missing.png")  # the warning comes before the images are read
     assert (
-        err
-        == f"grasp-eval: warning: {bundle}: the training of its qnet ended with: its quality map barely depends on its input\n"
+        main(
+            ["detect", "--model", str(other), "--rgb", missing, "--depth", missing, "-o", str(tmp_path / "o")]
+        )
+        == 2
     )
+    assert capsys.readouterr().err.startswith(f"grasp-eval: warning: {other}: {WARNING}\n")
