@@ -21,10 +21,10 @@ SIZE = (480, 640)  # a Cornell-sized synthetic image
 
 
 def bundle_arguments(parser: argparse.ArgumentParser, peer: bool = True) -> None:
-    """--model (default: the demo's cascade) and, with `peer`, --peer (the demo's GR-ConvNet)."""
+    """--model (default: the demo's cascade) and, with `peer`, --peer (the demo's peer, GG-CNN2)."""
     parser.add_argument("--model", type=Path, default=DEMO / "cascade")
     if peer:
-        parser.add_argument("--peer", type=Path, default=DEMO / "grconvnet")
+        parser.add_argument("--peer", type=Path, default=DEMO / "ggcnn2")
 
 
 def best_of(fn: Callable[[], object], repeats: int = 3) -> float:

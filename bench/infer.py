@@ -1,6 +1,6 @@
 """Inference speed: the cascade per stage against its sampling-evaluation baseline and the peer, same run.
 
-Times the bundles `make demo` trains (demo/bundles/cascade and demo/bundles/grconvnet), or the ones given, on
+Times the bundles `make demo` trains (demo/bundles/cascade and demo/bundles/ggcnn2), or the ones given, on
 rendered scenes of the four kinds, and prints the ratios the paper reports (Y-Net 47 ms against 1,350 ms for
 sampling evaluation: 29x; 21 frames/s on an RTX 2080 Ti).
 """

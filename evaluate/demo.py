@@ -222,8 +222,8 @@ def real_files(d: Demo) -> list[str]:
 
 def train(d: Demo) -> None:
     """Every network on simulation (demo-cpu), then each from its simulation run on simulation plus the real
-    training folds (real-cpu; real fold1 tests), in lanes; the fine-tuned detector and peer keep their simulation
-    runs' BatchNorm statistics (train.initial.KEEPS_BN)."""
+    training folds (real-cpu; real fold1 tests), in lanes; the fine-tuned networks of train.initial.KEEPS_BN keep
+    their simulation runs' BatchNorm statistics (the detector; GG-CNN2, the peer, has no BatchNorm)."""
     real = real_files(d)
     tuned = " and fine-tune each on simulation + the real training folds (real-cpu; real fold1 held out)"
     d.heading(f"train the detector, Y-Net, Q-Net and the peer on simulation (demo-cpu, validated on held-out "

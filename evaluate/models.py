@@ -69,34 +69,34 @@ def describe(options: CascadeOptions) -> str:
     return ",".join(f"{k}={v}" for k, v in asdict(options).items() if default[k] != v)
 
 
-_WARNED: set[str] = set()  # the bundles warn_training has spoken about in this process
+_WARNED: set[Path] = set()  # the bundles warn_training has spoken about in this process (resolved paths)
 
 
 def warn_training(bundle: Bundle) -> None:
     """Warn, once per bundle and process, about each network whose training run ended with a warning (a
-    collapsed peer: train.engine); its grasps mean little. Every command that loads a bundle to grasp calls it."""
-    if str(bundle.path) in _WARNED:
+    collapsed peer: train.engine); its grasps mean little. The grasp-eval commands call it where they load a
+    bundle to grasp with (`grasp-eval sim` in its main process only, not in its workers)."""
+    key = bundle.path.resolve()
+    if key in _WARNED:
         return
-    _WARNED.add(str(bundle.path))
-    for name in bundle.networks:
-        text = bundle.entry(name).get("summary", {}).get("warning")
-        if text:
-            print(
-                f"grasp-eval: warning: {bundle.path}: the training of its {name} ended with: {text}",
-                file=sys.stderr,
-            )
+    _WARNED.add(key)
+    for name, text in bundle.training_warnings().items():
+        print(
+            f"grasp-eval: warning: {bundle.path}: the training of its {name} ended with: {text}",
+            file=sys.stderr,
+        )
 
 
 def load_predictor(path: str | Path, options: CascadeOptions | None = None, device: str = "cpu") -> Predictor:
     """The predictor of a cascade bundle (with analysis options) or of a peer's bundle."""
     bundle = Bundle(path)
+    if bundle.kind not in ("cascade", "generative"):
+        raise GraspDataError(f"unknown bundle kind {bundle.kind!r}", path)
+    if bundle.kind == "generative" and options is not None and options != CascadeOptions():
+        raise GraspDataError(
+            "cascade options (--detector, --point, --angle, --order) do not apply to a peer", path
+        )
     warn_training(bundle)
     if bundle.kind == "cascade":
         return CascadePredictor(bundle, options or CascadeOptions(), device)
-    if bundle.kind == "generative":
-        if options is not None and options != CascadeOptions():
-            raise GraspDataError(
-                "cascade options (--detector, --point, --angle, --order) do not apply to a peer", path
-            )
-        return PeerPredictor(bundle, device)
-    raise GraspDataError(f"unknown bundle kind {bundle.kind!r}", path)
+    return PeerPredictor(bundle, device)

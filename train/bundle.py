@@ -82,6 +82,11 @@ class Bundle:
             )
         return self.networks[name]
 
+    def training_warnings(self) -> dict[str, str]:
+        """{network: the warning its training run ended with} (a collapsed peer: train.engine), in index order."""
+        found = {name: entry.get("summary", {}).get("warning") for name, entry in self.networks.items()}
+        return {name: text for name, text in found.items() if text}
+
     @property
     def generative(self) -> str:
         """The peer network of a generative bundle."""

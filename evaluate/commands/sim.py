@@ -9,6 +9,7 @@ import os
 from pathlib import Path
 
 from evaluate.cliargs import add_proposal_options
+from evaluate.models import warn_training
 from evaluate.sim import paired
 from evaluate.sim.methods import BASELINES, METHODS, MODEL_METHODS, check_bundle, peer_names
 from evaluate.sim.report import markdown, scene_notes, seed_note, summarise, table_csv
@@ -19,6 +20,7 @@ from graspdata.atomic import write_text
 from graspdata.errors import GraspDataError
 from graspdata.sim.scenes import KINDS
 from graspdata.sim.world import RENDERERS, resolve_renderer
+from train.bundle import Bundle
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -114,8 +116,10 @@ def run_command(args: argparse.Namespace) -> int:
     _check(args)
     kinds, methods = _kinds(args.kind), _methods(args.methods, args.model)
     if args.model is not None:
-        check_bundle(args.model, "cascade", "--model")
+        warn_training(check_bundle(args.model, "cascade", "--model"))
     peers = peer_names(args.peer)
+    for path in args.peer:
+        warn_training(Bundle(path))  # here, once: each worker loads the bundles again
     names = [m for m in methods if m in MODEL_METHODS] + peers + [m for m in methods if m in BASELINES]
     true_camera = _true_camera(args.true_camera, names, args.calibration is not None)
     error = calibration_error(args.calibration) if args.calibration else None

@@ -29,7 +29,6 @@ import numpy as np
 from evaluate.baselines import heuristic_candidates, random_grasp
 from evaluate.cascade import PROPOSALS, Cascade, CascadeOptions, DetectedObject, hole_filled
 from evaluate.grasps import PlanarGrasp, clear_first, complete
-from evaluate.models import warn_training
 from evaluate.peers import Peer
 from evaluate.sim.scene import Observation
 from graspdata.errors import GraspDataError
@@ -246,7 +245,6 @@ def check_bundle(path: Path, kind: str, flag: str) -> Bundle:
     if bundle.kind != kind:
         want = "a cascade bundle" if kind == "cascade" else "a peer's (generative) bundle"
         raise GraspDataError(f"{flag} needs {want}, this is a {bundle.kind or 'unknown'} bundle", path)
-    warn_training(bundle)
     return bundle
 
 

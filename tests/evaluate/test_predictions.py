@@ -235,45 +235,64 @@ def test_predict_keeps_the_predictors_order_so_top1_is_the_grasp_it_would_execut
         assert score(pred, f, top=1)["accuracy"] == 1.0
 
 
-def _warned_copy(tiny, tmp_path):
-    """A copy of the tiny cascade bundle whose Q-Net's training ended with a warning."""
+def _warned_copy(source, net: str, folder):
+    """A copy of a bundle whose network `net` ended its training with a warning."""
     import json
     import shutil
 
-    bundle = tmp_path / "bundle"
-    shutil.copytree(tiny.bundle, bundle)
+    bundle = folder / "bundle"
+    shutil.copytree(source, bundle)
     record = json.loads((bundle / "bundle.json").read_text())
-    record["networks"]["qnet"]["summary"]["warning"] = "its quality map barely depends on its input"
+    record["networks"][net]["summary"]["warning"] = "its quality map barely depends on its input"
     (bundle / "bundle.json").write_text(json.dumps(record))
     return bundle
 
 
-WARNING = "the training of its qnet ended with: its quality map barely depends on its input"
+def _warning(bundle, net: str = "qnet") -> str:
+    return f"grasp-eval: warning: {bundle}: the training of its {net} ended with: its quality map barely depends on its input\n"
 
 
 def test_a_bundle_whose_training_ended_with_a_warning_is_named_once_a_process(tiny, tmp_path, capsys):
     from evaluate.models import load_predictor
 
-    bundle = _warned_copy(tiny, tmp_path)
+    bundle = _warned_copy(tiny.bundle, "qnet", tmp_path)
     load_predictor(tiny.bundle)  # nothing to say
     load_predictor(bundle)
-    load_predictor(bundle)
-    assert capsys.readouterr().err == f"grasp-eval: warning: {bundle}: {WARNING}\n"
+    load_predictor(tmp_path / ".." / tmp_path.name / "bundle")  # the same bundle, spelled another way
+    assert capsys.readouterr().err == _warning(bundle)
 
 
-def test_the_simulated_trials_and_detect_name_a_warned_bundle_too(tiny, tmp_path, capsys):
+def test_detect_names_a_warned_bundle_before_it_reads_the_images(tiny, tmp_path, capsys):
     from evaluate.cli import main
-    from evaluate.sim.methods import check_bundle
 
-    bundle = _warned_copy(tiny, tmp_path)
-    check_bundle(bundle, "cascade", "--model")
-    assert capsys.readouterr().err == f"grasp-eval: warning: {bundle}: {WARNING}\n"
-    other = _warned_copy(tiny, tmp_path / "other")
-    missing = str(tmp_path / "missing.png")  # the warning comes before the images are read
+    bundle = _warned_copy(tiny.bundle, "qnet", tmp_path)
+    missing = str(tmp_path / "missing.png")
     assert (
         main(
-            ["detect", "--model", str(other), "--rgb", missing, "--depth", missing, "-o", str(tmp_path / "o")]
+            [
+                "detect",
+                "--model",
+                str(bundle),
+                "--rgb",
+                missing,
+                "--depth",
+                missing,
+                "-o",
+                str(tmp_path / "o"),
+            ]
         )
         == 2
     )
-    assert capsys.readouterr().err.startswith(f"grasp-eval: warning: {other}: {WARNING}\n")
+    assert capsys.readouterr().err.startswith(_warning(bundle))
+
+
+@pytest.mark.slow
+def test_the_simulated_trials_name_a_warned_peer_once_however_many_workers(tiny, tmp_path, capfd):
+    from evaluate.cli import main
+
+    peer = _warned_copy(tiny.peer, "grconvnet", tmp_path)
+    args = ["sim", "--methods", "random", "--peer", str(peer), "--kind", "single", "--scenes", "2", "--quiet"]
+    assert main([*args, "--workers", "2", "-o", str(tmp_path / "run")]) == 0
+    assert (
+        capfd.readouterr().err.count(_warning(peer, "grconvnet")) == 1
+    )  # the main process's, not each worker's

@@ -200,13 +200,14 @@ def test_the_demo_fine_tunes_each_network_after_its_simulation_run_with_the_lane
     assert (d.lanes.lanes, d.threads) == (lanes, threads)  # one core: one lane, not two sharing it
     jobs = demo.training_jobs(d, ["real.h5"])
     check(jobs)
-    nets = ("detector", "ynet", "qnet", "grconvnet")
+    peer = demo.Plan().peer
+    nets = ("detector", "ynet", "qnet", peer)
     assert sorted(j.name for j in jobs) == sorted([*nets, *(f"{n}-sim" for n in nets)])
     assert all(j.after == (f"{j.name}-sim",) for j in jobs if not j.name.endswith("-sim"))
     assert all(f"threads={threads}" in j.args for j in jobs)
     assert [j.name for j in demo.training_jobs(d, [])] == [
         "detector-sim",
-        "grconvnet-sim",
+        f"{peer}-sim",
         "ynet-sim",
         "qnet-sim",
     ]

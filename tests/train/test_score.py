@@ -119,3 +119,16 @@ def test_a_wrong_network_or_part_is_one_line(tmp_path, tiny_file, capsys, args, 
 def test_a_folder_that_is_no_bundle_is_one_line(tmp_path, tiny_file, capsys):
     assert main(["score", "--model", str(tmp_path), "--data", str(tiny_file)]) == 2
     assert "not a model bundle" in capsys.readouterr().err
+
+
+def test_a_network_whose_training_ended_with_a_warning_is_named_when_scored(tmp_path, tiny_file, capsys):
+    _, bundle = bundled(tmp_path, tiny_file, "grconvnet")
+    record = json.loads((bundle / "bundle.json").read_text())
+    record["networks"]["grconvnet"]["summary"]["warning"] = "its quality map barely depends on its input"
+    (bundle / "bundle.json").write_text(json.dumps(record))
+    capsys.readouterr()
+    score(bundle, [], [str(tiny_file)], f"{SPLIT}/test")
+    assert capsys.readouterr().err == (
+        f"grasp-train: warning: {bundle}: the training of its grconvnet ended with: its quality map barely "
+        "depends on its input\n"
+    )
