@@ -80,11 +80,8 @@ def warn_training(bundle: Bundle) -> None:
     if key in _WARNED:
         return
     _WARNED.add(key)
-    for name, text in bundle.training_warnings().items():
-        print(
-            f"grasp-eval: warning: {bundle.path}: the training of its {name} ended with: {text}",
-            file=sys.stderr,
-        )
+    for line in bundle.training_warnings().values():
+        print(f"grasp-eval: warning: {line}", file=sys.stderr)
 
 
 def load_predictor(path: str | Path, options: CascadeOptions | None = None, device: str = "cpu") -> Predictor:

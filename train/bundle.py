@@ -83,9 +83,10 @@ class Bundle:
         return self.networks[name]
 
     def training_warnings(self) -> dict[str, str]:
-        """{network: the warning its training run ended with} (a collapsed peer: train.engine), in index order."""
+        """{network: "PATH: the training of its NET ended with: WARNING"} for each network whose training run
+        ended with a warning (a collapsed peer: train.engine), in index order; the commands prefix their name."""
         found = {name: entry.get("summary", {}).get("warning") for name, entry in self.networks.items()}
-        return {name: text for name, text in found.items() if text}
+        return {n: f"{self.path}: the training of its {n} ended with: {t}" for n, t in found.items() if t}
 
     @property
     def generative(self) -> str:

@@ -71,12 +71,9 @@ def score(model: Path, nets: list[str], data: list[str], split: str, device: str
     names = nets or list(bundle.networks)
     for name in names:
         bundle.entry(name)  # an unknown name is one line before anything is scored
-    for name, text in bundle.training_warnings().items():
+    for name, line in bundle.training_warnings().items():
         if name in names:
-            print(
-                f"grasp-train: warning: {model}: the training of its {name} ended with: {text}",
-                file=sys.stderr,
-            )
+            print(f"grasp-train: warning: {line}", file=sys.stderr)
     where = pick_device(device)
     return {
         "format": FORMAT,
