@@ -7,6 +7,11 @@ chose nothing give the test figure beside the selection figure of the validation
 Simulated sample ids carry their scene kind (`s0-000002-occluded`, `sim/s0-000002-occluded/r005` once
 expanded), which separates the occluded scenes, where the detector tends to return a target and the object
 lying on it as one; other ids count as "other".
+
+Beside the AP, each kind counts the objects a detection matches (score and mask IoU both `MATCH` or more, one
+to one: `matched`), apart for objects whose visible part is one piece and for those another object cuts in two
+or more: the case where the detector gives one instance for a target and the object across it (docs/train.md,
+"The occluded scenes' masks").
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ import re
 from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 import torch
 from torch import nn
@@ -31,6 +37,8 @@ from train.tasks.detector import AP_KEYS, ap_metric, ap_values, metric_predictio
 
 FORMAT = "graspkit-detector-ap"
 ALL = "all"
+MATCH = 0.5  # a detection's score (the cascade's default threshold) and mask IoU for it to match an object
+PIECES = ("whole", "split")  # an object's visible part in one piece, or in two or more
 OTHER = "other"
 _KIND = re.compile(rf"(?:^|/)s\d+-\d+-({'|'.join(KINDS)})(?:/|$)")
 
@@ -65,27 +73,58 @@ def _score(net: nn.Module, scenes: DetectorScenes, kinds: list[str], threshold: 
     groups = [ALL, *sorted(set(kinds), key=_order)]
     metrics = {g: ap_metric() for g in groups}
     counts = {g: [0, 0] for g in groups}
+    found = {g: {p: [0, 0] for p in PIECES} for g in groups}
     for k, kind in enumerate(kinds):
         image, target = scenes[(k, 0)]
         pred, truth = metric_prediction(net([image.to(device)])[0], threshold), metric_truth(target)
+        hits = matched(pred, truth, scenes.config.min_object_pixels)
         for g in (ALL, kind):
             metrics[g].update([pred], [truth])
             counts[g][0] += 1
             counts[g][1] += len(target["boxes"])
+            for piece, hit in hits:
+                found[g][piece][0] += hit
+                found[g][piece][1] += 1
     out = {}
     for g in groups:
         aps = ap_values(metrics[g]) if counts[g][1] else dict.fromkeys(AP_KEYS)
-        out[g] = {"images": counts[g][0], "objects": counts[g][1], **aps}
+        out[g] = {"images": counts[g][0], "objects": counts[g][1], **aps, "matched": found[g]}
     return out
+
+
+def matched(
+    pred: dict[str, torch.Tensor], truth: dict[str, torch.Tensor], min_piece: int = 1
+) -> list[tuple[str, bool]]:
+    """Per true object: whether its visible part is whole or split (PIECES: two or more 8-connected pieces of
+    `min_piece` pixels or more), and whether a detection scoring MATCH or more matched it. Detections are matched
+    one to one in score order, each to the unmatched object it covers best at mask IoU MATCH or more, as COCO
+    matches them: one detection over a target and the object across it matches one of the two at most."""
+    objects = truth["masks"].flatten(1).float()
+    order = torch.argsort(pred["scores"], descending=True, stable=True)
+    kept = pred["masks"][order][pred["scores"][order] >= MATCH].flatten(1).float()
+    inter = kept @ objects.T
+    iou = inter / (kept.sum(1, keepdim=True) + objects.sum(1) - inter).clamp(min=1)
+    hit = torch.zeros(len(objects), dtype=torch.bool)
+    for row in iou:
+        free = torch.where(hit, -1.0, row)
+        if len(free) and free.max() >= MATCH:
+            hit[int(free.argmax())] = True
+    return [(PIECES[_pieces(m, min_piece) > 1], bool(h)) for m, h in zip(truth["masks"], hit, strict=True)]
+
+
+def _pieces(mask: torch.Tensor, min_pixels: int) -> int:
+    """The 8-connected pieces of `mask` with at least `min_pixels` pixels."""
+    count, _, stats, _ = cv2.connectedComponentsWithStats(mask.numpy().astype(np.uint8), connectivity=8)
+    return int((stats[1:count, cv2.CC_STAT_AREA] >= min_pixels).sum())
 
 
 def detector_ap(
     model: str | Path, data: list[Path], split: str = "", device: str = "cpu", proposals: int = 0
 ) -> dict[str, Any]:
     """{format, model, data, split, proposals, first_look, kinds: {kind: {images, objects, box_ap50, box_ap, mask_ap50,
-    mask_ap}}}; `proposals` as the cascade's option (0: the bundle's own; the cascade's second look is not
-    scored: AP ranks every detection of every image, and a look taken only where the first keeps none has no
-    place in that ranking)."""
+    mask_ap, matched: {whole, split: [matched, objects]} (`matched`)}}}; `proposals` as the cascade's option (0:
+    the bundle's own; the cascade's second look is not scored: AP ranks every detection of every image, and a
+    look taken only where the first keeps none has no place in that ranking)."""
     bundle = Bundle(model)
     config = bundle.config("detector")
     # as the cascade runs it

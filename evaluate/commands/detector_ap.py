@@ -15,7 +15,9 @@ from graspdata.atomic import write_text
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser(
-        "detector-ap", help="the detector's box and mask AP, in all and per scene kind (occluded apart)"
+        "detector-ap",
+        help="the detector's box and mask AP, in all and per scene kind (occluded apart), and the objects it "
+        "matches (whole and split visible parts apart)",
     )
     parser.add_argument("--model", type=Path, required=True, help="cascade bundle directory")
     parser.add_argument("--data", type=Path, nargs="+", required=True, help="unified .h5 files with masks")

@@ -31,6 +31,8 @@ def headline(runs: list[DetectorAPRun]) -> list[str]:
         if "occluded" in kinds:
             occluded = kinds["occluded"]
             text += f"; occluded scenes {_ap(occluded['box_ap50'])} / {_ap(occluded['mask_ap50'])}"
+            if "matched" in occluded:
+                text += f", split targets matched {_matched(occluded, 'split')}"
         lines.append(text)
     return lines
 
@@ -41,7 +43,10 @@ def section(runs: list[DetectorAPRun], figures: plot.Figures) -> list[str]:
         "",
         "Box and mask AP (COCO's, pycocotools) of each bundle's detector on the images named, through its own "
         "input path, per scene kind: the occluded scenes show whether it separates a target from what lies "
-        "on it. These are test figures only on images that chose nothing; on the detector's validation data "
+        "on it. An object is matched where a detection scoring 0.5 or more covers its mask at IoU 0.5 or more, "
+        "one detection to one object in score order, counted apart for objects whose visible part is one piece "
+        "(whole) and for those another object cuts in two or more pieces of the detector's smallest object size "
+        "(split). These are test figures only on images that chose nothing; on the detector's validation data "
         "they are selection figures (the demo scores its own test scenes, captured apart from the "
         "validation scenes that picked the checkpoint).",
     ]
@@ -51,11 +56,20 @@ def section(runs: list[DetectorAPRun], figures: plot.Figures) -> list[str]:
 
 
 def table(result: dict) -> list[str]:
-    """The AP table of one result, a row per scene kind ("all" first); n/a where a kind has no objects."""
-    head = ["scenes", "images", "objects", *(name for _, name in AP_COLUMNS)]
-    rows = [[kind, r["images"], r["objects"], *(_ap(r[k]) for k, _ in AP_COLUMNS)]
+    """The AP table of one result, a row per scene kind ("all" first); n/a where a kind has no objects. The
+    matched objects (whole and split visible parts apart) are "-" in a result from before they were counted."""
+    head = ["scenes", "images", "objects", *(name for _, name in AP_COLUMNS), "matched: whole", "split"]
+    rows = [[kind, r["images"], r["objects"], *(_ap(r[k]) for k, _ in AP_COLUMNS),
+             *(_matched(r, piece) for piece in ("whole", "split"))]
             for kind, r in result["kinds"].items()]  # fmt: skip
     return fmt.table(head, rows)
+
+
+def _matched(kind: dict, piece: str) -> str:
+    if "matched" not in kind:
+        return "-"
+    hit, objects = kind["matched"][piece]
+    return f"{hit}/{objects}"
 
 
 def provenance(runs: list[DetectorAPRun]) -> list[str]:

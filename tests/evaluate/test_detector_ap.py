@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -12,7 +13,8 @@ from torch import nn
 
 from evaluate.cascade import proposal_keys
 from evaluate.cli import main as grasp_eval
-from evaluate.detector_ap import detector_ap, scene_kind
+from evaluate.detector_ap import detector_ap, matched, scene_kind
+from evaluate.report.detector_ap import headline, table
 from evaluate.report.runs import DetectorAPRun, load_run
 from evaluate.report.writer import write_report
 from graspdata.errors import GraspDataError
@@ -126,9 +128,60 @@ def test_cli_writes_json_the_report_reads(tiny, tmp_path, capsys):
     assert result["split"] == f"{SPLIT}/test" and result["format"] == "graspkit-detector-ap"
     assert result["proposals"] == 0
     assert list(result["kinds"]) == ["all", "other"] and result["kinds"]["all"]["images"] == 2
+    whole, split = (result["kinds"]["all"]["matched"][p] for p in ("whole", "split"))
+    assert whole[1] + split[1] == result["kinds"]["all"]["objects"]
     assert isinstance(load_run(out), DetectorAPRun)
     report = write_report([out], tmp_path / "report").read_text()
     assert "## Detector AP by scene kind" in report and f"tiny.h5, {SPLIT}/test" in report
+
+
+def test_objects_are_matched_by_confident_overlapping_masks_whole_and_split_apart():
+    objects = torch.zeros(3, 20, 30, dtype=torch.bool)
+    objects[0, 2:8, 2:10] = True  # whole, found
+    objects[1, 10:14, 2:8] = objects[1, 10:14, 20:26] = True  # split in two by something across it, found
+    objects[2, 15:19, 12:18] = True  # whole, only by a detection under the score needed
+    masks = objects.clone()
+    masks[0, 2:8, 10:18] = True  # IoU 48 / 96: exactly MATCH, a match
+    pred = {"masks": masks, "scores": torch.tensor([0.9, 0.5, 0.49])}
+    assert matched(pred, {"masks": objects}) == [("whole", True), ("split", True), ("whole", False)]
+    masks[1, 10:16, 2:26] = True  # the one detection spills over what lies between and below: IoU 48 / 144
+    assert matched(pred, {"masks": objects})[1] == ("split", False)
+    none = {"masks": torch.zeros(0, 20, 30, dtype=torch.bool), "scores": torch.zeros(0)}
+    assert matched(none, {"masks": objects}) == [("whole", False), ("split", False), ("whole", False)]
+
+
+def test_one_detection_over_a_target_and_the_object_across_it_matches_one_of_them():
+    objects = torch.zeros(2, 20, 30, dtype=torch.bool)
+    objects[0, 8:12, 0:30] = True  # the target, 120 px, cut in two by
+    objects[1, 2:18, 13:17] = True  # the object across it, 64 px (on top: the target loses 16 px)
+    objects[0, 8:12, 13:17] = False
+    both = {"masks": (objects[0] | objects[1])[None], "scores": torch.tensor([0.9])}
+    hits = matched(both, {"masks": objects})  # IoU 104 / 168 and 64 / 168: the target's only
+    assert hits == [("split", True), ("whole", False)]
+    objects[0, 8:12, 0:5] = objects[0, 8:12, 25:30] = False  # now 64 px each: IoU 64 / 128 with both
+    both["masks"] = (objects[0] | objects[1])[None]
+    assert matched(both, {"masks": objects}) == hits  # one of the two, not both
+
+
+def test_pieces_below_the_smallest_object_do_not_split_it():
+    objects = torch.zeros(1, 20, 30, dtype=torch.bool)
+    objects[0, 2:10, 2:12] = True
+    objects[0, 15, 25] = True  # a stray pixel (8-connected pieces: a diagonal neighbour would join)
+    pred = {"masks": objects.clone(), "scores": torch.tensor([0.9])}
+    assert matched(pred, {"masks": objects}) == [("split", True)]
+    assert matched(pred, {"masks": objects}, min_piece=20) == [("whole", True)]
+
+
+def test_the_table_and_headline_count_matched_objects_and_read_results_from_before_them():
+    kind = {"images": 2, "objects": 3, "box_ap50": 0.5, "box_ap": 0.2, "mask_ap50": 0.4, "mask_ap": 0.1}
+    counted = {**kind, "matched": {"whole": [1, 2], "split": [0, 1]}}
+    new = {"kinds": {"all": counted, "occluded": counted}}
+    assert table(new)[2].endswith("| 1/2 | 0/1 |")
+    assert table({"kinds": {"all": kind}})[2].endswith("| - | - |")
+    run = SimpleNamespace(name="d", result=new)
+    assert headline([run])[0].endswith("occluded scenes 0.500 / 0.400, split targets matched 0/1")
+    run.result = {"kinds": {"all": kind, "occluded": kind}}
+    assert headline([run])[0].endswith("occluded scenes 0.500 / 0.400")
 
 
 def test_a_broken_result_file_is_one_line(tmp_path):
