@@ -44,7 +44,7 @@ from graspdata.sim.planar import planar_to_pose
 from graspdata.support import Support
 from graspdata.threads import one_blas_thread
 from train.bundle import Bundle
-from train.data.detector import detector_image, fit_size
+from train.data.detector import detector_image, fit_size, reads_height, reads_rgb
 from train.data.height import HEIGHT_RULE, crop_height, flattened, height_image, image_support
 from train.data.qnet import object_crop_side, opening_unit, qnet_input
 from train.data.reader import crop_matrix, rgb_tensor
@@ -324,14 +324,14 @@ class Cascade:
             cv2.resize(rgb, (size[1], size[0]), interpolation=cv2.INTER_AREA) if size != (h, w) else rgb
         )
         height = None
-        if self.det_conv.get("input") == "rgbd":
+        if reads_height(self.det_conv):
             small = (
                 cv2.resize(filled, (size[1], size[0]), interpolation=cv2.INTER_AREA)
                 if size != (h, w)
                 else filled
             )
             height = height_image(self.support, small)
-        x = detector_image(small_rgb, height)
+        x = detector_image(small_rgb if reads_rgb(self.det_conv) else None, height)
         out = net([x.to(self.device)])[0]
         if not len(out["scores"]):
             return []

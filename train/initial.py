@@ -26,9 +26,10 @@ the detector's fine-tuning lost less AP with them kept. Twenty scenes did not de
 GG-CNN2 has no BatchNorm (docs/train.md, "Fine-tuning and BatchNorm")."""
 
 
-MUST_MATCH = {"qnet": {"opening_ref": "crop"}}
+MUST_MATCH = {"qnet": {"opening_ref": "crop"}, "detector": {"input": "rgb", "mask_head": "standard"}}
 """Config keys whose value a run must share with its init (what a weight means: the unit of Q-Net's opening
-channel), each with the value that a source recorded before the key existed had."""
+channel, the detector's input channels and mask branch), each with the value that a source recorded before the
+key existed had."""
 
 
 def check_matches(net: str, source: str | Path, config: Any) -> None:
@@ -68,8 +69,8 @@ def initial_state(net: str, source: str | Path) -> dict[str, Tensor]:
 
 
 SHAPE_HINTS = {  # what sizes a network's weights, for an init of other shapes
-    "detector": "set this run's backbone_width, fpn_channels, box_head_width, mask_head_channels to the init's "
-    "(older presets: backbone_width=0)"
+    "detector": "set this run's backbone_width, fpn_channels, box_head_width, mask_head_channels, input and "
+    "mask_head to the init's (older presets: backbone_width=0)"
 }
 
 

@@ -19,8 +19,11 @@ from evaluate.grasps import LABELS
 from graspdata.errors import GraspDataError
 from graspdata.render import warp
 from graspdata.sim.gripper import STROKE
-from tests.evaluate.tinybundles import SIZE
+from tests.evaluate.tinybundles import NETS, SIZE
 from train.bundle import Bundle
+from train.cli import main as train_main
+from train.data.detector import HEIGHT_CLAMP
+from train.data.height import HEIGHT_SCALE, height_tensor
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 
@@ -437,3 +440,18 @@ def test_negative_proposals_and_keys_that_training_reads_are_refused(tiny):
 def test_the_first_look_keeps_the_option_or_the_bundles_own_before_and_after_nms():
     own = SimpleNamespace(rpn_pre_nms_top_n_test=7, rpn_post_nms_top_n_test=5)
     assert first_look(own, 0) == [7, 5] and first_look(own, 3) == [3, 3]
+
+
+def test_a_height_only_detector_is_given_the_height_channel_alone(tiny, scene, tmp_path):
+    run, bundle = tmp_path / "detector", tmp_path / "bundle"
+    short = ["steps=2", "workers=0", "log_every=1", "val_every=2", "checkpoint_every=2", "val_limit=4"]
+    argv = ["detector", "--preset", "demo-cpu", "--data", str(tiny.data), "--out", str(run), "--set", *short,
+            *NETS["detector"], "input=height"]  # fmt: skip
+    assert train_main(argv) == 0
+    assert train_main(["bundle", f"--detector={run}", *(f"--{n}={tiny.runs[n]}" for n in ("ynet", "qnet")),
+                       "-o", str(bundle)]) == 0  # fmt: skip
+    cascade, seen = Cascade(Bundle(bundle), "cpu", CascadeOptions(score_threshold=0.0)), []
+    cascade.detector.register_forward_hook(lambda _m, inputs, _o: seen.extend(x.clone() for x in inputs[0]))
+    cascade(scene.rgb, scene.depth)
+    assert len(seen) == 1 and seen[0].shape == (1, *SIZE)
+    assert torch.allclose(seen[0][0], height_tensor(cascade.height, HEIGHT_SCALE).clamp(*HEIGHT_CLAMP)[0])

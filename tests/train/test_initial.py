@@ -167,3 +167,25 @@ def test_a_bundle_from_before_opening_ref_counts_as_crop(tmp_path, conventions, 
     else:
         check_matches("qnet", tmp_path, config)
     check_matches("qnet", tmp_path / "weights.safetensors", config)  # a bare weights file records nothing
+
+
+@pytest.mark.parametrize(
+    "conventions, ours, refused",
+    [
+        ({"input": "rgbd"}, {"input": "height", "mask_head": "standard"}, "input=rgbd"),
+        (
+            {"input": "rgbd"},
+            {"input": "rgbd", "mask_head": "occluder"},
+            "mask_head=standard",
+        ),  # from before it
+        ({"input": "rgbd", "mask_head": "occluder"}, {"input": "rgbd", "mask_head": "occluder"}, ""),
+    ],
+)
+def test_a_detector_init_must_share_its_input_and_mask_head(tmp_path, conventions, ours, refused):
+    entry = {"net": "detector", "weights": "detector.safetensors", "conventions": conventions}
+    (tmp_path / "bundle.json").write_text(json.dumps({"networks": {"detector": entry}}))
+    if refused:
+        with pytest.raises(GraspDataError, match=f"init: trained with {refused}"):
+            check_matches("detector", tmp_path, SimpleNamespace(**ours))
+    else:
+        check_matches("detector", tmp_path, SimpleNamespace(**ours))

@@ -6,14 +6,17 @@ import csv
 import json
 import math
 
+import numpy as np
 import pytest
 import torch
 
-from graspdata.format import GraspWriter
+from graspdata.format import GraspFile, GraspWriter
 from graspdata.splits import SplitSpec, add_splits
 from tests.factories import make_sample
 from train.bundle import Bundle
 from train.cli import main
+from train.data.detector import DetectorScenes
+from train.data.reader import Reader
 
 SETS = {
     "ynet": ["fc_width=32", "crop_size=32", "batch_size=8"],
@@ -70,6 +73,19 @@ def test_a_cascade_bundle_loads_each_network_with_its_conventions(tmp_path, tiny
     assert bundle.conventions("qnet")["crop_size"] == 32
     detector = bundle.model("detector")
     assert {"boxes", "masks", "scores"} <= set(detector([torch.zeros(4, 96, 128)])[0])
+
+
+def test_an_occluder_mask_head_logs_its_loss_and_bundles(tmp_path, tiny_file):
+    run = train(tmp_path, tiny_file, "detector", "mask_head=occluder")
+    with (run / "metrics.csv").open() as f:
+        rows = [r for r in csv.DictReader(f) if r["phase"] == "train"]
+    assert all(math.isfinite(float(r["loss_occluder"])) for r in rows)
+    detector = tmp_path / "cascade"
+    runs = {net: train(tmp_path, tiny_file, net) for net in ("ynet", "qnet")} | {"detector": run}
+    assert main(["bundle", *(f"--{n}={p}" for n, p in runs.items()), "-o", str(detector)]) == 0
+    model = Bundle(detector).model("detector")
+    assert type(model.roi_heads).__name__ == "OccluderRoIHeads"
+    assert {"boxes", "masks", "scores"} <= set(model([torch.zeros(4, 96, 128)])[0])
 
 
 def test_a_peer_bundle_and_bundle_mistakes(tmp_path, tiny_file, capsys):
@@ -155,3 +171,27 @@ def test_train_on_one_file_and_validate_on_another(tmp_path, tiny_file):
     data = json.loads((run / "summary.json").read_text())["data"]
     assert data["files"] == [str(tiny_file), str(other)]
     assert (data["train_items"], data["val_items"]) == (6, 5)
+
+
+def test_a_height_only_detector_reads_the_rgbd_inputs_height_channel(tmp_path, tiny_file):
+    others = {net: train(tmp_path, tiny_file, net) for net in ("ynet", "qnet")}
+    bundles = {}
+    for kind in ("rgbd", "height"):
+        run = train(tmp_path / kind, tiny_file, "detector", f"input={kind}")
+        out = tmp_path / f"bundle-{kind}"
+        assert (
+            main(["bundle", f"--detector={run}", *(f"--{n}={p}" for n, p in others.items()), "-o", str(out)])
+            == 0
+        )
+        bundles[kind] = Bundle(out)
+    with GraspFile(tiny_file) as f:
+        images = {
+            kind: DetectorScenes(Reader([f]), np.array([[0, 0]]), b.config("detector"), augment=False)[
+                (0, 0)
+            ][0]
+            for kind, b in bundles.items()
+        }
+    assert images["height"].shape[0] == 1 and torch.equal(images["height"][0], images["rgbd"][3])
+    model = bundles["height"].model("detector")
+    assert model.backbone.body.conv1.in_channels == 1
+    assert model.transform.image_mean == [0.0] and model.transform.image_std == [1.0]

@@ -26,12 +26,27 @@ from train.data.reader import Reader
 HEIGHT_CLAMP = (-1.0, 3.0)  # the detector's height channel (height / HEIGHT_SCALE) is clamped to this
 
 
-def detector_image(rgb: np.ndarray, height: np.ndarray | None) -> torch.Tensor:
-    """(3 or 4, H, W) float input: RGB in [0, 1], then the height channel (from a height map in m) if given."""
-    x = torch.from_numpy(np.ascontiguousarray(rgb)).permute(2, 0, 1).float().div_(255.0)
-    if height is None:
-        return x
-    return torch.cat([x, height_tensor(height, HEIGHT_SCALE).clamp_(*HEIGHT_CLAMP)])
+def detector_image(rgb: np.ndarray | None, height: np.ndarray | None) -> torch.Tensor:
+    """(C, H, W) float input: RGB in [0, 1] if given, then the height channel (from a height map in m) if given."""
+    parts = [] if rgb is None else [torch.from_numpy(np.ascontiguousarray(rgb)).permute(2, 0, 1).float().div_(255.0)]
+    if height is not None:
+        parts.append(height_tensor(height, HEIGHT_SCALE).clamp_(*HEIGHT_CLAMP))
+    return torch.cat(parts)
+
+
+def _input(config: Any) -> str:
+    """The detector's `input` of a config or of its conventions' dict."""
+    return config.get("input", "rgb") if isinstance(config, dict) else config.input
+
+
+def reads_height(config: Any) -> bool:
+    """Whether the detector of this config (or its conventions' dict) reads the height channel."""
+    return _input(config) in ("rgbd", "height")
+
+
+def reads_rgb(config: Any) -> bool:
+    """Whether the detector of this config (or its conventions' dict) reads the RGB channels."""
+    return _input(config) in ("rgb", "rgbd")
 
 
 def fit_size(shape: tuple[int, int], box: tuple[int, int] | None) -> tuple[int, int]:
@@ -79,7 +94,7 @@ class DetectorScenes(Dataset):
 
     def __init__(self, reader: Reader, rows: np.ndarray, config: Any, augment: bool):
         self.reader, self.rows, self.config, self.augment = reader, rows, config, augment
-        self.fields = ("rgb", "instance_mask", *(("depth_filled",) if config.input == "rgbd" else ()))
+        self.fields = ("rgb", "instance_mask", *(("depth_filled",) if reads_height(config) else ()))
 
     def __len__(self) -> int:
         return len(self.rows)
@@ -93,5 +108,5 @@ class DetectorScenes(Dataset):
             arrays["height"] = height_image(self.reader.support(f, i), arrays.pop("depth_filled"))
         if self.augment:
             arrays = augmented(arrays, np.random.default_rng([c.seed, position]), c.flips, c.rotate90)
-        image = detector_image(arrays["rgb"], arrays.get("height"))
+        image = detector_image(arrays["rgb"] if reads_rgb(c) else None, arrays.get("height"))
         return image, instance_targets(np.ascontiguousarray(arrays["instance_mask"]), c.min_object_pixels)

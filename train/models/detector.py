@@ -22,11 +22,13 @@ from graspdata.errors import GraspDataError
 from graspdata.masks import min_area_rect, points_rect
 from train.models.backbones import RESNETS, build_backbone
 from train.models.errors import ModelConfigError
+from train.models.occluder import OccluderMaskBranch, OccluderRoIHeads
 from train.models.weights import load_weights, read_state_dict
 
 NUM_CLASSES = 2  # background, graspable object
 BOX_HEAD_WIDTH = 1024  # torchvision's TwoMLPHead width (COCO weights need it)
 ROI_SIZES = (7, 14)  # box and mask RoIAlign output sizes, torchvision's
+MASK_HEADS = ("standard", "occluder")
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
 _PREDICTORS = ("roi_heads.box_predictor.", "roi_heads.mask_predictor.mask_fcn_logits.")  # 91 COCO classes
@@ -52,6 +54,7 @@ def build_detector(
     box_batch_size_per_image: int = 512,
     box_detections_per_img: int = 100,
     mask_head_channels: int = 256,
+    mask_head: str = "standard",
     box_head_width: int = BOX_HEAD_WIDTH,
     roi_sampling_ratio: int = 2,
     image_mean: tuple[float, ...] | None = None,
@@ -69,6 +72,8 @@ def build_detector(
     layers of the box head (torchvision's 1024; COCO weights fit only 1024). roi_sampling_ratio: RoIAlign's
     sampling points per bin and axis (torchvision's 2); 1 makes RoIAlign's backward four times cheaper.
     backbone_width: a ResNet-18 or -34's base width (0: torchvision's 64; narrower is cheaper).
+    mask_head: "standard" (torchvision's) or "occluder", whose mask branch first predicts the other objects in
+    each RoI (`train.models.occluder`).
     """
     if norm == "frozen" and weights is None:
         raise ModelConfigError("norm 'frozen' on random weights is no normalisation: use 'batch' or 'group'")
@@ -77,6 +82,12 @@ def build_detector(
             "mask_head_channels, box_head_width: torchvision's COCO weights have a 256-channel mask head "
             f"and a {BOX_HEAD_WIDTH}-wide box head"
         )
+    if mask_head not in MASK_HEADS:
+        raise ModelConfigError(f"mask_head: one of {', '.join(MASK_HEADS)}, not {mask_head!r}")
+    if weights == "torchvision" and mask_head != "standard":
+        raise ModelConfigError("mask_head: torchvision's COCO weights fit the standard mask head only")
+    if weights == "torchvision" and in_channels < 3:
+        raise ModelConfigError("weights 'torchvision' need the RGB channels (input rgb or rgbd)")
     coco = _coco_state(backbone, in_channels) if weights == "torchvision" else None
     body = build_backbone(
         backbone,
@@ -111,6 +122,9 @@ def build_detector(
         mask_head=MaskRCNNHeads(body.out_channels, [mask_head_channels] * 4, 1),
         mask_predictor=MaskRCNNPredictor(mask_head_channels, mask_head_channels, NUM_CLASSES),
     )
+    if mask_head == "occluder":
+        branch = OccluderMaskBranch(body.out_channels, mask_head_channels, NUM_CLASSES)
+        model.roi_heads = OccluderRoIHeads(model.roi_heads, branch)
     if coco is not None:
         load_weights(model, coco, "torchvision COCO_V1", missing_ok=_PREDICTORS)
     elif weights is not None:

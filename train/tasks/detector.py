@@ -19,14 +19,22 @@ from train.data.height import HEIGHT_RULE, HEIGHT_SCALE
 from train.data.items import samples_of
 from train.data.reader import Reader
 from train.models.backbones import check_width
-from train.models.detector import build_detector
+from train.models.detector import MASK_HEADS, build_detector
 from train.models.errors import ModelConfigError
 from train.tasks.base import Task
 
 if typing.TYPE_CHECKING:
     from torchmetrics.detection import MeanAveragePrecision
 
-LOSSES = ("loss_classifier", "loss_box_reg", "loss_mask", "loss_objectness", "loss_rpn_box_reg")
+LOSSES = (
+    "loss_classifier",
+    "loss_box_reg",
+    "loss_mask",
+    "loss_occluder",
+    "loss_objectness",
+    "loss_rpn_box_reg",
+)
+INPUT_CHANNELS = {"rgb": 3, "rgbd": 4, "height": 1}  # "height": the height above the support alone
 AP_KEYS = {"box_ap50": "bbox_map_50", "box_ap": "bbox_map", "mask_ap50": "segm_map_50", "mask_ap": "segm_map"}
 
 
@@ -48,6 +56,7 @@ class DetectorConfig(RunConfig):
     box_batch_size_per_image: int = 512
     box_detections_per_img: int = 100
     mask_head_channels: int = 256
+    mask_head: str = "standard"
     box_head_width: int = 1024
     roi_sampling_ratio: int = 2
     weights: str = ""
@@ -61,8 +70,9 @@ class DetectorConfig(RunConfig):
 
     EVAL_ONLY: typing.ClassVar[tuple[str, ...]] = ("rpn_pre_nms_top_n_test", "rpn_post_nms_top_n_test")
     CHOICES: typing.ClassVar[dict[str, tuple[str, ...]]] = {
-        "input": ("rgb", "rgbd"),
+        "input": tuple(INPUT_CHANNELS),
         "norm": ("batch", "group"),
+        "mask_head": MASK_HEADS,
         "backbone": ("resnet50_fpn", "resnet18_fpn", "resnet34_fpn", "mobilenet_v3_fpn"),
     }
 
@@ -132,7 +142,7 @@ class DetectorTask(Task):
         return build_detector(
             c.backbone,
             backbone_width=c.backbone_width,
-            in_channels=4 if c.input == "rgbd" else 3,
+            in_channels=INPUT_CHANNELS[c.input],
             norm=c.norm,
             trainable_layers=c.trainable_layers,
             returned_layers=tuple(c.returned_layers) or None,
@@ -147,9 +157,11 @@ class DetectorTask(Task):
             box_batch_size_per_image=c.box_batch_size_per_image,
             box_detections_per_img=c.box_detections_per_img,
             mask_head_channels=c.mask_head_channels,
+            mask_head=c.mask_head,
             box_head_width=c.box_head_width,
             roi_sampling_ratio=c.roi_sampling_ratio,
             weights=c.weights or None,
+            **({"image_mean": (0.0,), "image_std": (1.0,)} if c.input == "height" else {}),
         )
 
     def datasets(self):
@@ -186,9 +198,10 @@ class DetectorTask(Task):
         c = self.config
         return {
             "input": c.input,
+            "mask_head": c.mask_head,
             "image_size": list(c.image_size),
             "resize": "fit inside image_size, aspect ratio kept",
-            "rgb": "rgb / 255",
+            **({} if c.input == "height" else {"rgb": "rgb / 255"}),
             "height": f"height above the support fitted to the depth (graspdata.support), divided by "
             f"{HEIGHT_SCALE} m, clamped to [{HEIGHT_CLAMP[0]:g}, {HEIGHT_CLAMP[1]:g}]",
             "height_rule": HEIGHT_RULE,
