@@ -55,7 +55,7 @@ RANDOMIZE = (
 )  # the training scenes' domain randomisation
 
 
-TUNES = (("detector", "steps=100 warmup_steps=10 checkpoint_every=50"),  # half of real-cpu's steps: the demo's time
+TUNES = (("detector", "steps=100 warmup_steps=10 checkpoint_every=50"),  # a sixth of real-cpu's steps: the demo's time
          ("ynet", "steps=100 checkpoint_every=50"), ("qnet", "steps=150 checkpoint_every=75"),
          ("ggcnn2", "steps=200 checkpoint_every=100"))  # fmt: skip
 

@@ -220,7 +220,7 @@ def test_every_folds_runs_go_into_lanes_fold_by_fold_longest_first_with_the_lane
     jobs = crossval.training_jobs(plan, tmp_path, threads=1)
     schedule.check(jobs)
     assert [j.name for j in jobs] == [
-        f"fold{k}-{n}" for k in range(3) for n in ("grconvnet", "qnet", "ynet", "detector")
+        f"fold{k}-{n}" for k in range(3) for n in ("grconvnet", "qnet", "detector", "ynet")
     ]
     for job in jobs:
         fold = job.name.split("-")[0]

@@ -27,7 +27,7 @@ def test_a_previous_demo_is_cleared(tmp_path):
 
 def test_the_demo_trains_each_network_for_its_presets_steps_or_its_tunes():
     assert demo.planned_steps(demo.Plan()) == {
-        "detector": (600, 100),  # demo-cpu's; TUNES' (real-cpu: 200)
+        "detector": (600, 100),  # demo-cpu's; TUNES' (real-cpu: 600)
         "ynet": (200, 100),
         "qnet": (150, 150),
         "ggcnn2": (400, 200),
