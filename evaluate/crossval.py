@@ -213,7 +213,7 @@ def fold_runs(plan: Plan, fold: int, root: Path, threads: int) -> list[tuple[str
 
 # Within a fold, the runs start longest first, so that two lanes end together; with real-cpu on one core of two
 # (the development samples' crossval, docs/crossval.md): GR-ConvNet's 300 steps about 14 minutes, GG-CNN2's 400
-# about 4-8, Q-Net's 300 about 4-6, the detector's 600 about 4-6, Y-Net's 200 about 3-4
+# about 2-12, Q-Net's 300 about 4-6, the detector's 600 about 4-6, Y-Net's 200 about 3-4
 ORDER = (*GENERATIVE, "qnet", "detector", "ynet")
 
 

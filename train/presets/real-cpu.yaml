@@ -33,8 +33,8 @@ detector:
   warmup_steps: 20
   cpu_amp: false  # float32 on every CPU, as demo-cpu's detector it starts from (docs/train.md, cpu_amp)
   batch_size: 2
-  # 600 steps, not 200: at 200 its detections on real images were fragments (0.06-0.45 box AP@0.5 on the
-  # image-wise test folds); at 600 the cascade hit 15 of 16 Cornell and 13 of 14 Jacquard test images against
+  # 600 steps, not 200: at 200 it matched 13 of the 30 objects of the image-wise test folds (box AP@0.5
+  # 0.06-0.45), at 600 23; at 600 the cascade hit 15 of 16 Cornell and 13 of 14 Jacquard test images against
   # 10 and 12, the Y-Net and Q-Net runs the same: one run, development figures that chose this length
   # (docs/crossval.md, "Three times the detector's fine-tuning")
   steps: 600
