@@ -35,7 +35,8 @@ detector:
   batch_size: 2
   # 600 steps, not 200: at 200 it matched 13 of the 30 objects of the image-wise test folds (box AP@0.5
   # 0.06-0.45), at 600 23; at 600 the cascade hit 15 of 16 Cornell and 13 of 14 Jacquard test images against
-  # 10 and 12, the Y-Net and Q-Net runs the same: one run, development figures that chose this length
+  # 10 and 12, the Y-Net and Q-Net runs the same: one run, development figures that chose this length. On new
+  # objects (object-wise) it scored 14/20 and 15/18 against 16/20 and 16/18: no gain there
   # (docs/crossval.md, "Three times the detector's fine-tuning")
   steps: 600
   log_every: 10
