@@ -14,7 +14,7 @@ from torch import nn
 from graspdata.errors import GraspDataError
 from graspdata.format import mask_method
 from train.config import ConfigError, RunConfig
-from train.data.detector import HEIGHT_CLAMP, DetectorScenes
+from train.data.detector import HEIGHT_CLAMP, DetectorScenes, reads_rgb
 from train.data.height import HEIGHT_RULE, HEIGHT_SCALE
 from train.data.items import samples_of
 from train.data.reader import Reader
@@ -161,7 +161,7 @@ class DetectorTask(Task):
             box_head_width=c.box_head_width,
             roi_sampling_ratio=c.roi_sampling_ratio,
             weights=c.weights or None,
-            **({"image_mean": (0.0,), "image_std": (1.0,)} if c.input == "height" else {}),
+            **({"image_mean": (0.0,), "image_std": (1.0,)} if not reads_rgb(c) else {}),
         )
 
     def datasets(self):
@@ -201,7 +201,7 @@ class DetectorTask(Task):
             "mask_head": c.mask_head,
             "image_size": list(c.image_size),
             "resize": "fit inside image_size, aspect ratio kept",
-            **({} if c.input == "height" else {"rgb": "rgb / 255"}),
+            **({"rgb": "rgb / 255"} if reads_rgb(c) else {}),
             "height": f"height above the support fitted to the depth (graspdata.support), divided by "
             f"{HEIGHT_SCALE} m, clamped to [{HEIGHT_CLAMP[0]:g}, {HEIGHT_CLAMP[1]:g}]",
             "height_rule": HEIGHT_RULE,
